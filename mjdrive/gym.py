@@ -1,0 +1,124 @@
+"""Gymnasium ids for the mjdrive tasks and the thin dm_env -> Gymnasium conversion.
+
+A hand-written converter instead of Shimmy's ``DmControlCompatibilityV0``: it returns the
+paper's state as a flat ``Box(10,)`` (Shimmy gives a ``Dict``), reports the right
+``render_fps`` (1 / control timestep), and puts the per-step diagnostics in ``info``.
+``benchmarks/env_speed.py`` measures both.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from mjdrive import suite
+
+#: Registered ids -> default task.
+ENV_IDS = {
+    "mjdrive/Track-v0": "fixed_start",
+    "mjdrive/TrackFixedStart-v0": "fixed_start",
+    "mjdrive/TrackDynamicStart-v0": "dynamic_start",
+}
+
+
+class TrackEnv(gymnasium.Env):
+    """A ``track`` task as a Gymnasium env.
+
+    Args:
+        task: ``"fixed_start"`` or ``"dynamic_start"``.
+        track: Shipped track name, centerline CSV path, or :class:`mjdrive.track.Track`.
+        task_kwargs: Further task options (reward magnitudes, jitter, ``time_limit``...).
+        environment_kwargs: Passed to ``dm_control.rl.control.Environment``.
+        render_mode: ``None`` or ``"rgb_array"``.
+        camera: ``"chase"`` or ``"top"``, for ``render()``.
+        width: Frame width (pixels).
+        height: Frame height (pixels).
+
+    Termination: collision, goal or physics divergence (dm_env discount 0). Truncation: the
+    time limit or a stall (no new checkpoint for ``stall_time`` seconds).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        task: str = "fixed_start",
+        track: Any = "paper",
+        task_kwargs: dict | None = None,
+        environment_kwargs: dict | None = None,
+        render_mode: str | None = None,
+        camera: str = "chase",
+        width: int = 320,
+        height: int = 240,
+    ):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        kwargs = dict(task_kwargs or {})
+        kwargs.setdefault("track", track)
+        self._env = suite.load("track", task, task_kwargs=kwargs,
+                               environment_kwargs=environment_kwargs)
+        self.task_name = task
+        self.render_mode = render_mode
+        self.camera, self.width, self.height = camera, int(width), int(height)
+        spec = self._env.observation_spec()["state"]
+        self.observation_space = spaces.Box(spec.minimum, spec.maximum, (10,), np.float32)
+        self.action_space = spaces.Discrete(self._env.action_spec().num_values)
+        self.metadata = dict(self.metadata, render_fps=round(1.0 / self._env.control_timestep()))
+
+    @property
+    def dm_env(self):
+        """The wrapped ``dm_control.rl.control.Environment``."""
+        return self._env
+
+    @property
+    def physics(self):
+        return self._env.physics
+
+    @property
+    def track(self):
+        return self._env.task.track
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self._env.task.random.seed(seed)
+        ts = self._env.reset()
+        return ts.observation["state"], dict(self._env.task.diagnostics)
+
+    def step(self, action):
+        if isinstance(action, np.ndarray) and action.shape == (1,):
+            action = action[0]
+        ts = self._env.step(action)
+        info = dict(self._env.task.diagnostics)
+        terminated = bool(ts.last() and ts.discount == 0.0)
+        truncated = bool(ts.last() and not terminated)
+        return ts.observation["state"], float(ts.reward), terminated, truncated, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            raise RuntimeError("render() needs render_mode='rgb_array' at gymnasium.make")
+        from mjdrive.render import render_frame
+
+        return render_frame(self._env.physics, camera=self.camera, width=self.width,
+                            height=self.height)
+
+
+def _make_fixed(**kwargs):
+    kwargs.setdefault("task", "fixed_start")
+    return TrackEnv(**kwargs)
+
+
+def register_envs() -> None:
+    """Registers the mjdrive ids with Gymnasium (idempotent; runs on ``import mjdrive``)."""
+    for env_id, task in ENV_IDS.items():
+        if env_id in gymnasium.registry:
+            continue
+        gymnasium.register(
+            id=env_id,
+            entry_point="mjdrive.gym:TrackEnv",
+            kwargs={"task": task},
+            disable_env_checker=False,
+        )

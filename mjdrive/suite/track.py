@@ -1,0 +1,470 @@
+"""The ``track`` domain: drive a walled track from eight range sensors (paper, sec. 4.2-4.4).
+
+Tasks: ``fixed_start`` (every episode from the fixed start) and ``dynamic_start`` (the start
+is drawn along the whole track, heading along it, with jitter, every ``start_period``
+episodes). Rewards follow the paper's eq. 2, not dm_control's [0, 1] convention: the large
+collision and goal terms are the point of the study.
+"""
+
+from __future__ import annotations
+
+import collections
+
+import mujoco
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_control.utils import containers
+from dm_env import specs
+
+from mjdrive import scene
+from mjdrive.track import Track, load_track, wrap_angle
+
+SUITE = containers.TaggedTasks()
+
+#: Seconds of simulated time per agent step (the paper's "time step").
+_DEFAULT_CONTROL_TIMESTEP = 0.1
+#: Sim seconds without a new checkpoint before the episode is truncated (stuck car).
+_DEFAULT_STALL_TIME = 20.0
+#: Rangefinder cutoff d_max (m); a miss reads d_max.
+_DEFAULT_D_MAX = 20.0
+#: Speed used to normalise v (m/s): the car's top speed (wheel 100 rad/s x 0.2 m).
+_DEFAULT_V_MAX = 20.0
+
+# Reward magnitudes (eq. 2). |r_col| ~ r_goal >> r_cp >> |r_time|, the paper's hierarchy.
+_DEFAULT_GOAL_REWARD = 100.0
+_DEFAULT_COLLISION_PENALTY = -100.0
+_DEFAULT_CHECKPOINT_REWARD = 1.0
+_DEFAULT_RECROSS_PENALTY = -1.0
+_DEFAULT_BACKWARD_PENALTY = -0.1
+_DEFAULT_TIME_PENALTY = -0.01
+
+# Dynamic-start defaults.
+_DEFAULT_START_PERIOD = 1
+_DEFAULT_LATERAL_JITTER = 0.5
+_DEFAULT_YAW_JITTER = 0.15
+
+#: Per action (eq. 3): left and right motor commands as fractions of the top wheel speed (each
+#: wheel's DC motor drives it toward that no-load speed) and the brake command in [0, 1].
+ACTION_TABLE = np.array(
+    [
+        [1.0, 1.0, 0.0],  # a1 straight
+        [0.0, 0.0, 1.0],  # a2 slow down / brake
+        [0.7, 1.0, 0.0],  # a3 straight + left
+        [1.0, 0.7, 0.0],  # a4 straight + right
+        [-0.06, 0.06, 0.0],  # a5 turn left in place
+        [0.06, -0.06, 0.0],  # a6 turn right in place
+        [-0.25, -0.25, 0.0],  # a7 reverse
+    ]
+)
+ACTION_NAMES = (
+    "straight",
+    "brake",
+    "straight_left",
+    "straight_right",
+    "turn_left",
+    "turn_right",
+    "reverse",
+)
+#: Backward motion (m of arc length per step) below which r_rev's backward term is not paid.
+_BACKWARD_TOLERANCE = 0.02
+
+
+def get_model_and_assets(track="paper"):
+    """Returns the MJCF string and assets dict of ``track`` (dm_control convention)."""
+    return scene.get_model_and_assets(track)
+
+
+def _make(task_cls, track, random, time_limit, control_timestep, environment_kwargs, **task_kw):
+    track_obj = load_track(track)
+    xml, model_assets = get_model_and_assets(track)
+    physics = Physics.from_xml_string(xml, model_assets)
+    task = task_cls(track_obj, random=random, **task_kw)
+    environment_kwargs = dict(environment_kwargs or {})
+    if time_limit is None:
+        # Long enough to drive start to goal at an average of 4 m/s.
+        time_limit = max(60.0, track_obj.goal_s / 4.0)
+    _check_positive("time_limit", time_limit)
+    _check_positive("control_timestep", control_timestep)
+    return control.Environment(
+        physics,
+        task,
+        time_limit=time_limit,
+        control_timestep=control_timestep,
+        **environment_kwargs,
+    )
+
+
+@SUITE.add("benchmarking")
+def fixed_start(
+    track="paper",
+    time_limit=None,
+    control_timestep=_DEFAULT_CONTROL_TIMESTEP,
+    random=None,
+    environment_kwargs=None,
+    **task_kwargs,
+):
+    """Every episode starts at the fixed start, heading along the track (the paper's baseline)."""
+    return _make(
+        TrackTask, track, random, time_limit, control_timestep, environment_kwargs,
+        dynamic_start=False, **task_kwargs,
+    )
+
+
+@SUITE.add("benchmarking")
+def dynamic_start(
+    track="paper",
+    time_limit=None,
+    control_timestep=_DEFAULT_CONTROL_TIMESTEP,
+    random=None,
+    environment_kwargs=None,
+    **task_kwargs,
+):
+    """The start is drawn along the whole track every ``start_period`` episodes (the method)."""
+    return _make(
+        TrackTask, track, random, time_limit, control_timestep, environment_kwargs,
+        dynamic_start=True, **task_kwargs,
+    )
+
+
+class Physics(dm_mujoco.Physics):
+    """Physics with named accessors for the car; rangefinders run once per control step."""
+
+    _SENSOR_BIT = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+
+    def _reload_from_data(self, data):
+        super()._reload_from_data(data)
+        model = self.model.ptr
+        self._wall_mask = np.zeros(model.ngeom, dtype=bool)
+        for i in range(model.ngeom):
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or ""
+            self._wall_mask[i] = name.startswith("wall_")
+        self._range_adr = np.array(
+            [model.sensor_adr[model.sensor(f"range_{i}").id] for i in range(8)]
+        )
+        self._car_body = model.body("car").id
+        self._top_wheel_speed = float(model.actuator_ctrlrange[model.actuator("motor_left").id, 1])
+        self._qpos_adr = model.jnt_qposadr[model.joint("car_root").id]
+        self._qvel_adr = model.jnt_dofadr[model.joint("car_root").id]
+        self.diverged = False
+
+    def step(self, nstep: int = 1) -> None:
+        """Advances ``nstep`` physics steps, evaluating sensors only after the last one.
+
+        Rangefinders cost about half the physics time; the agent reads them once per
+        control step, so they are disabled during the sub-steps. A divergent state sets
+        :attr:`diverged` instead of raising, and the task ends the episode.
+        """
+        model, data = self.model.ptr, self.data.ptr
+        model.opt.disableflags |= self._SENSOR_BIT
+        try:
+            with self.check_invalid_state():
+                mujoco.mj_step2(model, data)
+                if nstep > 1:
+                    mujoco.mj_step(model, data, nstep - 1)
+                model.opt.disableflags &= ~self._SENSOR_BIT
+                mujoco.mj_step1(model, data)
+        except control.PhysicsError:
+            self.diverged = True
+        finally:
+            model.opt.disableflags &= ~self._SENSOR_BIT
+        if not np.all(np.isfinite(data.qpos)):
+            self.diverged = True
+
+    def apply_action(self, command: np.ndarray) -> None:
+        """Sets motors and brakes from ``(left, right, brake)`` (see ``ACTION_TABLE``)."""
+        ctrl = self.data.ctrl
+        top = self._top_wheel_speed
+        ctrl[0], ctrl[1] = command[0] * top, command[1] * top
+        ctrl[2] = ctrl[3] = command[2]
+
+    def ranges(self) -> np.ndarray:
+        """The eight rangefinder readings (m); -1 means no wall within sight."""
+        return self.data.sensordata[self._range_adr].copy()
+
+    def pose(self) -> tuple[float, float, float]:
+        """Car ``(x, y, yaw)`` in the map frame."""
+        q = self.data.qpos[self._qpos_adr : self._qpos_adr + 7]
+        w, x, y, z = q[3:7]
+        yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        return float(q[0]), float(q[1]), float(yaw)
+
+    def speed(self) -> float:
+        """Planar speed of the car body (m/s), from the free joint velocity."""
+        v = self.data.qvel[self._qvel_adr : self._qvel_adr + 2]
+        return float(np.hypot(v[0], v[1]))
+
+    def yaw_rate(self) -> float:
+        """Yaw rate of the car (rad/s, counter-clockwise positive)."""
+        return float(self.data.qvel[self._qvel_adr + 5])
+
+    def wall_contact(self) -> bool:
+        """Whether any contact involves a wall geom."""
+        ncon = self.data.ncon
+        if ncon == 0:
+            return False
+        geoms = self.data.contact.geom[:ncon]
+        return bool(np.any(self._wall_mask[geoms]))
+
+    def set_pose(self, x: float, y: float, yaw: float) -> None:
+        """Puts the car at rest at a pose (wheels at rest on the ground)."""
+        qpos = self.data.qpos
+        a = self._qpos_adr
+        qpos[a : a + 3] = (x, y, scene.CAR_REST_Z)
+        qpos[a + 3 : a + 7] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+        self.data.qvel[:] = 0.0
+        self.data.ctrl[:] = 0.0
+        self.diverged = False
+
+
+class TrackTask(base.Task):
+    """Drive from the start to the goal without touching a wall.
+
+    Args:
+        track: The :class:`~mjdrive.track.Track`.
+        dynamic_start: Draw the start along the track (else the fixed start).
+        random: Seed or ``np.random.RandomState``.
+        start_period: Episodes between two start draws (dynamic start).
+        lateral_jitter: Uniform lateral start offset, +/- metres (dynamic start).
+        yaw_jitter: Uniform heading offset, +/- radians (dynamic start).
+        d_max: Rangefinder cutoff (m).
+        v_max: Speed normalisation (m/s).
+        goal_reward, collision_penalty, checkpoint_reward, recross_penalty,
+        backward_penalty, time_penalty: Reward magnitudes (eq. 2); see README.
+        stall_time: Sim seconds without a new checkpoint before truncation (0 disables).
+    """
+
+    def __init__(
+        self,
+        track: Track,
+        dynamic_start: bool = False,
+        random=None,
+        start_period: int = _DEFAULT_START_PERIOD,
+        lateral_jitter: float = _DEFAULT_LATERAL_JITTER,
+        yaw_jitter: float = _DEFAULT_YAW_JITTER,
+        d_max: float = _DEFAULT_D_MAX,
+        v_max: float = _DEFAULT_V_MAX,
+        goal_reward: float = _DEFAULT_GOAL_REWARD,
+        collision_penalty: float = _DEFAULT_COLLISION_PENALTY,
+        checkpoint_reward: float = _DEFAULT_CHECKPOINT_REWARD,
+        recross_penalty: float = _DEFAULT_RECROSS_PENALTY,
+        backward_penalty: float = _DEFAULT_BACKWARD_PENALTY,
+        time_penalty: float = _DEFAULT_TIME_PENALTY,
+        stall_time: float = _DEFAULT_STALL_TIME,
+    ):
+        super().__init__(random=random)
+        if not isinstance(start_period, (int, np.integer)) or start_period < 1:
+            raise ValueError(f"start_period must be an integer >= 1 episode, got {start_period!r}")
+        for name, value in (("d_max", d_max), ("v_max", v_max)):
+            _check_positive(name, value)
+        for name, value in (("lateral_jitter", lateral_jitter), ("yaw_jitter", yaw_jitter),
+                            ("stall_time", stall_time)):
+            if not np.isfinite(value) or value < 0:
+                raise ValueError(f"{name} must be a number >= 0, got {value!r}")
+        if lateral_jitter > track.width / 2 - 0.8:
+            raise ValueError(
+                f"lateral_jitter={lateral_jitter} m would put the car into a wall of the "
+                f"{track.width} m corridor; use at most {track.width / 2 - 0.8:.2f} m"
+            )
+        rewards = dict(goal_reward=goal_reward, collision_penalty=collision_penalty,
+                       checkpoint_reward=checkpoint_reward, recross_penalty=recross_penalty,
+                       backward_penalty=backward_penalty, time_penalty=time_penalty)
+        for name, value in rewards.items():
+            if not np.isfinite(value):
+                raise ValueError(f"{name} must be a finite number, got {value!r}")
+        self.track = track
+        self.dynamic_start = bool(dynamic_start)
+        self.start_period = int(start_period)
+        self.lateral_jitter = float(lateral_jitter)
+        self.yaw_jitter = float(yaw_jitter)
+        self.d_max = float(d_max)
+        self.v_max = float(v_max)
+        self.rewards = {k: float(v) for k, v in rewards.items()}
+        self.stall_time = float(stall_time)
+        self._cp_s = track.checkpoint_s
+        self._cp_xy = track.checkpoints
+        self._episodes = 0
+        self._start_s = 0.0
+        self._start_pose = track.start_pose(0.0)
+        self.diagnostics: dict = {}
+
+    # ------------------------------------------------------------------ episode start
+    def initialize_episode(self, physics: Physics) -> None:
+        if self.dynamic_start:
+            if self._episodes % self.start_period == 0:
+                s = self.random.uniform(0.0, self.track.length)
+                lateral = self.random.uniform(-self.lateral_jitter, self.lateral_jitter)
+                yaw = self.random.uniform(-self.yaw_jitter, self.yaw_jitter)
+                self._start_pose = self.track.start_pose(s, lateral, yaw)
+                self._start_s = s
+        else:
+            self._start_s, self._start_pose = 0.0, self.track.start_pose(0.0)
+        self._episodes += 1
+        physics.set_pose(*self._start_pose)
+        x, y, _ = self._start_pose
+        s, _ = self.track.project(x, y)
+        self._s = s
+        self._start_s = s
+        self._progress = 0.0  # unwrapped forward arc length from the start
+        self._max_progress = 0.0
+        # Next checkpoint: the first one strictly ahead of the start.
+        ahead = (self._cp_s - s) % self.track.length
+        ahead[ahead < 1e-6] = self.track.length
+        order = np.argsort(ahead)
+        self._cp_order = order
+        self._cp_ahead = ahead[order]  # unwrapped progress at which each checkpoint is passed
+        self._next = 0  # index into _cp_order
+        self._goal_progress = (self.track.goal_s - s) % self.track.length or self.track.length
+        self._prev_xy = np.array([x, y])
+        self._speed = 0.0
+        self._last_cp_time = 0.0
+        self._goal = self._collision = False
+        self._elapsed = 0.0
+        self._start_time = self._prev_time = float(physics.data.time)
+        self._terms = dict.fromkeys(("r_goal", "r_col", "r_cp", "r_rev", "r_time"), 0.0)
+        super().initialize_episode(physics)
+        self._update_diagnostics(physics)
+
+    # ------------------------------------------------------------------ stepping
+    def before_step(self, action, physics: Physics) -> None:
+        a = _validate_action(action)
+        physics.apply_action(ACTION_TABLE[a])
+
+    def after_step(self, physics: Physics) -> None:
+        """Advances progress, checkpoints and reward terms once per control step."""
+        now = float(physics.data.time)
+        dt = max(now - self._prev_time, 1e-9)
+        self._prev_time = now
+        self._elapsed = now - self._start_time
+        x, y, _ = physics.pose()
+        xy = np.array([x, y])
+        self._speed = float(np.linalg.norm(xy - self._prev_xy) / dt)  # eq. 5
+        self._prev_xy = xy
+        r = self.rewards
+        terms = dict.fromkeys(("r_goal", "r_col", "r_cp", "r_rev", "r_time"), 0.0)
+        terms["r_time"] = r["time_penalty"]
+        if physics.diverged or not np.isfinite(x + y):
+            self._terms = terms
+            self._update_diagnostics(physics)
+            return
+        s, _ = self.track.project(x, y, s_hint=self._s)
+        ds = self.track.forward_distance(self._s, s)
+        self._s = s
+        before = self._progress
+        self._progress += ds
+        if ds < -_BACKWARD_TOLERANCE:
+            terms["r_rev"] += r["backward_penalty"]
+        # Re-crossing the last passed checkpoint backwards.
+        if self._next > 0 and before >= self._cp_ahead[self._next - 1] > self._progress:
+            terms["r_rev"] += r["recross_penalty"]
+        # New checkpoints (passed for the first time this episode).
+        while self._next < len(self._cp_ahead) and self._progress >= self._cp_ahead[self._next]:
+            if self._cp_ahead[self._next] > self._max_progress:
+                terms["r_cp"] += r["checkpoint_reward"]
+                self._last_cp_time = self._elapsed
+            self._next += 1
+        self._max_progress = max(self._max_progress, self._progress)
+        if self._progress >= self._goal_progress:
+            self._goal = True
+            terms["r_goal"] = r["goal_reward"]
+        if physics.wall_contact():
+            self._collision = True
+            terms["r_col"] = r["collision_penalty"]
+        self._terms = terms
+        self._update_diagnostics(physics)
+
+    # ------------------------------------------------------------------ dm_control hooks
+    def get_observation(self, physics: Physics) -> collections.OrderedDict:
+        """The paper's 10-float state S_t (eq. 4-8)."""
+        return collections.OrderedDict(state=self.state(physics))
+
+    def state(self, physics: Physics) -> np.ndarray:
+        ranges = physics.ranges()
+        ranges = np.where((ranges < 0) | (ranges > self.d_max), self.d_max, ranges)
+        x, y, yaw = physics.pose()
+        cp = self._cp_xy[self._cp_order[min(self._next, len(self._cp_order) - 1)]]
+        psi_goal = np.arctan2(cp[1] - y, cp[0] - x)
+        out = np.empty(10, dtype=np.float32)
+        out[:8] = ranges / self.d_max
+        out[8] = min(self._speed / self.v_max, 1.0)
+        out[9] = wrap_angle(yaw - psi_goal)
+        if not np.all(np.isfinite(out)):
+            out[~np.isfinite(out)] = 0.0
+        return out
+
+    def get_reward(self, physics: Physics) -> float:
+        return float(sum(self._terms.values()))
+
+    def get_termination(self, physics: Physics):
+        """Terminal (discount 0) on collision, divergence or goal; truncation on a stall."""
+        if self._collision or physics.diverged or self._goal:
+            return 0.0
+        if self.stall_time and self._elapsed - self._last_cp_time > self.stall_time:
+            return 1.0  # ends the episode with discount 1: a truncation, not a terminal
+        return None
+
+    def observation_spec(self, physics):
+        return collections.OrderedDict(
+            state=specs.BoundedArray(
+                (10,), np.float32,
+                minimum=np.array([0.0] * 9 + [-np.pi], np.float32),
+                maximum=np.array([1.0] * 9 + [np.pi], np.float32),
+                name="state",
+            )
+        )
+
+    def action_spec(self, physics):
+        return specs.DiscreteArray(len(ACTION_TABLE), dtype=np.int64, name="action")
+
+    # ------------------------------------------------------------------ diagnostics
+    def _update_diagnostics(self, physics: Physics) -> None:
+        x, y, yaw = physics.pose()
+        self.diagnostics = {
+            "arc_length": self._s,
+            "start_arc_length": self._start_s,
+            "distance": self._max_progress,
+            "progress": self._progress,
+            "checkpoint": int(self._cp_order[min(self._next, len(self._cp_order) - 1)]),
+            "checkpoints_passed": int(
+                np.searchsorted(self._cp_ahead, self._max_progress, side="right")
+            ),
+            "collision": self._collision,
+            "goal": self._goal,
+            "diverged": bool(physics.diverged),
+            "sim_time": self._elapsed,
+            "speed": self._speed,
+            "x": x,
+            "y": y,
+            "yaw": yaw,
+            **self._terms,
+        }
+
+
+def _validate_action(action) -> int:
+    """Accepts an integer-valued scalar in 0..6; anything else raises a clear error."""
+    n = len(ACTION_TABLE)
+    arr = np.asarray(action)
+    if arr.shape not in ((), (1,)):
+        raise ValueError(
+            f"action must be a single integer in 0..{n - 1}, got an array of shape {arr.shape}"
+        )
+    if not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
+        raise ValueError(f"action must be an integer in 0..{n - 1}, got {action!r}")
+    value = arr.reshape(()).item()
+    if isinstance(value, float) and not float(value).is_integer():
+        raise ValueError(f"action must be an integer in 0..{n - 1}, got {action!r}")
+    value = int(value)
+    if not 0 <= value < n:
+        raise ValueError(f"action {value} is out of range: the {n} actions are 0..{n - 1} "
+                         f"({', '.join(ACTION_NAMES)})")
+    return value
+
+
+def _check_positive(name, value):
+    try:
+        ok = np.isfinite(value) and value > 0
+    except TypeError:
+        ok = False
+    if not ok:
+        raise ValueError(f"{name} must be a positive number, got {value!r}")

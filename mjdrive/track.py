@@ -1,0 +1,451 @@
+"""Centerline geometry of a closed, walled track: the single source of truth.
+
+Everything the simulator needs about the track — walls, checkpoints, start poses, arc-length
+progress — derives from one closed centerline polyline plus a corridor width. This module is
+pure numpy (no MuJoCo), so it can be tested and reused on its own.
+
+Arc length ``s`` is measured along the centerline from the fixed start (``s = 0``) in the
+driving direction; ``goal_s`` is where the start-to-goal traversal ends.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+#: Default corridor width (m): five car widths of the default car.
+DEFAULT_WIDTH = 4.0
+#: Default spacing between checkpoints along the centerline (m); the paper: "control points".
+DEFAULT_CHECKPOINT_SPACING = 25.0
+#: Default wall thickness (m); only used for the self-clearance check and the MJCF boxes.
+DEFAULT_WALL_THICKNESS = 0.2
+
+
+class TrackError(ValueError):
+    """A centerline that cannot form a drivable, non-overlapping track."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Track:
+    """A closed walled corridor built from a centerline.
+
+    Build one with :meth:`Track.from_points` or :func:`load_track`; the constructor expects
+    already-validated arrays.
+
+    Attributes:
+        name: Identifier used for file names (``models/tracks/<name>.xml``).
+        centerline: ``(N, 2)`` closed polyline (last point != first point), point 0 at the
+            fixed start, in driving order.
+        width: Corridor width (m), wall face to wall face.
+        goal_s: Arc length of the goal (m); the traversal from start to goal.
+        checkpoint_spacing: Target spacing of checkpoints (m).
+        wall_thickness: Thickness of the wall boxes (m).
+    """
+
+    name: str
+    centerline: np.ndarray
+    width: float
+    goal_s: float
+    checkpoint_spacing: float = DEFAULT_CHECKPOINT_SPACING
+    wall_thickness: float = DEFAULT_WALL_THICKNESS
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_points(
+        cls,
+        points: np.ndarray,
+        width: float = DEFAULT_WIDTH,
+        *,
+        name: str = "custom",
+        start_xy: tuple[float, float] | None = None,
+        goal_xy: tuple[float, float] | None = None,
+        checkpoint_spacing: float = DEFAULT_CHECKPOINT_SPACING,
+        wall_thickness: float = DEFAULT_WALL_THICKNESS,
+    ) -> Track:
+        """Validates a closed centerline and builds a track from it.
+
+        Args:
+            points: ``(N, 2)`` centerline points in driving order; the loop closes from the
+                last point back to the first (do not repeat the first point).
+            width: Corridor width in metres.
+            name: Track name.
+            start_xy: Fixed start; projected onto the centerline, which is re-indexed so the
+                start is arc length 0. Defaults to the first point.
+            goal_xy: Goal; projected onto the centerline. Defaults to the start, i.e. one
+                full lap.
+            checkpoint_spacing: Target checkpoint spacing in metres.
+            wall_thickness: Wall thickness in metres.
+
+        Returns:
+            The track.
+
+        Raises:
+            TrackError: malformed input, a turn tighter than half the width, or a corridor
+                that overlaps itself.
+        """
+        pts = _validate_points(points)
+        if not np.isfinite(width) or width <= 0:
+            raise TrackError(f"track width must be a positive number of metres, got {width!r}")
+        if not np.isfinite(checkpoint_spacing) or checkpoint_spacing <= 0:
+            raise TrackError(f"checkpoint_spacing must be > 0 metres, got {checkpoint_spacing!r}")
+        if not np.isfinite(wall_thickness) or wall_thickness <= 0:
+            raise TrackError(f"wall_thickness must be > 0 metres, got {wall_thickness!r}")
+        if start_xy is not None:
+            pts = _reindex_at(pts, np.asarray(start_xy, dtype=float))
+        provisional = cls(name, pts, float(width), 0.0, checkpoint_spacing, wall_thickness)
+        goal_s = provisional.length
+        if goal_xy is not None:
+            goal_s, _ = provisional.project(*goal_xy)
+            if goal_s < 1e-6:
+                goal_s = provisional.length
+        track = cls(name, pts, float(width), float(goal_s), checkpoint_spacing, wall_thickness)
+        track.check_drivable()
+        return track
+
+    # ------------------------------------------------------------------ basic geometry
+    @property
+    def closed(self) -> np.ndarray:
+        """The centerline with the first point repeated at the end, ``(N + 1, 2)``."""
+        return _cached(self, "_closed", lambda: np.vstack([self.centerline, self.centerline[:1]]))
+
+    @property
+    def _segments(self):
+        """Cached ``(start points, direction vectors, squared lengths)`` of the segments."""
+
+        def compute():
+            a = self.closed[:-1]
+            d = np.diff(self.closed, axis=0)
+            return a, d, np.sum(d * d, axis=1)
+
+        return _cached(self, "_segs", compute)
+
+    @property
+    def segment_lengths(self) -> np.ndarray:
+        return _cached(self, "_seglen", lambda: np.linalg.norm(np.diff(self.closed, axis=0), axis=1))
+
+    @property
+    def cumulative_s(self) -> np.ndarray:
+        """Arc length at every centerline vertex, ``(N + 1,)``, ending at :attr:`length`."""
+        return _cached(
+            self, "_cum", lambda: np.concatenate([[0.0], np.cumsum(self.segment_lengths)])
+        )
+
+    @property
+    def length(self) -> float:
+        """Length of the whole closed loop (m)."""
+        return float(self.cumulative_s[-1])
+
+    @property
+    def start_xy(self) -> np.ndarray:
+        return self.centerline[0].copy()
+
+    @property
+    def goal_xy(self) -> np.ndarray:
+        return self.point_at(self.goal_s)
+
+    def point_at(self, s: float | np.ndarray) -> np.ndarray:
+        """Centerline point(s) at arc length ``s`` (wrapped around the loop)."""
+        s = np.mod(np.asarray(s, dtype=float), self.length)
+        cum = self.cumulative_s
+        i = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(self.centerline) - 1)
+        t = (s - cum[i]) / self.segment_lengths[i]
+        closed = self.closed
+        return closed[i] + (closed[i + 1] - closed[i]) * np.asarray(t)[..., None]
+
+    def heading_at(self, s: float | np.ndarray) -> np.ndarray:
+        """Driving direction (rad) of the centerline at arc length ``s``."""
+        s = np.mod(np.asarray(s, dtype=float), self.length)
+        i = np.clip(np.searchsorted(self.cumulative_s, s, side="right") - 1, 0, len(self.centerline) - 1)
+        d = self.closed[i + 1] - self.closed[i]
+        return np.arctan2(d[..., 1], d[..., 0])
+
+    @property
+    def vertex_normals(self) -> np.ndarray:
+        """Unit left normals at the vertices (average of the adjacent segment normals)."""
+
+        def compute():
+            d = np.diff(self.closed, axis=0)
+            t = d / np.linalg.norm(d, axis=1, keepdims=True)
+            seg_n = np.stack([-t[:, 1], t[:, 0]], axis=1)
+            prev = np.roll(seg_n, 1, axis=0)
+            n = seg_n + prev
+            # Miter so the corridor keeps its width through corners.
+            n /= np.linalg.norm(n, axis=1, keepdims=True)
+            cos_half = np.clip(np.sum(n * seg_n, axis=1, keepdims=True), 0.2, 1.0)
+            return n / cos_half
+
+        return _cached(self, "_vn", compute)
+
+    @property
+    def left_wall(self) -> np.ndarray:
+        """Left wall face polyline ``(N, 2)`` (closed implicitly)."""
+        return self.centerline + self.vertex_normals * (self.width / 2)
+
+    @property
+    def right_wall(self) -> np.ndarray:
+        """Right wall face polyline ``(N, 2)`` (closed implicitly)."""
+        return self.centerline - self.vertex_normals * (self.width / 2)
+
+    # ------------------------------------------------------------------ checkpoints, starts
+    @property
+    def checkpoint_s(self) -> np.ndarray:
+        """Arc lengths of the checkpoints: evenly spaced around the whole loop, first at 0."""
+        n = max(3, int(round(self.length / self.checkpoint_spacing)))
+        return np.arange(n) * (self.length / n)
+
+    @property
+    def checkpoints(self) -> np.ndarray:
+        """Checkpoint positions ``(M, 2)`` on the centerline."""
+        return self.point_at(self.checkpoint_s)
+
+    def start_pose(self, s: float = 0.0, lateral: float = 0.0, yaw_offset: float = 0.0):
+        """A car pose ``(x, y, yaw)`` at arc length ``s``, heading along the track.
+
+        Args:
+            s: Arc length (m), wrapped around the loop.
+            lateral: Offset to the left of the centerline (m).
+            yaw_offset: Offset from the track heading (rad).
+        """
+        p = self.point_at(s)
+        yaw = float(self.heading_at(s))
+        normal = np.array([-np.sin(yaw), np.cos(yaw)])
+        x, y = p + lateral * normal
+        return float(x), float(y), float(_wrap(yaw + yaw_offset))
+
+    # ------------------------------------------------------------------ projection
+    @property
+    def _tree(self) -> cKDTree:
+        return _cached(self, "_kd", lambda: cKDTree(self.centerline))
+
+    def project(self, x: float, y: float, s_hint: float | None = None) -> tuple[float, float]:
+        """Projects a point onto the centerline.
+
+        Args:
+            x: Point x (m).
+            y: Point y (m).
+            s_hint: Previous arc length of the same object. When given, only segments within
+                ``±2 * width`` of arc length around the hint are searched, so a car can't
+                jump to a neighbouring lane behind a wall.
+
+        Returns:
+            ``(s, lateral)``: arc length in ``[0, length)`` and signed offset (left positive).
+        """
+        p = np.array([x, y], dtype=float)
+        seg_a, seg_d, seg_len2 = self._segments
+        n = len(self.centerline)
+        if s_hint is None:
+            # Candidate segments: those touching the nearest few vertices.
+            _, idx = self._tree.query(p, k=min(8, n))
+            cand = np.unique(np.concatenate([np.atleast_1d(idx), np.atleast_1d(idx) - 1]) % n)
+        else:
+            window = 2.0 * self.width + 5.0
+            cum = self.cumulative_s
+            lo = int(np.searchsorted(cum, (s_hint - window) % self.length, side="right")) - 1
+            hi = int(np.searchsorted(cum, (s_hint + window) % self.length, side="right")) - 1
+            if lo <= hi:
+                cand = slice(lo, hi + 1)
+            else:
+                cand = np.concatenate([np.arange(lo, n), np.arange(0, hi + 1)])
+        a, d, seglen2 = seg_a[cand], seg_d[cand], seg_len2[cand]
+        t = np.clip(((p[0] - a[:, 0]) * d[:, 0] + (p[1] - a[:, 1]) * d[:, 1]) / seglen2, 0.0, 1.0)
+        fx = a[:, 0] + d[:, 0] * t - p[0]
+        fy = a[:, 1] + d[:, 1] * t - p[1]
+        dist2 = fx * fx + fy * fy
+        k = int(np.argmin(dist2))
+        i = (cand.start + k) if isinstance(cand, slice) else int(cand[k])
+        s = float(self.cumulative_s[i] + t[k] * np.sqrt(seglen2[k]))
+        cross = d[k, 0] * (p[1] - a[k, 1]) - d[k, 1] * (p[0] - a[k, 0])
+        lateral = float(np.copysign(np.sqrt(dist2[k]), cross))
+        return s % self.length, lateral
+
+    def forward_distance(self, s_from: float, s_to: float) -> float:
+        """Signed arc length from ``s_from`` to ``s_to``, the shorter way around the loop."""
+        d = (s_to - s_from) % self.length
+        return float(d - self.length if d > self.length / 2 else d)
+
+    # ------------------------------------------------------------------ validation
+    def check_drivable(self) -> None:
+        """Raises :class:`TrackError` if turns are too tight or the corridor overlaps itself.
+
+        Two places of the centerline that are far apart along the loop must be at least one
+        corridor width plus two wall thicknesses apart in the plane. Places on one arc of any
+        radius satisfy ``arc <= pi/2 * chord``, so only pairs with a longer arc separation than
+        that are true overlaps.
+        """
+        radius = self.min_turn_radius()
+        if radius < self.width / 2:
+            raise TrackError(
+                f"track {self.name!r}: a turn of radius {radius:.2f} m is tighter than half the "
+                f"corridor width ({self.width / 2:.2f} m), so the inner wall would fold; use "
+                "wider turns or a narrower corridor"
+            )
+        clearance = self.width + 2 * self.wall_thickness
+        s = np.arange(0.0, self.length, min(0.5, self.width / 4))
+        pts = self.point_at(s)
+        pairs = cKDTree(pts).query_pairs(clearance * 0.999, output_type="ndarray")
+        if len(pairs):
+            arc = np.abs(s[pairs[:, 0]] - s[pairs[:, 1]])
+            arc = np.minimum(arc, self.length - arc)
+            chord = np.linalg.norm(pts[pairs[:, 0]] - pts[pairs[:, 1]], axis=1)
+            bad = arc > (np.pi / 2) * np.maximum(chord, 1e-9) + 1.0
+            if np.any(bad):
+                j = int(np.argmax(bad))
+                a, b = pairs[j]
+                raise TrackError(
+                    f"track {self.name!r} overlaps itself: the corridor at arc length "
+                    f"{s[a]:.1f} m {tuple(np.round(pts[a], 2))} comes within {chord[j]:.2f} m of "
+                    f"arc length {s[b]:.1f} m {tuple(np.round(pts[b], 2))}; centerlines must stay "
+                    f">= {clearance:.2f} m apart (width + 2 x wall thickness)"
+                )
+
+    def min_turn_radius(self) -> float:
+        """Smallest effective turn radius of the polyline (m).
+
+        For a segment of length ``L`` between vertices turning by ``a1`` and ``a2``, the
+        mitered wall on the inner side shrinks by ``w/2 * (tan(a1/2) + tan(a2/2))``; it folds
+        when that exceeds ``L``. The effective radius ``L / (tan(a1/2) + tan(a2/2))`` equals
+        ``r cos(step/2)`` on a polygon drawn on a circle of radius ``r``.
+        """
+        d = np.diff(self.closed, axis=0)
+        heading = np.arctan2(d[:, 1], d[:, 0])
+        turn = _wrap(heading - np.roll(heading, 1))  # turn at the start vertex of each segment
+        half = np.tan(np.clip(turn, -3.0, 3.0) / 2)
+        shrink = half + np.roll(half, -1)  # left side shrinks on left turns
+        shrink = np.abs(shrink)
+        with np.errstate(divide="ignore"):
+            r = self.segment_lengths / shrink
+        return float(np.min(r))
+
+    # ------------------------------------------------------------------ files
+    def save_csv(self, path: str | os.PathLike) -> None:
+        """Writes the centerline CSV with the track parameters as ``# key: value`` headers."""
+        header = "\n".join(
+            [
+                f"name: {self.name}",
+                f"width: {self.width}",
+                f"goal_s: {self.goal_s:.6f}",
+                f"checkpoint_spacing: {self.checkpoint_spacing}",
+                f"wall_thickness: {self.wall_thickness}",
+                "columns: x,y (metres; closed loop; row 0 is the fixed start)",
+            ]
+        )
+        np.savetxt(path, self.centerline, fmt="%.4f", delimiter=",", header=header)
+
+    @classmethod
+    def from_csv(cls, path: str | os.PathLike, name: str | None = None) -> Track:
+        """Reads a centerline CSV (``x,y`` rows; optional ``# key: value`` headers)."""
+        path = Path(path)
+        if not path.is_file():
+            raise TrackError(f"track file {str(path)!r} does not exist")
+        meta: dict[str, str] = {}
+        try:
+            with open(path, encoding="utf-8") as f:
+                for line in f:
+                    if line.startswith("#") and ":" in line:
+                        key, value = line[1:].split(":", 1)
+                        meta[key.strip()] = value.strip()
+            points = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+        except (ValueError, UnicodeDecodeError) as e:
+            raise TrackError(
+                f"track file {str(path)!r} is not a CSV of 'x,y' rows of numbers: {e}"
+            ) from None
+        try:
+            width = float(meta.get("width", DEFAULT_WIDTH))
+            spacing = float(meta.get("checkpoint_spacing", DEFAULT_CHECKPOINT_SPACING))
+            thickness = float(meta.get("wall_thickness", DEFAULT_WALL_THICKNESS))
+            goal_s = float(meta["goal_s"]) if "goal_s" in meta else None
+        except ValueError as e:
+            raise TrackError(f"track file {str(path)!r} has a bad header value: {e}") from None
+        track = cls.from_points(
+            points,
+            width,
+            name=name or meta.get("name", path.stem),
+            checkpoint_spacing=spacing,
+            wall_thickness=thickness,
+        )
+        if goal_s is not None:
+            if not 0 < goal_s <= track.length + 1e-6:
+                raise TrackError(
+                    f"track file {str(path)!r}: goal_s={goal_s} is outside (0, {track.length:.1f}]"
+                )
+            track = dataclasses.replace(track, goal_s=goal_s)
+        return track
+
+
+def load_track(track: str | os.PathLike | Track) -> Track:
+    """Resolves a shipped track name (``"paper"``, ``"oval"``, ...), a CSV path or a Track."""
+    if isinstance(track, Track):
+        return track
+    from mjdrive import assets
+
+    text = str(track)
+    if text in assets.track_names():
+        return Track.from_csv(assets.track_csv(text), name=text)
+    if text.endswith(".csv") or os.sep in text:
+        return Track.from_csv(text)
+    raise ValueError(
+        f"unknown track {text!r}: use one of {sorted(assets.track_names())}, a path to a "
+        "centerline CSV, or a mjdrive.track.Track"
+    )
+
+
+# ---------------------------------------------------------------------- helpers
+def _validate_points(points) -> np.ndarray:
+    try:
+        pts = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        raise TrackError("centerline points must be an (N, 2) array of numbers") from None
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise TrackError(f"centerline points must have shape (N, 2), got {pts.shape}")
+    if len(pts) < 3:
+        raise TrackError(f"a closed centerline needs at least 3 points, got {len(pts)}")
+    if not np.all(np.isfinite(pts)):
+        raise TrackError("centerline points contain NaN or infinite values")
+    if np.linalg.norm(pts[0] - pts[-1]) < 1e-9:
+        pts = pts[:-1]  # The loop closes implicitly; tolerate a repeated first point.
+    seg = np.linalg.norm(np.diff(np.vstack([pts, pts[:1]]), axis=0), axis=1)
+    keep = seg > 1e-6
+    if not np.all(keep):
+        pts = pts[keep]  # Drop exact duplicates.
+    if len(pts) < 3:
+        raise TrackError("centerline has fewer than 3 distinct points")
+    return pts
+
+
+def _reindex_at(pts: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Inserts the projection of ``p`` as a vertex and rotates it to index 0."""
+    closed = np.vstack([pts, pts[:1]])
+    a, d = closed[:-1], np.diff(closed, axis=0)
+    t = np.clip(np.sum((p - a) * d, axis=1) / np.sum(d * d, axis=1), 0, 1)
+    foot = a + d * t[:, None]
+    i = int(np.argmin(np.sum((foot - p) ** 2, axis=1)))
+    q = foot[i]
+    out = np.vstack([q, pts[i + 1 :], pts[: i + 1]])
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(out, axis=0), axis=1) > 1e-6])
+    out = out[keep]
+    if np.linalg.norm(out[-1] - out[0]) < 1e-6:
+        out = out[:-1]
+    return out
+
+
+def _wrap(angle):
+    """Wraps an angle to (-pi, pi]."""
+    a = np.mod(np.asarray(angle) + np.pi, 2 * np.pi) - np.pi
+    return np.where(a == -np.pi, np.pi, a)
+
+
+def wrap_angle(angle):
+    """Wraps an angle (rad) to ``(-pi, pi]``, the ``wrap`` of the paper's eq. 7."""
+    out = _wrap(angle)
+    return float(out) if np.ndim(out) == 0 else out
+
+
+def _cached(obj, key, fn):
+    cache = obj.__dict__.setdefault("_cache", {})
+    if key not in cache:
+        cache[key] = fn()
+    return cache[key]

@@ -1,0 +1,1 @@
+"""mjdrive.train: a torch DQN for the mjdrive track."""

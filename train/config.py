@@ -1,0 +1,311 @@
+"""The training configuration: one dataclass, a docstring per field, an argparse CLI from it.
+
+The CLI is generated from the dataclass: every field becomes ``--field-name`` (underscores to
+dashes), its help text is the field's docstring (read from this file's source), booleans take
+``--flag`` / ``--no-flag``, tuples take several values, dicts take a JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import inspect
+import json
+import math
+import os
+import textwrap
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = ["TrainConfig", "field_docs", "build_parser", "parse_args"]
+
+START_CHOICES = ("fixed", "dynamic")
+DEVICE_CHOICES_HINT = "'auto', 'cpu', 'cuda' or 'cuda:N'"
+
+
+@dataclass
+class TrainConfig:
+    """Everything a training run depends on; saved as ``runs/<name>/config.json``."""
+
+    # --- run -----------------------------------------------------------------------------
+    name: str = ""
+    """Run name; the run folder is <runs_dir>/<name>. Empty: '<track>-<start>-s<seed>'."""
+    runs_dir: str = "runs"
+    """Parent folder of run folders."""
+    seed: int = 0
+    """Seed of python, numpy, torch and the environments (env i gets seed + i)."""
+    device: str = "auto"
+    """Torch device: 'auto' (cuda if available, else cpu), 'cpu', 'cuda' or 'cuda:N'."""
+    torch_threads: int = 1
+    """torch.set_num_threads on CPU (0 leaves torch's default). 1 measured fastest on 2 cores."""
+
+    # --- environment ---------------------------------------------------------------------
+    track: str = "paper"
+    """Track: a shipped name ('paper', 'oval') or a path to a centerline CSV."""
+    start: str = "fixed"
+    """Training protocol: 'fixed' (task fixed_start) or 'dynamic' (task dynamic_start)."""
+    task_kwargs: dict = field(default_factory=dict)
+    """Task kwargs as JSON, passed through, e.g. '{"start_period": 10, "lateral_jitter": 0.5}'."""
+    environment_kwargs: dict = field(default_factory=dict)
+    """dm_control Environment kwargs as JSON (passed through to mjdrive.suite.load)."""
+    num_envs: int = 4
+    """In-process environments stepped in lockstep (one batched forward pass for all)."""
+
+    # --- network and learner -------------------------------------------------------------
+    hidden: tuple[int, ...] = (256, 256)
+    """Hidden layer widths of the Q-network MLP."""
+    lr: float = 1e-4
+    """Adam learning rate."""
+    gamma: float = 0.99
+    """Discount factor of eq. 1."""
+    batch_size: int = 128
+    """Minibatch size of each gradient step."""
+    buffer_size: int = 1_000_000
+    """Replay buffer capacity in transitions (86 bytes each for the 10-float state)."""
+    learning_starts: int = 5_000
+    """Env steps collected before the first gradient step."""
+    train_freq: int = 4
+    """Do `gradient_steps` updates every `train_freq` env steps (summed over all envs)."""
+    gradient_steps: int = 1
+    """Gradient steps per training round."""
+    target_update_interval: int = 2_500
+    """Gradient updates between target syncs (hard copy when tau = 1)."""
+    tau: float = 1.0
+    """Target sync rate: 1 = hard copy; 0 < tau < 1 = Polyak average at each sync."""
+    double_dqn: bool = True
+    """Double DQN target (online argmax, target evaluation); --no-double-dqn = plain DQN."""
+    max_grad_norm: float = 10.0
+    """Clip the gradient to this global L2 norm (0 disables)."""
+
+    # --- exploration (eq. 9) -------------------------------------------------------------
+    eps_unit: str = "episode"
+    """What drives eq. 9: 'episode' (paper) or 'step' (then the counts below are env steps)."""
+    exploration_episodes: int = 1000
+    """eps = 1 for episodes 1..exploration_episodes (eq. 9)."""
+    eps_k_max: int = 40_000
+    """k_max of eq. 9: eps reaches eps_min at the latest at this episode."""
+    eps_power: float = 2.0
+    """Power-law exponent p of eq. 9."""
+    eps_start: float = 0.95
+    """eps at the first decay episode (the paper's 95 %)."""
+    eps_min: float = 0.05
+    """Floor of eps during the decay (the paper's 5 %)."""
+    fine_tune_eps: float = 0.01
+    """Fixed eps after the first full traversal in a greedy eval (paper 1 %); <0 disables."""
+    fine_tune_episodes: int = -1
+    """Stop this many episodes after the first full traversal (-1: do not stop on this)."""
+
+    # --- stopping, evaluation, saving ----------------------------------------------------
+    max_episodes: int = 40_000
+    """Stop after this many training episodes (0: no limit)."""
+    max_env_steps: int = 0
+    """Stop after this many env steps (0: no limit)."""
+    max_wall_time: float = 0.0
+    """Stop after this many seconds of wall time in this process (0: no limit)."""
+    eval_every: int = 100
+    """Greedy evaluation from the fixed start every this many episodes (0: never)."""
+    eval_episodes: int = 1
+    """Greedy episodes per evaluation (the fixed start is deterministic)."""
+    checkpoint_every: int = 500
+    """Write checkpoint.pt every this many episodes (and always at the end)."""
+    save_buffer: bool = False
+    """Also store the replay buffer in checkpoint.pt (exact resume; bigger file)."""
+    tensorboard: bool = True
+    """Write TensorBoard events under <run>/tb."""
+    progress: bool = True
+    """Show a tqdm progress bar."""
+
+    # ------------------------------------------------------------------------------------
+    def run_name(self) -> str:
+        """The run folder's name."""
+        if self.name:
+            return self.name
+        track = os.path.splitext(os.path.basename(self.track))[0]
+        return f"{track}-{self.start}-s{self.seed}"
+
+    def run_dir(self) -> str:
+        """``<runs_dir>/<run_name>``."""
+        return os.path.join(self.runs_dir, self.run_name())
+
+    def task(self) -> str:
+        """The mjdrive task name of :attr:`start`."""
+        return f"{self.start}_start"
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (tuples become lists)."""
+        return json.loads(json.dumps(dataclasses.asdict(self)))
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TrainConfig:
+        """Inverse of :meth:`to_dict`; unknown keys raise ValueError naming them."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(
+                f"unknown config field(s) {unknown}; valid fields: {sorted(names)}"
+            )
+        d = dict(d)
+        if "hidden" in d:
+            d["hidden"] = tuple(int(h) for h in d["hidden"])
+        return cls(**d)
+
+    def validate(self) -> TrainConfig:
+        """Check every value; raise ValueError naming the field and the fix. Returns self."""
+
+        def bad(name: str, why: str) -> None:
+            raise ValueError(f"config field '{name}'={getattr(self, name)!r} {why}")
+
+        if self.start not in START_CHOICES:
+            bad("start", f"is unknown; use one of {list(START_CHOICES)} (--start fixed|dynamic)")
+        if self.eps_unit not in ("episode", "step"):
+            bad("eps_unit", "is unknown; use 'episode' or 'step'")
+        if not (self.device == "auto" or self.device == "cpu" or self.device.startswith("cuda")
+                or self.device == "mps"):
+            bad("device", f"is unknown; use {DEVICE_CHOICES_HINT}")
+        if not self.track:
+            bad("track", "is empty; give a shipped track name ('paper', 'oval') or a CSV path")
+        for name in ("task_kwargs", "environment_kwargs"):
+            if not isinstance(getattr(self, name), dict):
+                bad(name, "must be a JSON object (dict), e.g. '{}'")
+        positive = ["num_envs", "batch_size", "buffer_size", "train_freq", "gradient_steps",
+                    "target_update_interval", "eval_episodes", "checkpoint_every"]
+        for name in positive:
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
+                bad(name, "must be a positive integer")
+        nonneg = ["exploration_episodes", "learning_starts", "max_episodes", "max_env_steps", "eval_every", "seed",
+                  "torch_threads"]
+        for name in nonneg:
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 0:
+                bad(name, "must be an integer >= 0")
+        if not self.hidden or any(int(h) <= 0 for h in self.hidden):
+            bad("hidden", "must be one or more positive layer widths, e.g. --hidden 256 256")
+        if not (math.isfinite(self.lr) and self.lr > 0):
+            bad("lr", "must be a positive learning rate, e.g. 1e-4")
+        if not (0.0 <= self.gamma <= 1.0):
+            bad("gamma", "must be in [0, 1], e.g. 0.99")
+        if not (0.0 < self.tau <= 1.0):
+            bad("tau", "must be in (0, 1]; 1 = hard target copy, e.g. 0.005 for Polyak")
+        if not (math.isfinite(self.max_grad_norm) and self.max_grad_norm >= 0):
+            bad("max_grad_norm", "must be >= 0 (0 disables clipping)")
+        for name in ("eps_start", "eps_min"):
+            if not (0.0 <= getattr(self, name) <= 1.0):
+                bad(name, "must be a probability in [0, 1]")
+        if self.eps_min > self.eps_start:
+            bad("eps_min", f"must be <= eps_start={self.eps_start}")
+        if self.fine_tune_eps > 1.0:
+            bad("fine_tune_eps", "must be <= 1 (a probability), or < 0 to disable fine-tuning")
+        if self.eps_power <= 0:
+            bad("eps_power", "must be > 0 (the exponent p of eq. 9), e.g. 2")
+        if self.eps_k_max <= self.exploration_episodes:
+            bad("eps_k_max", f"must be > exploration_episodes={self.exploration_episodes}")
+        if self.fine_tune_episodes < -1:
+            bad("fine_tune_episodes", "must be -1 (off) or >= 0")
+        if self.max_wall_time < 0:
+            bad("max_wall_time", "must be >= 0 seconds (0: no limit)")
+        if self.batch_size > self.buffer_size:
+            bad("batch_size", f"must be <= buffer_size={self.buffer_size}; lower --batch-size "
+                "or raise --buffer-size")
+        if (self.max_episodes == 0 and self.max_env_steps == 0 and self.max_wall_time == 0
+                and self.fine_tune_episodes < 0):
+            bad("max_episodes", "is 0 and no other stop (max_env_steps, max_wall_time, "
+                "fine_tune_episodes) is set; the run would never end")
+        return self
+
+
+# --- docstrings of fields, from the source -------------------------------------------------
+def field_docs(cls: type = TrainConfig) -> dict[str, str]:
+    """``{field: docstring}`` read from the attribute docstrings in the class source."""
+    try:
+        src = textwrap.dedent(inspect.getsource(cls))
+    except (OSError, TypeError):
+        return {}
+    body = ast.parse(src).body[0].body  # type: ignore[attr-defined]
+    docs: dict[str, str] = {}
+    for node, nxt in zip(body, body[1:], strict=False):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+                and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
+                and isinstance(nxt.value.value, str)):
+            docs[node.target.id] = " ".join(nxt.value.value.split())
+    return docs
+
+
+def _json_dict(text: str) -> dict:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"not valid JSON ({exc}): {text!r}") from exc
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"must be a JSON object like '{{}}': {text!r}")
+    return value
+
+
+def build_parser(prog: str = "mjdrive-train") -> argparse.ArgumentParser:
+    """argparse parser with one option per :class:`TrainConfig` field, plus ``--resume``.
+
+    Option defaults are ``argparse.SUPPRESS`` so that :func:`parse_args` can tell which
+    options were given explicitly (those override a resumed run's saved config).
+    """
+    docs = field_docs()
+    parser = argparse.ArgumentParser(
+        prog=prog,
+        description="Train the mjdrive DQN (paper eq. 1, 9; fixed or dynamic start).",
+        argument_default=argparse.SUPPRESS,
+    )
+    parser.add_argument(
+        "--resume", metavar="RUN_DIR",
+        help="continue the run in RUN_DIR (its config.json + checkpoint.pt); options given "
+        "here override the saved config, e.g. a larger --max-episodes",
+    )
+    defaults = TrainConfig()
+    for f in dataclasses.fields(TrainConfig):
+        opt = "--" + f.name.replace("_", "-")
+        default = getattr(defaults, f.name)
+        helptext = (docs.get(f.name, "") + f" (default: {_fmt(default)})").replace("%", "%%")
+        if isinstance(default, bool):
+            parser.add_argument(opt, action=argparse.BooleanOptionalAction, help=helptext)
+        elif isinstance(default, tuple):
+            parser.add_argument(opt, type=int, nargs="+", metavar="W", help=helptext)
+        elif isinstance(default, dict):
+            parser.add_argument(opt, type=_json_dict, metavar="JSON", help=helptext)
+        else:
+            parser.add_argument(opt, type=type(default), help=helptext)
+    return parser
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, dict):
+        return json.dumps(v)
+    if isinstance(v, tuple):
+        return " ".join(map(str, v))
+    return repr(v) if isinstance(v, str) else str(v)
+
+
+def parse_args(argv: list[str] | None = None) -> tuple[TrainConfig, str | None, set[str]]:
+    """Parse the command line.
+
+    Returns:
+        ``(config, resume_dir, explicitly_given_field_names)``. When resuming, the config is
+        the run's saved config with the explicitly given fields applied on top.
+    """
+    ns = vars(build_parser().parse_args(argv))
+    resume = ns.pop("resume", None)
+    if "hidden" in ns:
+        ns["hidden"] = tuple(ns["hidden"])
+    if resume:
+        path = os.path.join(resume, "config.json")
+        if not os.path.isfile(path):
+            raise ValueError(f"--resume {resume}: {path} not found; pass a run folder written "
+                             "by mjdrive-train (runs/<name>)")
+        with open(path, encoding="utf-8") as f:
+            saved = json.load(f)
+        saved.update(ns)
+        cfg = TrainConfig.from_dict(saved)
+        # resume in place even if the folder was moved or renamed
+        cfg.runs_dir = os.path.dirname(os.path.normpath(resume)) or "."
+        cfg.name = os.path.basename(os.path.normpath(resume))
+    else:
+        cfg = TrainConfig(**ns)
+    return cfg.validate(), resume, set(ns)

@@ -1,0 +1,97 @@
+"""The Q-network (an MLP), the Bellman target of eq. 1 (plain or Double DQN), target sync."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+__all__ = ["QNetwork", "td_target", "sync_target"]
+
+
+class QNetwork(nn.Module):
+    """MLP ``state -> Q(state, .)`` with ReLU hidden layers.
+
+    Args:
+        obs_dim: length of the flat observation (10 for mjdrive).
+        n_actions: number of discrete actions (7 for mjdrive).
+        hidden: widths of the hidden layers, e.g. ``(256, 256)``.
+    """
+
+    def __init__(self, obs_dim: int, n_actions: int, hidden: Sequence[int] = (256, 256)) -> None:
+        super().__init__()
+        self.obs_dim = int(obs_dim)
+        self.n_actions = int(n_actions)
+        self.hidden = tuple(int(h) for h in hidden)
+        layers: list[nn.Module] = []
+        width = self.obs_dim
+        for h in self.hidden:
+            layers += [nn.Linear(width, h), nn.ReLU()]
+            width = h
+        layers.append(nn.Linear(width, self.n_actions))
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """Q-values, shape ``(batch, n_actions)``."""
+        return self.net(obs)
+
+    @torch.no_grad()
+    def act(self, obs: torch.Tensor) -> torch.Tensor:
+        """Greedy actions ``argmax_a Q(obs, a)``, shape ``(batch,)``."""
+        return self.net(obs).argmax(dim=1)
+
+
+@torch.no_grad()
+def td_target(
+    q_net: nn.Module,
+    q_net_target: nn.Module,
+    rewards: torch.Tensor,
+    next_obs: torch.Tensor,
+    dones: torch.Tensor,
+    gamma: float,
+    double: bool,
+) -> torch.Tensor:
+    """The Bellman target ``y = r + gamma * (1 - done) * Q_target(s', a*)`` (eq. 1).
+
+    Plain DQN takes ``a* = argmax_a Q_target(s', a)`` (i.e. ``max_a Q_target``); Double DQN
+    (van Hasselt et al., 2016) selects ``a* = argmax_a Q_online(s', a)`` and evaluates it with
+    the target network.
+
+    Args:
+        q_net: online network (only used when ``double``).
+        q_net_target: target network.
+        rewards: ``(B,)`` rewards.
+        next_obs: ``(B, obs_dim)`` next states.
+        dones: ``(B,)`` 1.0 where the episode terminated (no bootstrap), else 0.0.
+        gamma: discount factor.
+        double: Double DQN action selection.
+
+    Returns:
+        ``(B,)`` targets (no gradient).
+    """
+    next_q_target = q_net_target(next_obs)
+    if double:
+        best = q_net(next_obs).argmax(dim=1, keepdim=True)
+        next_v = next_q_target.gather(1, best).squeeze(1)
+    else:
+        next_v = next_q_target.max(dim=1).values
+    return rewards + gamma * (1.0 - dones) * next_v
+
+
+@torch.no_grad()
+def sync_target(q_net: nn.Module, q_net_target: nn.Module, tau: float = 1.0) -> None:
+    """Move the target network toward the online one.
+
+    ``tau = 1`` is a hard copy; ``0 < tau < 1`` is Polyak averaging
+    ``target <- tau * online + (1 - tau) * target``.
+    """
+    if tau >= 1.0:
+        q_net_target.load_state_dict(q_net.state_dict())
+        return
+    tgt = list(q_net_target.parameters())
+    src = list(q_net.parameters())
+    torch._foreach_mul_(tgt, 1.0 - tau)
+    torch._foreach_add_(tgt, src, alpha=tau)
+    for bt, bs in zip(q_net_target.buffers(), q_net.buffers(), strict=True):
+        bt.copy_(bs)
