@@ -27,12 +27,14 @@ MERGE_TOLERANCE = 0.01
 _INCLUDES = ("materials.xml", "arena.xml", "car.xml")
 
 
-def wall_boxes(polyline: np.ndarray, outward: np.ndarray, thickness: float) -> list[tuple]:
+def wall_boxes(polyline: np.ndarray, side: float, thickness: float) -> list[tuple]:
     """Boxes ``(cx, cy, half_length, yaw)`` covering a closed wall polyline.
 
-    Nearly collinear runs are merged into one box (fewer geoms = faster rays). Each box
-    lies on the outer side of the wall face and overlaps its neighbours by half a
-    thickness so no ray slips through a joint.
+    The polyline runs in the driving direction; ``side`` is +1 for the left wall (boxes
+    extend to the left of the face) and -1 for the right wall. Nearly collinear runs are merged into one box (fewer geoms = faster rays). Each box
+    lies on the outer side of the wall face, its inner face exactly one segment of the
+    face polyline: consecutive faces meet at the polyline's vertices, so rays from the
+    corridor see exactly the polyline and nothing slips through a joint.
     """
     pts = _simplify_closed(polyline, MERGE_TOLERANCE)
     boxes = []
@@ -43,10 +45,9 @@ def wall_boxes(polyline: np.ndarray, outward: np.ndarray, thickness: float) -> l
         if length < 1e-9:
             continue
         yaw = float(np.arctan2(d[1], d[0]))
-        normal = np.array([-d[1], d[0]]) / length
-        side = np.sign(np.dot(normal, outward(0.5 * (a + b))))
+        normal = np.array([-d[1], d[0]]) / length  # left of the driving direction
         c = 0.5 * (a + b) + side * normal * thickness / 2
-        boxes.append((float(c[0]), float(c[1]), length / 2 + thickness / 2, yaw))
+        boxes.append((float(c[0]), float(c[1]), length / 2, yaw))
     return boxes
 
 
@@ -59,16 +60,6 @@ def track_mjcf(track: Track, include_prefix: str = "../") -> str:
             live in ``models/tracks/`` so the default is ``"../"``.
     """
     t = track.wall_thickness
-    cl = track.centerline
-    tree = track._tree
-
-    def outward_from(sign):
-        def f(p):
-            _, i = tree.query(p)
-            return sign * track.vertex_normals[i]
-
-        return f
-
     lines = [f'<mujoco model="mjdrive-{track.name}">']
     lines += [f'  <include file="{include_prefix}{name}"/>' for name in _INCLUDES]
     lines.append(
@@ -79,7 +70,7 @@ def track_mjcf(track: Track, include_prefix: str = "../") -> str:
     lines.append("  <worldbody>")
     h = WALL_HEIGHT / 2
     for side, wall, sign in (("left", track.left_wall, 1.0), ("right", track.right_wall, -1.0)):
-        for i, (cx, cy, hl, yaw) in enumerate(wall_boxes(wall, outward_from(sign), t)):
+        for i, (cx, cy, hl, yaw) in enumerate(wall_boxes(wall, sign, t)):
             lines.append(
                 f'    <geom name="wall_{side}_{i}" class="wall" pos="{cx:.4f} {cy:.4f} {h}" '
                 f'size="{hl:.4f} {t / 2:.4f} {h}" euler="0 0 {np.degrees(yaw):.4f}"/>'
@@ -102,7 +93,6 @@ def track_mjcf(track: Track, include_prefix: str = "../") -> str:
         lines.append(f'    <key name="{name}" qpos="{_car_qpos(x, y, yaw)}"/>')
     lines.append("  </keyframe>")
     lines.append("</mujoco>")
-    _ = cl
     return "\n".join(lines) + "\n"
 
 

@@ -228,8 +228,8 @@ class Track:
             x: Point x (m).
             y: Point y (m).
             s_hint: Previous arc length of the same object. When given, only segments within
-                ``±2 * width`` of arc length around the hint are searched, so a car can't
-                jump to a neighbouring lane behind a wall.
+                ``2 * width + 5`` m of arc length around the hint are searched, so a car
+                can't jump to a neighbouring lane behind a wall; else all segments.
 
         Returns:
             ``(s, lateral)``: arc length in ``[0, length)`` and signed offset (left positive).
@@ -238,9 +238,7 @@ class Track:
         seg_a, seg_d, seg_len2 = self._segments
         n = len(self.centerline)
         if s_hint is None:
-            # Candidate segments: those touching the nearest few vertices.
-            _, idx = self._tree.query(p, k=min(8, n))
-            cand = np.unique(np.concatenate([np.atleast_1d(idx), np.atleast_1d(idx) - 1]) % n)
+            cand = slice(0, n)  # every segment: exact, and cheap for a few thousand
         else:
             window = 2.0 * self.width + 5.0
             cum = self.cumulative_s

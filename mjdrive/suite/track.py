@@ -144,6 +144,8 @@ class Physics(dm_mujoco.Physics):
             [model.sensor_adr[model.sensor(f"range_{i}").id] for i in range(8)]
         )
         self._car_body = model.body("car").id
+        self._wheel_geoms = np.array([model.geom("wheel_left").id, model.geom("wheel_right").id])
+        self._motors = np.array([model.actuator("motor_left").id, model.actuator("motor_right").id])
         self._top_wheel_speed = float(model.actuator_ctrlrange[model.actuator("motor_left").id, 1])
         self._qpos_adr = model.jnt_qposadr[model.joint("car_root").id]
         self._qvel_adr = model.jnt_dofadr[model.joint("car_root").id]
@@ -171,6 +173,21 @@ class Physics(dm_mujoco.Physics):
             model.opt.disableflags &= ~self._SENSOR_BIT
         if not np.all(np.isfinite(data.qpos)):
             self.diverged = True
+
+    def randomize(self, random, friction_range=None, motor_gain_range=None) -> None:
+        """Draws tyre friction and motor strength factors (domain randomisation), or restores
+        the nominal values when a range is ``None``."""
+        model = self.model.ptr
+        if not hasattr(self, "_nominal"):
+            self._nominal = (model.geom_friction[self._wheel_geoms, 0].copy(),
+                             model.actuator_gainprm[self._motors, 0].copy(),
+                             model.actuator_biasprm[self._motors, 2].copy())
+        friction, gain, bias = self._nominal
+        f = random.uniform(*friction_range) if friction_range else 1.0
+        g = random.uniform(*motor_gain_range) if motor_gain_range else 1.0
+        model.geom_friction[self._wheel_geoms, 0] = friction * f
+        model.actuator_gainprm[self._motors, 0] = gain * g
+        model.actuator_biasprm[self._motors, 2] = bias * g
 
     def apply_action(self, command: np.ndarray) -> None:
         """Sets motors and brakes from ``(left, right, brake)`` (see ``ACTION_TABLE``)."""
@@ -226,8 +243,14 @@ class TrackTask(base.Task):
         dynamic_start: Draw the start along the track (else the fixed start).
         random: Seed or ``np.random.RandomState``.
         start_period: Episodes between two start draws (dynamic start).
-        lateral_jitter: Uniform lateral start offset, +/- metres (dynamic start).
-        yaw_jitter: Uniform heading offset, +/- radians (dynamic start).
+        lateral_jitter: Uniform lateral start offset, +/- metres (default 0.5 for the dynamic
+            start, 0 for the fixed start; a non-zero value jitters the fixed start too).
+        yaw_jitter: Uniform heading offset, +/- radians (default 0.15 dynamic, 0 fixed).
+        range_noise: Domain randomisation: std of Gaussian noise on each range reading (m).
+        friction_range: Domain randomisation: ``(low, high)`` factor on tyre friction, drawn
+            per episode.
+        motor_gain_range: Domain randomisation: ``(low, high)`` factor on motor strength,
+            drawn per episode.
         d_max: Rangefinder cutoff (m).
         v_max: Speed normalisation (m/s).
         goal_reward, collision_penalty, checkpoint_reward, recross_penalty,
@@ -241,8 +264,11 @@ class TrackTask(base.Task):
         dynamic_start: bool = False,
         random=None,
         start_period: int = _DEFAULT_START_PERIOD,
-        lateral_jitter: float = _DEFAULT_LATERAL_JITTER,
-        yaw_jitter: float = _DEFAULT_YAW_JITTER,
+        lateral_jitter: float | None = None,
+        yaw_jitter: float | None = None,
+        range_noise: float = 0.0,
+        friction_range: tuple[float, float] | None = None,
+        motor_gain_range: tuple[float, float] | None = None,
         d_max: float = _DEFAULT_D_MAX,
         v_max: float = _DEFAULT_V_MAX,
         goal_reward: float = _DEFAULT_GOAL_REWARD,
@@ -254,6 +280,16 @@ class TrackTask(base.Task):
         stall_time: float = _DEFAULT_STALL_TIME,
     ):
         super().__init__(random=random)
+        # Jitter defaults: none for the fixed start (identical episodes), some for dynamic.
+        if lateral_jitter is None:
+            lateral_jitter = _DEFAULT_LATERAL_JITTER if dynamic_start else 0.0
+        if yaw_jitter is None:
+            yaw_jitter = _DEFAULT_YAW_JITTER if dynamic_start else 0.0
+        if not np.isfinite(range_noise) or range_noise < 0:
+            raise ValueError(f"range_noise must be a standard deviation >= 0 m, got {range_noise!r}")
+        self.friction_range = _check_range("friction_range", friction_range)
+        self.motor_gain_range = _check_range("motor_gain_range", motor_gain_range)
+        self.range_noise = float(range_noise)
         if not isinstance(start_period, (int, np.integer)) or start_period < 1:
             raise ValueError(f"start_period must be an integer >= 1 episode, got {start_period!r}")
         for name, value in (("d_max", d_max), ("v_max", v_max)):
@@ -299,8 +335,11 @@ class TrackTask(base.Task):
                 self._start_pose = self.track.start_pose(s, lateral, yaw)
                 self._start_s = s
         else:
-            self._start_s, self._start_pose = 0.0, self.track.start_pose(0.0)
+            lateral = self.random.uniform(-self.lateral_jitter, self.lateral_jitter)
+            yaw = self.random.uniform(-self.yaw_jitter, self.yaw_jitter)
+            self._start_pose = self.track.start_pose(0.0, lateral, yaw)
         self._episodes += 1
+        physics.randomize(self.random, self.friction_range, self.motor_gain_range)
         physics.set_pose(*self._start_pose)
         x, y, _ = self._start_pose
         s, _ = self.track.project(x, y)
@@ -381,6 +420,10 @@ class TrackTask(base.Task):
 
     def state(self, physics: Physics) -> np.ndarray:
         ranges = physics.ranges()
+        if self.range_noise:
+            hit = ranges >= 0
+            ranges[hit] += self.random.normal(0.0, self.range_noise, size=int(hit.sum()))
+            ranges[hit] = np.maximum(ranges[hit], 0.0)
         ranges = np.where((ranges < 0) | (ranges > self.d_max), self.d_max, ranges)
         x, y, yaw = physics.pose()
         cp = self._cp_xy[self._cp_order[min(self._next, len(self._cp_order) - 1)]]
@@ -459,6 +502,18 @@ def _validate_action(action) -> int:
         raise ValueError(f"action {value} is out of range: the {n} actions are 0..{n - 1} "
                          f"({', '.join(ACTION_NAMES)})")
     return value
+
+
+def _check_range(name, value):
+    if value is None:
+        return None
+    try:
+        lo, hi = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be None or a (low, high) pair of factors, got {value!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo <= hi):
+        raise ValueError(f"{name} must satisfy 0 < low <= high, got {value!r}")
+    return lo, hi
 
 
 def _check_positive(name, value):

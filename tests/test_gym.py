@@ -1,0 +1,76 @@
+"""Gymnasium ids: check_env, spaces, terminated/truncated, vector envs, fps."""
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import mjdrive
+from mjdrive.gym import ENV_IDS
+
+
+@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+def test_check_env(env_id):
+    env = gymnasium.make(env_id, track="oval")
+    check_env(env.unwrapped, skip_render_check=True)
+    assert env.observation_space == gymnasium.spaces.Box(
+        env.observation_space.low, env.observation_space.high, (10,), np.float32
+    )
+    assert env.action_space == gymnasium.spaces.Discrete(7)
+    assert env.metadata["render_fps"] == 10
+
+
+def test_task_kwarg_and_info_diagnostics():
+    env = gymnasium.make("mjdrive/Track-v0", task="dynamic_start", track="oval")
+    obs, info = env.reset(seed=5)
+    for key in ("arc_length", "start_arc_length", "distance", "checkpoint", "collision",
+                "goal", "sim_time", "r_goal", "r_col", "r_cp", "r_rev", "r_time"):
+        assert key in info
+    obs2, info2 = env.reset(seed=5)
+    assert info2["start_arc_length"] == info["start_arc_length"]
+    assert np.array_equal(obs, obs2)
+
+
+def test_collision_is_terminated_and_stall_is_truncated():
+    env = gymnasium.make("mjdrive/TrackFixedStart-v0", track="oval")
+    env.reset(seed=0)
+    terminated = truncated = False
+    for _ in range(300):
+        _, _, terminated, truncated, info = env.step(0)
+        if terminated or truncated:
+            break
+    assert terminated and not truncated and info["collision"]
+    env = gymnasium.make("mjdrive/TrackFixedStart-v0", track="oval", task_kwargs={"stall_time": 3.0})
+    env.reset(seed=0)
+    for _ in range(100):
+        _, _, terminated, truncated, info = env.step(1)  # brake: never moves
+        if terminated or truncated:
+            break
+    assert truncated and not terminated and not info["collision"]
+
+
+def test_time_limit_truncates():
+    env = gymnasium.make("mjdrive/Track-v0", track="oval", task_kwargs={"time_limit": 2.0})
+    env.reset(seed=0)
+    for i in range(100):
+        _, _, terminated, truncated, info = env.step(1)
+        if terminated or truncated:
+            break
+    assert truncated and not terminated and i == 19
+
+
+def test_vector_env():
+    envs = gymnasium.vector.SyncVectorEnv(
+        [lambda: gymnasium.make("mjdrive/TrackDynamicStart-v0", track="oval")] * 2
+    )
+    obs, _ = envs.reset(seed=[1, 2])
+    assert obs.shape == (2, 10)
+    for _ in range(30):
+        obs, rew, term, trunc, info = envs.step(envs.action_space.sample())
+    assert obs.shape == (2, 10) and rew.shape == (2,)
+    envs.close()
+
+
+def test_register_is_idempotent():
+    mjdrive.register_envs()
+    assert set(ENV_IDS) <= set(gymnasium.registry)
