@@ -297,3 +297,12 @@ def test_action_table_matches_eq_3():
     assert table[2, 1] > table[2, 0] > 0 and table[3, 0] > table[3, 1] > 0
     assert table[4, 0] < 0 < table[4, 1] and table[5, 0] > 0 > table[5, 1]
     assert table[6, 0] < 0 and table[6, 1] < 0
+
+
+def test_jittered_fixed_start_does_not_reach_a_one_lap_goal_at_once():
+    for seed in range(10):
+        env = _load("fixed_start", lateral_jitter=0.5, yaw_jitter=0.1, random=seed)
+        env.reset()
+        env.step(1)
+        assert not env.task.diagnostics["goal"]
+        assert env.task._goal_progress == pytest.approx(env.task.track.length)

@@ -335,6 +335,7 @@ class TrackTask(base.Task):
                 self._start_pose = self.track.start_pose(s, lateral, yaw)
                 self._start_s = s
         else:
+            self._start_s = 0.0
             lateral = self.random.uniform(-self.lateral_jitter, self.lateral_jitter)
             yaw = self.random.uniform(-self.yaw_jitter, self.yaw_jitter)
             self._start_pose = self.track.start_pose(0.0, lateral, yaw)
@@ -342,7 +343,9 @@ class TrackTask(base.Task):
         physics.randomize(self.random, self.friction_range, self.motor_gain_range)
         physics.set_pose(*self._start_pose)
         x, y, _ = self._start_pose
-        s, _ = self.track.project(x, y)
+        # The drawn arc length, not a projection of the jittered pose: near a polyline vertex
+        # a projection can land just behind the start and put a one-lap goal 1 cm ahead.
+        s = self._start_s
         self._s = s
         self._start_s = s
         self._progress = 0.0  # unwrapped forward arc length from the start
