@@ -11,6 +11,7 @@ settled by :mod:`mjdrive.gl` (see ``docs/RENDERING.md``).
 from __future__ import annotations
 
 import argparse
+import atexit
 import collections
 import functools
 import importlib
@@ -40,6 +41,9 @@ __all__ = [
 
 #: Number of rangefinder rays drawn by the overlay (sites ``range_0`` ... ``range_7``).
 NUM_RAYS = 8
+#: Ray length for misses and the colour scale when neither ``d_max`` nor a sensor cutoff is
+#: given (the task's default d_max).
+DEFAULT_D_MAX = 20.0
 _MAX_RENDERERS = 8
 _FAST_OFF = (
     mujoco.mjtRndFlag.mjRND_SHADOW,
@@ -47,10 +51,12 @@ _FAST_OFF = (
     mujoco.mjtRndFlag.mjRND_SKYBOX,
 )
 
+# MuJoCo's own rangefinder visualisation (yellow lines) is off: ``rays=True`` replaces it.
+_OPTION = mujoco.MjvOption()
+_OPTION.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = False
+
 # (id(model), width, height, fast) -> (model, Renderer); the model is kept so its id stays valid.
-_renderers: collections.OrderedDict[tuple, tuple[Any, mujoco.Renderer]] = (
-    collections.OrderedDict()
-)
+_renderers: collections.OrderedDict[tuple, tuple[Any, mujoco.Renderer]] = collections.OrderedDict()
 
 
 # ---------------------------------------------------------------------- renderer cache
@@ -98,7 +104,12 @@ def _renderer(model: mujoco.MjModel, width: int, height: int, fast: bool) -> muj
     # the floor tens of thousands of quads). All three are baked into the context's display
     # lists here, so they are set only while it is made; the image barely changes.
     vis = model.vis
-    saved = (vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples, vis.quality.numquads)
+    saved = (
+        vis.global_.offwidth,
+        vis.global_.offheight,
+        vis.quality.offsamples,
+        vis.quality.numquads,
+    )
     planes = np.flatnonzero(
         (model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE) & np.all(model.geom_size[:, :2] > 0, 1)
     )
@@ -138,7 +149,9 @@ def _camera_id(model: mujoco.MjModel, camera: str | int) -> int:
     if isinstance(camera, str):
         cam = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
         if cam < 0:
-            names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
+            names = [
+                mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)
+            ]
             raise ValueError(f"unknown camera {camera!r}: the model has {names}")
         return cam
     return int(camera)
@@ -180,21 +193,25 @@ def _update_scene(renderer, model, data, camera: str | int, fast: bool) -> None:
     cam = _camera_id(model, camera)
     hidden = _offscreen_geoms(model, data, cam, renderer.width / renderer.height) if fast else ()
     if len(hidden) == 0:
-        renderer.update_scene(data, cam)
+        renderer.update_scene(data, cam, _OPTION)
         return
     groups = model.geom_group[hidden].copy()
     model.geom_group[hidden] = _HIDDEN_GROUP
     try:
-        renderer.update_scene(data, cam)
+        renderer.update_scene(data, cam, _OPTION)
     finally:
         model.geom_group[hidden] = groups
 
 
 def close_renderers() -> None:
-    """Free every cached renderer and its GL context."""
+    """Free every cached renderer and its GL context (also run at interpreter exit)."""
     while _renderers:
         _, (_, renderer) = _renderers.popitem()
         renderer.close()
+
+
+# Free GL contexts before interpreter teardown, while PyOpenGL can still run.
+atexit.register(close_renderers)
 
 
 # ---------------------------------------------------------------------- overlay
@@ -226,7 +243,7 @@ def ray_segments(physics, d_max: float | None = None) -> tuple[np.ndarray, np.nd
     Args:
         physics: a dm_control Physics (or a ``(MjModel, MjData)`` pair) after ``forward``.
         d_max: range cutoff used for misses (a reading of -1) and for the colour scale;
-            defaults to each sensor's ``cutoff`` (or the model extent when it has none).
+            defaults to each sensor's ``cutoff`` (:data:`DEFAULT_D_MAX` where it has none).
 
     Returns:
         ``(starts, ends, fraction)``: ``(8, 3)``, ``(8, 3)`` and ``(8,)`` distance / d_max.
@@ -236,7 +253,7 @@ def ray_segments(physics, d_max: float | None = None) -> tuple[np.ndarray, np.nd
     if d_max is not None:
         reach = np.full(NUM_RAYS, float(d_max))
     else:
-        reach = np.where(cutoffs > 0, cutoffs, model.stat.extent)
+        reach = np.where(cutoffs > 0, cutoffs, DEFAULT_D_MAX)
     dist = np.asarray(data.sensordata[adrs], dtype=float)
     dist = np.where(dist < 0, reach, np.minimum(dist, reach))
     starts = data.site_xpos[sites].copy()
@@ -409,7 +426,7 @@ def render_frame(
     if rays:
         _draw_rays(renderer.scene, (model, data), d_max, max(1.5, height / 160))
     if checkpoint is not None:
-        _draw_marker(renderer.scene, checkpoint, radius=0.75)
+        _draw_marker(renderer.scene, checkpoint, radius=0.4)
     frame = renderer.render()
     if text is not None:
         burn_text(frame, text)
@@ -578,6 +595,7 @@ def record_rollout(
             rays=rays,
             text=_hud(diag) if hud and diag else None,
             checkpoint=_next_checkpoint_xy(env, diag) if rays else None,
+            d_max=getattr(env.task, "d_max", None),
         )
 
     with VideoWriter(path, fps, quality) as video:
@@ -618,13 +636,13 @@ def demo(out_dir: str | os.PathLike = "docs", quick: bool = False) -> list[dict[
     out = Path(out_dir)
     summaries = []
     clips = [
-        # (track, file, camera, size, frame_skip, seconds of sim time)
-        ("oval", "lap_oval.mp4", "top", (480, 320), 4, None),
-        ("paper", "clip_paper.mp4", "chase", (480, 320), 2, 60.0),
+        # (track, file, camera, size, frame_skip, seconds of sim time; None: the episode)
+        ("oval", "lap_oval.mp4", "chase", (480, 360), 1, None),
+        ("paper", "clip_paper.mp4", "chase", (480, 360), 1, 60.0),
     ]
     for track_name, name, camera, (w, h), skip, seconds in clips:
         env = mjdrive.suite.load("track", "fixed_start", task_kwargs={"track": track_name})
-        track = mjdrive.track.load_track(track_name)
+        track = env.task.track
         controller = PurePursuitController(track)
         controller.reset()
         limit = seconds if seconds is not None else float("inf")

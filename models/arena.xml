@@ -5,7 +5,8 @@
   <visual>
     <global offwidth="1280" offheight="960"/>
     <quality shadowsize="2048"/>
-    <map zfar="2000" znear="0.05"/>
+    <!-- znear/zfar are fractions of the model extent (~450 m on the paper track). -->
+    <map znear="0.0002" zfar="3"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
   </visual>
   <default>

@@ -3,12 +3,13 @@
 Reads each run folder's ``config.json``, ``metrics.csv``, ``eval.csv`` and (optional)
 ``eval_trajectory_best.npz`` (columns in ``docs/ARCHITECTURE.md``) and writes PNGs:
 
-| file | paper | content |
-| --- | --- | --- |
-| ``distance.png`` | Fig. 4 / 5 | distance per episode and its moving average, one curve per run, labelled by start protocol |
-| ``epsilon.png`` | Fig. 2 | exploration rate vs episode |
-| ``completion_time.png`` | Fig. 6 | greedy completion time (min) vs episode, from the first full traversal on |
-| ``track_map_<run>.png`` | Fig. 3 | track walls, the part reached (red) and not reached (purple), the furthest point and the best greedy trajectory coloured by progress |
+- ``distance.png`` (Fig. 4/5): distance per episode and its moving average, one curve per
+  run, labelled by start protocol;
+- ``epsilon.png`` (Fig. 2): exploration rate vs episode;
+- ``completion_time.png`` (Fig. 6): greedy completion time (min) vs episode, from the first
+  full traversal on (a note says so when there is none yet);
+- ``track_map_<run>.png`` (Fig. 3): track walls, the part reached (red) and not reached
+  (purple), the furthest point and the best greedy trajectory coloured by progress.
 
 :func:`plot_track_map` draws a track alone (walls, checkpoints, start, goal, arc-length marks);
 ``mjdrive.track`` uses it for ``docs/track_<name>.png``. Matplotlib runs on the Agg backend:
@@ -145,13 +146,14 @@ def moving_average(values: np.ndarray, window: int) -> np.ndarray:
 
 def _labels(runs: Sequence[Run]) -> list[str]:
     """Protocol labels, disambiguated by seed (or run name) when protocols repeat."""
-    labels = [r.label for r in runs]
+    base = [r.label for r in runs]
+    labels = list(base)
     for i, run in enumerate(runs):
-        if labels.count(run.label) > 1:
+        if base.count(run.label) > 1:
+            seeds = [r.config.get("seed") for r in runs if r.label == run.label]
             seed = run.config.get("seed")
-            labels[i] = f"{run.label} (seed {seed})" if seed is not None else f"{run.label} ({run.name})"
-            if labels.count(labels[i]) > 1:
-                labels[i] = f"{run.label} ({run.name})"
+            unique = seed is not None and seeds.count(seed) == 1
+            labels[i] = f"{run.label} (seed {seed})" if unique else f"{run.label} ({run.name})"
     return labels
 
 
@@ -168,12 +170,16 @@ def _load_track(name: str | None):
 
         return load_track(name)
     except Exception as err:  # noqa: BLE001 - plots without the map beat no plots
-        print(f"mjdrive-plot: cannot load track {name!r} ({err}); skipping the map", file=sys.stderr)
+        print(
+            f"mjdrive-plot: cannot load track {name!r} ({err}); skipping the map", file=sys.stderr
+        )
         return None
 
 
 # ---------------------------------------------------------------------- figures
-def plot_distance(runs: Sequence[Run], path: Path, window: int = DEFAULT_WINDOW, goal: float | None = None) -> Path:
+def plot_distance(
+    runs: Sequence[Run], path: Path, window: int = DEFAULT_WINDOW, goal: float | None = None
+) -> Path:
     """Fig. 4/5: distance travelled per training episode with its moving average."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9, 5))
@@ -185,7 +191,9 @@ def plot_distance(runs: Sequence[Run], path: Path, window: int = DEFAULT_WINDOW,
         color = _color(run, i, sum(r.protocol == run.protocol for r in runs))
         w = max(1, min(window, ep.size // 5 or 1))
         ax.plot(ep, dist, color=color, alpha=0.2, lw=0.6)
-        ax.plot(ep, moving_average(dist, w), color=color, lw=1.8, label=f"{label}, {w}-episode mean")
+        ax.plot(
+            ep, moving_average(dist, w), color=color, lw=1.8, label=f"{label}, {w}-episode mean"
+        )
     if goal:
         ax.axhline(goal, color="k", ls="--", lw=0.8, label=f"full traversal ({goal:.0f} m)")
     ax.set_xlabel("episode")
@@ -237,13 +245,24 @@ def plot_completion_time(runs: Sequence[Run], path: Path) -> Path:
             continue
         ok = (done > 0.5) & np.isfinite(minutes)
         if not ok.any():
-            best = np.nanmax(run.eval["distance"]) if run.eval.get("distance", np.empty(0)).size else 0.0
+            best = (
+                np.nanmax(run.eval["distance"])
+                if run.eval.get("distance", np.empty(0)).size
+                else 0.0
+            )
             notes.append(f"{label}: no full traversal yet (best greedy distance {best:.0f} m)")
             continue
         color = _color(run, i, sum(r.protocol == run.protocol for r in runs))
         first = int(np.argmax(ok))
-        ax.plot(ep[ok], minutes[ok], "o-", ms=3, color=color, lw=1.2,
-                label=f"{label}: first traversal at episode {ep[first]:.0f}, {minutes[first]:.1f} min")
+        ax.plot(
+            ep[ok],
+            minutes[ok],
+            "o-",
+            ms=3,
+            color=color,
+            lw=1.2,
+            label=f"{label}: first traversal at episode {ep[first]:.0f}, {minutes[first]:.1f} min",
+        )
     ax.set_xlabel("episode")
     ax.set_ylabel("completion time (min of simulated time)")
     ax.set_title("Track completion time (greedy, fixed start)")
@@ -325,8 +344,14 @@ def plot_track_map(track, path: str | os.PathLike, marks_every: float = 500.0) -
             n = np.array([-math.sin(yaw), math.cos(yaw)])
             half = track.width / 2
             ax.plot(*np.stack([p - n * half * 1.6, p + n * half * 1.6]).T, color="k", lw=1.0)
-            ax.annotate(f"{s:.0f}", p + n * half * 2.2, fontsize=6, ha="center", va="center",
-                        bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7})
+            ax.annotate(
+                f"{s:.0f}",
+                p + n * half * 2.2,
+                fontsize=6,
+                ha="center",
+                va="center",
+                bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7},
+            )
     _draw_start_goal(ax, track)
     ax.set_title(
         f"track {track.name!r}: loop {track.length:.0f} m, start to goal {goal:.0f} m, "
@@ -344,10 +369,24 @@ def _draw_walls(ax, track) -> None:
 
 
 def _draw_start_goal(ax, track) -> None:
-    ax.plot(*track.start_xy, "o", color="tab:green", ms=9, mec="k", zorder=5,
-            label=f"start ({track.start_xy[0]:.0f}, {track.start_xy[1]:.0f})")
-    ax.plot(*track.goal_xy, "o", color="tab:red", ms=9, mec="k", zorder=5,
-            label=f"goal ({track.goal_xy[0]:.0f}, {track.goal_xy[1]:.0f})")
+    ax.plot(
+        *track.start_xy,
+        "o",
+        color="tab:green",
+        ms=9,
+        mec="k",
+        zorder=5,
+        label=f"start ({track.start_xy[0]:.0f}, {track.start_xy[1]:.0f})",
+    )
+    ax.plot(
+        *track.goal_xy,
+        "o",
+        color="tab:red",
+        ms=9,
+        mec="k",
+        zorder=5,
+        label=f"goal ({track.goal_xy[0]:.0f}, {track.goal_xy[1]:.0f})",
+    )
 
 
 def _finish_map(ax) -> None:
@@ -361,8 +400,15 @@ def _note(ax, text: str) -> None:
     """A boxed note: centred on an empty axis, in the lower-left corner otherwise."""
     empty = not ax.get_legend_handles_labels()[0]
     xy, ha, va = ((0.5, 0.5), "center", "center") if empty else ((0.02, 0.04), "left", "bottom")
-    ax.text(*xy, text, transform=ax.transAxes, ha=ha, va=va, fontsize=9,
-            bbox={"boxstyle": "round", "fc": "lightyellow", "ec": "0.5"})
+    ax.text(
+        *xy,
+        text,
+        transform=ax.transAxes,
+        ha=ha,
+        va=va,
+        fontsize=9,
+        bbox={"boxstyle": "round", "fc": "lightyellow", "ec": "0.5"},
+    )
 
 
 def _save(fig, path: Path) -> Path:
@@ -417,10 +463,15 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="mjdrive-plot", description=__doc__.split("\n\n")[0])
     parser.add_argument("runs", nargs="+", help="run folders (runs/<name>)")
     parser.add_argument("-o", "--out", default="figs", help="output folder (default: figs)")
-    parser.add_argument("--window", type=int, default=DEFAULT_WINDOW,
-                        help=f"moving-average window in episodes (default {DEFAULT_WINDOW})")
-    parser.add_argument("--track", default=None,
-                        help="track for the map (default: each run's config 'track')")
+    parser.add_argument(
+        "--window",
+        type=int,
+        default=DEFAULT_WINDOW,
+        help=f"moving-average window in episodes (default {DEFAULT_WINDOW})",
+    )
+    parser.add_argument(
+        "--track", default=None, help="track for the map (default: each run's config 'track')"
+    )
     args = parser.parse_args(argv)
     try:
         written = plot_runs(args.runs, args.out, args.window, args.track)
