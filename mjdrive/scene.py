@@ -3,7 +3,8 @@
 The walls, keyframes and checkpoint markers of a track are generated from its centerline
 (:mod:`mjdrive.track`) and written next to it as ``models/tracks/<name>.xml``; the car, the
 arena and the shared materials are real MJCF files included by that generated file.
-Regenerate the committed files with ``mjdrive-make-track --all``.
+Regenerate the committed files with ``mjdrive-make-track --all`` (``--maps docs`` also
+redraws the PNG maps in ``docs/``).
 """
 
 from __future__ import annotations
@@ -148,6 +149,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("tracks", nargs="*", help="shipped track names or centerline CSV paths")
     parser.add_argument("--all", action="store_true", help="regenerate every shipped track")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default models/tracks)")
+    parser.add_argument("--maps", type=Path, default=None,
+                        help="also draw a PNG map of each track into this folder (e.g. docs)")
     args = parser.parse_args(argv)
     names = assets.track_names() if args.all else args.tracks
     if not names:
@@ -158,6 +161,11 @@ def main(argv: list[str] | None = None) -> None:
         path = Path(out_dir) / f"{track.name}.xml"
         path.write_text(track_mjcf(track), encoding="utf-8")
         print(f"wrote {path} ({track.length:.1f} m loop, {track.goal_s:.1f} m start to goal)")
+        if args.maps is not None:
+            from mjdrive.train.plots import plot_track_map
+
+            args.maps.mkdir(parents=True, exist_ok=True)
+            print(f"wrote {plot_track_map(track, args.maps / f'track_{track.name}.png')}")
 
 
 if __name__ == "__main__":
