@@ -58,8 +58,9 @@ class TrackEnv(gymnasium.Env):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         kwargs = dict(task_kwargs or {})
         kwargs.setdefault("track", track)
-        self._env = suite.load("track", task, task_kwargs=kwargs,
-                               environment_kwargs=environment_kwargs)
+        self._env = suite.load(
+            "track", task, task_kwargs=kwargs, environment_kwargs=environment_kwargs
+        )
         self.task_name = task
         self.render_mode = render_mode
         self.camera, self.width, self.height = camera, int(width), int(height)
@@ -102,8 +103,9 @@ class TrackEnv(gymnasium.Env):
             raise RuntimeError("render() needs render_mode='rgb_array' at gymnasium.make")
         from mjdrive.render import render_frame
 
-        return render_frame(self._env.physics, camera=self.camera, width=self.width,
-                            height=self.height)
+        return render_frame(
+            self._env.physics, camera=self.camera, width=self.width, height=self.height
+        )
 
 
 def _make_fixed(**kwargs):

@@ -32,15 +32,15 @@ def wall_boxes(polyline: np.ndarray, side: float, thickness: float) -> list[tupl
     """Boxes ``(cx, cy, half_length, yaw)`` covering a closed wall polyline.
 
     The polyline runs in the driving direction; ``side`` is +1 for the left wall (boxes
-    extend to the left of the face) and -1 for the right wall. Nearly collinear runs are merged into one box (fewer geoms = faster rays). Each box
-    lies on the outer side of the wall face, its inner face exactly one segment of the
-    face polyline: consecutive faces meet at the polyline's vertices, so rays from the
+    extend to the left of the face) and -1 for the right wall. Nearly collinear runs are
+    merged into one box (fewer geoms = faster rays). Each box lies on the outer side of the
+    wall face, its inner face exactly one segment of the face polyline: consecutive faces meet at the polyline's vertices, so rays from the
     corridor see exactly the polyline and nothing slips through a joint.
     """
     pts = _simplify_closed(polyline, MERGE_TOLERANCE)
     boxes = []
     closed = np.vstack([pts, pts[:1]])
-    for a, b in zip(closed[:-1], closed[1:]):
+    for a, b in zip(closed[:-1], closed[1:], strict=True):
         d = b - a
         length = float(np.linalg.norm(d))
         if length < 1e-9:
@@ -148,9 +148,15 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=main.__doc__)
     parser.add_argument("tracks", nargs="*", help="shipped track names or centerline CSV paths")
     parser.add_argument("--all", action="store_true", help="regenerate every shipped track")
-    parser.add_argument("--out", type=Path, default=None, help="output folder (default models/tracks)")
-    parser.add_argument("--maps", type=Path, default=None,
-                        help="also draw a PNG map of each track into this folder (e.g. docs)")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="output folder (default models/tracks)"
+    )
+    parser.add_argument(
+        "--maps",
+        type=Path,
+        default=None,
+        help="also draw a PNG map of each track into this folder (e.g. docs)",
+    )
     args = parser.parse_args(argv)
     names = assets.track_names() if args.all else args.tracks
     if not names:

@@ -11,6 +11,7 @@ driving direction; ``goal_s`` is where the start-to-goal traversal ends.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from pathlib import Path
 
@@ -125,7 +126,9 @@ class Track:
 
     @property
     def segment_lengths(self) -> np.ndarray:
-        return _cached(self, "_seglen", lambda: np.linalg.norm(np.diff(self.closed, axis=0), axis=1))
+        return _cached(
+            self, "_seglen", lambda: np.linalg.norm(np.diff(self.closed, axis=0), axis=1)
+        )
 
     @property
     def cumulative_s(self) -> np.ndarray:
@@ -159,7 +162,9 @@ class Track:
     def heading_at(self, s: float | np.ndarray) -> np.ndarray:
         """Driving direction (rad) of the centerline at arc length ``s``."""
         s = np.mod(np.asarray(s, dtype=float), self.length)
-        i = np.clip(np.searchsorted(self.cumulative_s, s, side="right") - 1, 0, len(self.centerline) - 1)
+        i = np.clip(
+            np.searchsorted(self.cumulative_s, s, side="right") - 1, 0, len(self.centerline) - 1
+        )
         d = self.closed[i + 1] - self.closed[i]
         return np.arctan2(d[..., 1], d[..., 0])
 
@@ -218,8 +223,32 @@ class Track:
 
     # ------------------------------------------------------------------ projection
     @property
-    def _tree(self) -> cKDTree:
-        return _cached(self, "_kd", lambda: cKDTree(self.centerline))
+    def _proj_arrays(self):
+        """Per-segment arrays for :meth:`project`, doubled so a window that wraps past the
+        start is one contiguous slice."""
+
+        def compute():
+            a, d, l2 = self._segments
+            cum = self.cumulative_s
+
+            def two(v):
+                return np.ascontiguousarray(np.concatenate([v, v]))
+
+            cum2 = np.concatenate([cum[:-1], cum[:-1] + cum[-1]])
+            return (
+                two(a[:, 0]),
+                two(a[:, 1]),
+                two(d[:, 0]),
+                two(d[:, 1]),
+                two(l2),
+                two(np.sqrt(l2)),
+                cum2,
+                cum,
+                len(self.centerline),
+                float(cum[-1]),
+            )
+
+        return _cached(self, "_proj", compute)
 
     def project(self, x: float, y: float, s_hint: float | None = None) -> tuple[float, float]:
         """Projects a point onto the centerline.
@@ -234,31 +263,27 @@ class Track:
         Returns:
             ``(s, lateral)``: arc length in ``[0, length)`` and signed offset (left positive).
         """
-        p = np.array([x, y], dtype=float)
-        seg_a, seg_d, seg_len2 = self._segments
-        n = len(self.centerline)
+        ax, ay, dx, dy, l2, seglen, cum2, cum, n, length = self._proj_arrays
         if s_hint is None:
-            cand = slice(0, n)  # every segment: exact, and cheap for a few thousand
+            lo, hi = 0, n - 1  # every segment: exact, and cheap for a few thousand
         else:
             window = 2.0 * self.width + 5.0
-            cum = self.cumulative_s
-            lo = int(np.searchsorted(cum, (s_hint - window) % self.length, side="right")) - 1
-            hi = int(np.searchsorted(cum, (s_hint + window) % self.length, side="right")) - 1
-            if lo <= hi:
-                cand = slice(lo, hi + 1)
-            else:
-                cand = np.concatenate([np.arange(lo, n), np.arange(0, hi + 1)])
-        a, d, seglen2 = seg_a[cand], seg_d[cand], seg_len2[cand]
-        t = np.clip(((p[0] - a[:, 0]) * d[:, 0] + (p[1] - a[:, 1]) * d[:, 1]) / seglen2, 0.0, 1.0)
-        fx = a[:, 0] + d[:, 0] * t - p[0]
-        fy = a[:, 1] + d[:, 1] * t - p[1]
+            lo = int(np.searchsorted(cum, (s_hint - window) % length, side="right")) - 1
+            hi = int(np.searchsorted(cum, (s_hint + window) % length, side="right")) - 1
+            if hi < lo:
+                hi += n
+        w = slice(lo, hi + 1)
+        a_x, a_y, d_x, d_y, len2 = ax[w], ay[w], dx[w], dy[w], l2[w]
+        px, py = x - a_x, y - a_y
+        t = np.clip((px * d_x + py * d_y) / len2, 0.0, 1.0)
+        fx = d_x * t - px
+        fy = d_y * t - py
         dist2 = fx * fx + fy * fy
-        k = int(np.argmin(dist2))
-        i = (cand.start + k) if isinstance(cand, slice) else int(cand[k])
-        s = float(self.cumulative_s[i] + t[k] * np.sqrt(seglen2[k]))
-        cross = d[k, 0] * (p[1] - a[k, 1]) - d[k, 1] * (p[0] - a[k, 0])
-        lateral = float(np.copysign(np.sqrt(dist2[k]), cross))
-        return s % self.length, lateral
+        k = int(dist2.argmin())
+        i = lo + k
+        s = float(cum2[i] + t[k] * seglen[i])
+        cross = float(d_x[k] * py[k] - d_y[k] * px[k])
+        return s % length, math.copysign(math.sqrt(float(dist2[k])), cross)
 
     def forward_distance(self, s_from: float, s_to: float) -> float:
         """Signed arc length from ``s_from`` to ``s_to``, the shorter way around the loop."""

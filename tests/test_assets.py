@@ -13,8 +13,9 @@ def test_models_resolve_outside_the_checkout(tmp_path):
         "assert (p / 'car.xml').is_file() and (p / 'tracks' / 'paper.xml').is_file(); "
         "env = mjdrive.suite.load('track', 'fixed_start'); env.reset(); print(p)"
     )
-    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
-                         text=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
     assert out.returncode == 0, out.stderr
     assert "models" in out.stdout
 

@@ -23,8 +23,20 @@ def test_check_env(env_id):
 def test_task_kwarg_and_info_diagnostics():
     env = gymnasium.make("mjdrive/Track-v0", task="dynamic_start", track="oval")
     obs, info = env.reset(seed=5)
-    for key in ("arc_length", "start_arc_length", "distance", "checkpoint", "collision",
-                "goal", "sim_time", "r_goal", "r_col", "r_cp", "r_rev", "r_time"):
+    for key in (
+        "arc_length",
+        "start_arc_length",
+        "distance",
+        "checkpoint",
+        "collision",
+        "goal",
+        "sim_time",
+        "r_goal",
+        "r_col",
+        "r_cp",
+        "r_rev",
+        "r_time",
+    ):
         assert key in info
     obs2, info2 = env.reset(seed=5)
     assert info2["start_arc_length"] == info["start_arc_length"]
@@ -40,7 +52,9 @@ def test_collision_is_terminated_and_stall_is_truncated():
         if terminated or truncated:
             break
     assert terminated and not truncated and info["collision"]
-    env = gymnasium.make("mjdrive/TrackFixedStart-v0", track="oval", task_kwargs={"stall_time": 3.0})
+    env = gymnasium.make(
+        "mjdrive/TrackFixedStart-v0", track="oval", task_kwargs={"stall_time": 3.0}
+    )
     env.reset(seed=0)
     for _ in range(100):
         _, _, terminated, truncated, info = env.step(1)  # brake: never moves
@@ -52,11 +66,13 @@ def test_collision_is_terminated_and_stall_is_truncated():
 def test_time_limit_truncates():
     env = gymnasium.make("mjdrive/Track-v0", track="oval", task_kwargs={"time_limit": 2.0})
     env.reset(seed=0)
-    for i in range(100):
+    steps = 0
+    for _ in range(100):
         _, _, terminated, truncated, info = env.step(1)
+        steps += 1
         if terminated or truncated:
             break
-    assert truncated and not terminated and i == 19
+    assert truncated and not terminated and steps == 20
 
 
 def test_vector_env():

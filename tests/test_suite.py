@@ -57,8 +57,13 @@ def _ray_to_walls(track, x, y, angle, d_max):
 
 @pytest.mark.parametrize(
     "track_name, s, lateral, yaw_offset",
-    [("oval", 20.0, 0.0, 0.0), ("oval", 15.0, 0.7, 0.35), ("oval", 30.0, -0.8, -0.5),
-     ("paper", 3000.0, 0.3, 0.2), ("paper", 500.0, -0.5, 0.1)],
+    [
+        ("oval", 20.0, 0.0, 0.0),
+        ("oval", 15.0, 0.7, 0.35),
+        ("oval", 30.0, -0.8, -0.5),
+        ("paper", 3000.0, 0.3, 0.2),
+        ("paper", 500.0, -0.5, 0.1),
+    ],
 )
 def test_rangefinders_match_analytic_wall_distances(track_name, s, lateral, yaw_offset):
     env = _load(track=track_name)
@@ -240,10 +245,15 @@ def test_integer_like_actions_are_accepted(action):
 
 @pytest.mark.parametrize(
     "kwargs, message",
-    [({"start_period": 0}, "start_period"), ({"d_max": -1}, "d_max"),
-     ({"lateral_jitter": 5.0}, "into a wall"), ({"goal_reward": float("nan")}, "goal_reward"),
-     ({"friction_range": (1.2, 0.8)}, "friction_range"), ({"range_noise": -0.1}, "range_noise"),
-     ({"time_limit": 0}, "time_limit")],
+    [
+        ({"start_period": 0}, "start_period"),
+        ({"d_max": -1}, "d_max"),
+        ({"lateral_jitter": 5.0}, "into a wall"),
+        ({"goal_reward": float("nan")}, "goal_reward"),
+        ({"friction_range": (1.2, 0.8)}, "friction_range"),
+        ({"range_noise": -0.1}, "range_noise"),
+        ({"time_limit": 0}, "time_limit"),
+    ],
 )
 def test_bad_config_values_raise_clear_errors(kwargs, message):
     with pytest.raises(ValueError, match=message):
@@ -272,7 +282,9 @@ def test_reward_terms_sum_to_reward_every_step():
     for _ in range(150):
         ts = env.step(int(rng.integers(7)))
         d = env.task.diagnostics
-        assert ts.reward == pytest.approx(sum(d[k] for k in ("r_goal", "r_col", "r_cp", "r_rev", "r_time")))
+        assert ts.reward == pytest.approx(
+            sum(d[k] for k in ("r_goal", "r_col", "r_cp", "r_rev", "r_time"))
+        )
         if ts.last():
             ts = env.reset()
 

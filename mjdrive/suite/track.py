@@ -9,6 +9,7 @@ collision and goal terms are the point of the study.
 from __future__ import annotations
 
 import collections
+import math
 
 import mujoco
 import numpy as np
@@ -19,7 +20,7 @@ from dm_control.utils import containers
 from dm_env import specs
 
 from mjdrive import scene
-from mjdrive.track import Track, load_track, wrap_angle
+from mjdrive.track import Track, load_track
 
 SUITE = containers.TaggedTasks()
 
@@ -107,8 +108,14 @@ def fixed_start(
 ):
     """Every episode starts at the fixed start, heading along the track (the paper's baseline)."""
     return _make(
-        TrackTask, track, random, time_limit, control_timestep, environment_kwargs,
-        dynamic_start=False, **task_kwargs,
+        TrackTask,
+        track,
+        random,
+        time_limit,
+        control_timestep,
+        environment_kwargs,
+        dynamic_start=False,
+        **task_kwargs,
     )
 
 
@@ -123,8 +130,14 @@ def dynamic_start(
 ):
     """The start is drawn along the whole track every ``start_period`` episodes (the method)."""
     return _make(
-        TrackTask, track, random, time_limit, control_timestep, environment_kwargs,
-        dynamic_start=True, **task_kwargs,
+        TrackTask,
+        track,
+        random,
+        time_limit,
+        control_timestep,
+        environment_kwargs,
+        dynamic_start=True,
+        **task_kwargs,
     )
 
 
@@ -150,6 +163,8 @@ class Physics(dm_mujoco.Physics):
         self._qpos_adr = model.jnt_qposadr[model.joint("car_root").id]
         self._qvel_adr = model.jnt_dofadr[model.joint("car_root").id]
         self.diverged = False
+        self._mj_model, self._mj_data = model, self.data.ptr
+        self._qpos = self._mj_data.qpos
 
     def step(self, nstep: int = 1) -> None:
         """Advances ``nstep`` physics steps, evaluating sensors only after the last one.
@@ -158,7 +173,7 @@ class Physics(dm_mujoco.Physics):
         control step, so they are disabled during the sub-steps. A divergent state sets
         :attr:`diverged` instead of raising, and the task ends the episode.
         """
-        model, data = self.model.ptr, self.data.ptr
+        model, data = self._mj_model, self._mj_data
         model.opt.disableflags |= self._SENSOR_BIT
         try:
             with self.check_invalid_state():
@@ -171,7 +186,7 @@ class Physics(dm_mujoco.Physics):
             self.diverged = True
         finally:
             model.opt.disableflags &= ~self._SENSOR_BIT
-        if not np.all(np.isfinite(data.qpos)):
+        if not np.isfinite(data.qpos).all():
             self.diverged = True
 
     def randomize(self, random, friction_range=None, motor_gain_range=None) -> None:
@@ -179,9 +194,11 @@ class Physics(dm_mujoco.Physics):
         the nominal values when a range is ``None``."""
         model = self.model.ptr
         if not hasattr(self, "_nominal"):
-            self._nominal = (model.geom_friction[self._wheel_geoms, 0].copy(),
-                             model.actuator_gainprm[self._motors, 0].copy(),
-                             model.actuator_biasprm[self._motors, 2].copy())
+            self._nominal = (
+                model.geom_friction[self._wheel_geoms, 0].copy(),
+                model.actuator_gainprm[self._motors, 0].copy(),
+                model.actuator_biasprm[self._motors, 2].copy(),
+            )
         friction, gain, bias = self._nominal
         f = random.uniform(*friction_range) if friction_range else 1.0
         g = random.uniform(*motor_gain_range) if motor_gain_range else 1.0
@@ -198,14 +215,13 @@ class Physics(dm_mujoco.Physics):
 
     def ranges(self) -> np.ndarray:
         """The eight rangefinder readings (m); -1 means no wall within sight."""
-        return self.data.sensordata[self._range_adr].copy()
+        return self._mj_data.sensordata[self._range_adr]  # fancy indexing copies
 
     def pose(self) -> tuple[float, float, float]:
         """Car ``(x, y, yaw)`` in the map frame."""
-        q = self.data.qpos[self._qpos_adr : self._qpos_adr + 7]
-        w, x, y, z = q[3:7]
-        yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-        return float(q[0]), float(q[1]), float(yaw)
+        a = self._qpos_adr
+        px, py, _, w, x, y, z = self._qpos[a : a + 7].tolist()
+        return px, py, math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
     def speed(self) -> float:
         """Planar speed of the car body (m/s), from the free joint velocity."""
@@ -218,11 +234,11 @@ class Physics(dm_mujoco.Physics):
 
     def wall_contact(self) -> bool:
         """Whether any contact involves a wall geom."""
-        ncon = self.data.ncon
+        data = self._mj_data
+        ncon = data.ncon
         if ncon == 0:
             return False
-        geoms = self.data.contact.geom[:ncon]
-        return bool(np.any(self._wall_mask[geoms]))
+        return bool(self._wall_mask[data.contact.geom[:ncon]].any())
 
     def set_pose(self, x: float, y: float, yaw: float) -> None:
         """Puts the car at rest at a pose (wheels at rest on the ground)."""
@@ -286,7 +302,9 @@ class TrackTask(base.Task):
         if yaw_jitter is None:
             yaw_jitter = _DEFAULT_YAW_JITTER if dynamic_start else 0.0
         if not np.isfinite(range_noise) or range_noise < 0:
-            raise ValueError(f"range_noise must be a standard deviation >= 0 m, got {range_noise!r}")
+            raise ValueError(
+                f"range_noise must be a standard deviation >= 0 m, got {range_noise!r}"
+            )
         self.friction_range = _check_range("friction_range", friction_range)
         self.motor_gain_range = _check_range("motor_gain_range", motor_gain_range)
         self.range_noise = float(range_noise)
@@ -294,8 +312,11 @@ class TrackTask(base.Task):
             raise ValueError(f"start_period must be an integer >= 1 episode, got {start_period!r}")
         for name, value in (("d_max", d_max), ("v_max", v_max)):
             _check_positive(name, value)
-        for name, value in (("lateral_jitter", lateral_jitter), ("yaw_jitter", yaw_jitter),
-                            ("stall_time", stall_time)):
+        for name, value in (
+            ("lateral_jitter", lateral_jitter),
+            ("yaw_jitter", yaw_jitter),
+            ("stall_time", stall_time),
+        ):
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be a number >= 0, got {value!r}")
         if lateral_jitter > track.width / 2 - 0.8:
@@ -303,9 +324,14 @@ class TrackTask(base.Task):
                 f"lateral_jitter={lateral_jitter} m would put the car into a wall of the "
                 f"{track.width} m corridor; use at most {track.width / 2 - 0.8:.2f} m"
             )
-        rewards = dict(goal_reward=goal_reward, collision_penalty=collision_penalty,
-                       checkpoint_reward=checkpoint_reward, recross_penalty=recross_penalty,
-                       backward_penalty=backward_penalty, time_penalty=time_penalty)
+        rewards = dict(
+            goal_reward=goal_reward,
+            collision_penalty=collision_penalty,
+            checkpoint_reward=checkpoint_reward,
+            recross_penalty=recross_penalty,
+            backward_penalty=backward_penalty,
+            time_penalty=time_penalty,
+        )
         for name, value in rewards.items():
             if not np.isfinite(value):
                 raise ValueError(f"{name} must be a finite number, got {value!r}")
@@ -320,6 +346,7 @@ class TrackTask(base.Task):
         self.stall_time = float(stall_time)
         self._cp_s = track.checkpoint_s
         self._cp_xy = track.checkpoints
+        self._cp_list = self._cp_xy.tolist()
         self._episodes = 0
         self._start_s = 0.0
         self._start_pose = track.start_pose(0.0)
@@ -358,7 +385,7 @@ class TrackTask(base.Task):
         self._cp_ahead = ahead[order]  # unwrapped progress at which each checkpoint is passed
         self._next = 0  # index into _cp_order
         self._goal_progress = (self.track.goal_s - s) % self.track.length or self.track.length
-        self._prev_xy = np.array([x, y])
+        self._prev_xy = (x, y)
         self._speed = 0.0
         self._last_cp_time = 0.0
         self._goal = self._collision = False
@@ -379,14 +406,13 @@ class TrackTask(base.Task):
         dt = max(now - self._prev_time, 1e-9)
         self._prev_time = now
         self._elapsed = now - self._start_time
-        x, y, _ = physics.pose()
-        xy = np.array([x, y])
-        self._speed = float(np.linalg.norm(xy - self._prev_xy) / dt)  # eq. 5
-        self._prev_xy = xy
+        x, y, yaw = physics.pose()
+        self._speed = math.hypot(x - self._prev_xy[0], y - self._prev_xy[1]) / dt  # eq. 5
+        self._prev_xy = (x, y)
         r = self.rewards
         terms = dict.fromkeys(("r_goal", "r_col", "r_cp", "r_rev", "r_time"), 0.0)
         terms["r_time"] = r["time_penalty"]
-        if physics.diverged or not np.isfinite(x + y):
+        if physics.diverged or not math.isfinite(x + y):
             self._terms = terms
             self._update_diagnostics(physics)
             return
@@ -414,7 +440,7 @@ class TrackTask(base.Task):
             self._collision = True
             terms["r_col"] = r["collision_penalty"]
         self._terms = terms
-        self._update_diagnostics(physics)
+        self._update_diagnostics(physics, (x, y, yaw))
 
     # ------------------------------------------------------------------ dm_control hooks
     def get_observation(self, physics: Physics) -> collections.OrderedDict:
@@ -427,15 +453,16 @@ class TrackTask(base.Task):
             hit = ranges >= 0
             ranges[hit] += self.random.normal(0.0, self.range_noise, size=int(hit.sum()))
             ranges[hit] = np.maximum(ranges[hit], 0.0)
-        ranges = np.where((ranges < 0) | (ranges > self.d_max), self.d_max, ranges)
         x, y, yaw = physics.pose()
-        cp = self._cp_xy[self._cp_order[min(self._next, len(self._cp_order) - 1)]]
-        psi_goal = np.arctan2(cp[1] - y, cp[0] - x)
+        cx, cy = self._cp_list[self._cp_order[min(self._next, len(self._cp_order) - 1)]]
+        err = (yaw - math.atan2(cy - y, cx - x) + math.pi) % (2 * math.pi) - math.pi  # eq. 7
         out = np.empty(10, dtype=np.float32)
-        out[:8] = ranges / self.d_max
+        out[:8] = ranges
+        out[:8][(ranges < 0) | (ranges > self.d_max)] = self.d_max  # a miss reads d_max
+        out[:8] *= 1.0 / self.d_max
         out[8] = min(self._speed / self.v_max, 1.0)
-        out[9] = wrap_angle(yaw - psi_goal)
-        if not np.all(np.isfinite(out)):
+        out[9] = math.pi if err == -math.pi else err
+        if not np.isfinite(out).all():
             out[~np.isfinite(out)] = 0.0
         return out
 
@@ -453,7 +480,8 @@ class TrackTask(base.Task):
     def observation_spec(self, physics):
         return collections.OrderedDict(
             state=specs.BoundedArray(
-                (10,), np.float32,
+                (10,),
+                np.float32,
                 minimum=np.array([0.0] * 9 + [-np.pi], np.float32),
                 maximum=np.array([1.0] * 9 + [np.pi], np.float32),
                 name="state",
@@ -464,8 +492,8 @@ class TrackTask(base.Task):
         return specs.DiscreteArray(len(ACTION_TABLE), dtype=np.int64, name="action")
 
     # ------------------------------------------------------------------ diagnostics
-    def _update_diagnostics(self, physics: Physics) -> None:
-        x, y, yaw = physics.pose()
+    def _update_diagnostics(self, physics: Physics, pose=None) -> None:
+        x, y, yaw = pose if pose is not None else physics.pose()
         self.diagnostics = {
             "arc_length": self._s,
             "start_arc_length": self._start_s,
@@ -490,6 +518,8 @@ class TrackTask(base.Task):
 def _validate_action(action) -> int:
     """Accepts an integer-valued scalar in 0..6; anything else raises a clear error."""
     n = len(ACTION_TABLE)
+    if (type(action) is int or isinstance(action, np.integer)) and 0 <= action < n:
+        return int(action)  # the common case, fast
     arr = np.asarray(action)
     if arr.shape not in ((), (1,)):
         raise ValueError(
@@ -502,8 +532,10 @@ def _validate_action(action) -> int:
         raise ValueError(f"action must be an integer in 0..{n - 1}, got {action!r}")
     value = int(value)
     if not 0 <= value < n:
-        raise ValueError(f"action {value} is out of range: the {n} actions are 0..{n - 1} "
-                         f"({', '.join(ACTION_NAMES)})")
+        raise ValueError(
+            f"action {value} is out of range: the {n} actions are 0..{n - 1} "
+            f"({', '.join(ACTION_NAMES)})"
+        )
     return value
 
 
@@ -513,7 +545,9 @@ def _check_range(name, value):
     try:
         lo, hi = (float(v) for v in value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be None or a (low, high) pair of factors, got {value!r}") from None
+        raise ValueError(
+            f"{name} must be None or a (low, high) pair of factors, got {value!r}"
+        ) from None
     if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo <= hi):
         raise ValueError(f"{name} must satisfy 0 < low <= high, got {value!r}")
     return lo, hi

@@ -1,0 +1,447 @@
+"""Steps per second of the mjdrive envs against raw MuJoCo and a hand-written env.
+
+    PYTHONPATH=. python benchmarks/env_speed.py --track paper --steps 5000 --repeats 3
+
+All variants run on the same MJCF (``mjdrive.scene.get_model_and_assets``), with the same
+random action sequence (fixed seed), resetting whenever an episode ends; resets are inside
+the timed loop for every variant. Repetitions are interleaved round-robin over the variants
+(so background load hits them alike) and the best repetition of each is reported.
+
+Variants:
+  raw        plain mujoco: the same sub-steps per control step and the same sensor trick as
+             ``Physics.step``, ctrl from ``ACTION_TABLE``; reset on wall contact (or after
+             200 steps, the stall limit) so the visited states resemble the envs' episodes.
+  minimal    ``benchmarks.minimal_env.MinimalTrackEnv``: raw mujoco + the same 10-float state,
+             progress reward and wall termination, hand-written.
+  dm_control ``mjdrive.suite.load("track", "fixed_start")``, ``env.step``.
+  gym        ``gymnasium.make("mjdrive/Track-v0")`` (the main figure) and its ``.unwrapped``.
+  shimmy     ``DmControlCompatibilityV0`` over the same dm_control env.
+  sync2/async2  2-env ``SyncVectorEnv`` / ``AsyncVectorEnv`` of the Gymnasium id, counted in
+             env-steps (2 per vector step).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import os
+import platform
+import sys
+import time
+import timeit
+
+if __package__ in (None, ""):  # `python benchmarks/env_speed.py` from the repo root
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import gymnasium  # noqa: E402
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+import mjdrive  # noqa: E402, F401  (registers the Gymnasium ids)
+from benchmarks.minimal_env import MinimalTrackEnv, control_step, load_model, wall_mask  # noqa: E402
+from mjdrive import scene, suite  # noqa: E402
+from mjdrive.suite.track import ACTION_TABLE  # noqa: E402
+from mjdrive.track import load_track  # noqa: E402
+
+ENV_ID = "mjdrive/Track-v0"
+CONTROL_TIMESTEP = 0.1
+RAW_EPISODE_STEPS = 200  # the default stall limit (20 s) in control steps
+
+#: Targets: (numerator, denominator, minimum ratio).
+TARGETS = (("gym", "minimal", 0.8), ("gym", "raw", 0.7))
+
+
+def machine_info() -> str:
+    from importlib.metadata import version
+
+    return (f"machine: {platform.platform()} | cpus: {os.cpu_count()} | python "
+            f"{platform.python_version()} | mujoco {mujoco.__version__} | dm_control "
+            f"{version('dm_control')} | shimmy {version('shimmy')} |"
+            f" gymnasium {gymnasium.__version__} | "
+            f"numpy {np.__version__}")
+
+
+def make_actions(steps: int, seed: int = 0, n_envs: int | None = None) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    shape = (steps,) if n_envs is None else (steps, n_envs)
+    return rng.integers(0, len(ACTION_TABLE), size=shape)
+
+
+# ---------------------------------------------------------------------- runners
+# Each ``make_*`` builds its env once (untimed) and returns ``run(actions) -> (wall seconds,
+# CPU seconds of this process, episodes)``; every ``run`` starts from a seeded reset.
+
+def make_raw(track: str, seed: int = 0):
+    model, data = load_model(track)
+    nsub = int(round(CONTROL_TIMESTEP / model.opt.timestep))
+    walls = wall_mask(model)
+    range_adr = np.array([model.sensor_adr[model.sensor(f"range_{i}").id] for i in range(8)])
+    qadr = int(model.jnt_qposadr[model.joint("car_root").id])
+    assert float(model.actuator_ctrlrange[0, 1]) == 100.0
+    x, y, yaw = load_track(track).start_pose(0.0)
+    start = (x, y, scene.CAR_REST_Z, np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+    commands = ACTION_TABLE  # ctrl[0:2] = command[0:2] * 100, ctrl[2:4] = command[2]
+
+    def reset():
+        mujoco.mj_resetData(model, data)
+        data.qpos[qadr : qadr + 7] = start
+        mujoco.mj_forward(model, data)
+
+    def run(actions):
+        episodes, t = 1, 0
+        ctrl = data.ctrl
+        t0, c0 = time.perf_counter(), time.process_time()
+        reset()
+        for a in actions:
+            c = commands[a]
+            ctrl[0] = c[0] * 100.0
+            ctrl[1] = c[1] * 100.0
+            ctrl[2] = ctrl[3] = c[2]
+            control_step(model, data, nsub)
+            _ = data.sensordata[range_adr]  # what an agent reads
+            t += 1
+            n = data.ncon
+            if (n and walls[data.contact.geom[:n]].any()) or t >= RAW_EPISODE_STEPS:
+                reset()
+                episodes, t = episodes + 1, 0
+        return time.perf_counter() - t0, time.process_time() - c0, episodes
+
+    return run
+
+
+def _gym_loop(env, seed):
+    def run(actions):
+        episodes = 1
+        t0, c0 = time.perf_counter(), time.process_time()
+        env.reset(seed=seed)
+        for a in actions:
+            _, _, terminated, truncated, _ = env.step(a)
+            if terminated or truncated:
+                env.reset()
+                episodes += 1
+        return time.perf_counter() - t0, time.process_time() - c0, episodes
+
+    return run
+
+
+def make_minimal(track: str, seed: int = 0):
+    return _gym_loop(MinimalTrackEnv(track), seed)
+
+
+def make_dm_control(track: str, seed: int = 0):
+    env = suite.load("track", "fixed_start", task_kwargs={"track": track, "random": seed})
+
+    def run(actions):
+        episodes = 1
+        t0, c0 = time.perf_counter(), time.process_time()
+        env.reset()
+        for a in actions:
+            if env.step(a).last():
+                env.reset()
+                episodes += 1
+        return time.perf_counter() - t0, time.process_time() - c0, episodes
+
+    return run
+
+
+def make_gym(track: str, seed: int = 0, unwrapped: bool = False):
+    env = gymnasium.make(ENV_ID, track=track)
+    return _gym_loop(env.unwrapped if unwrapped else env, seed)
+
+
+def make_shimmy(track: str, seed: int = 0):
+    from shimmy.dm_control_compatibility import DmControlCompatibilityV0
+
+    env = DmControlCompatibilityV0(
+        suite.load("track", "fixed_start", task_kwargs={"track": track, "random": seed}))
+    return _gym_loop(env, seed)
+
+
+def _make_vector(track: str, seed: int, asynchronous: bool):
+    fns = [lambda: gymnasium.make(ENV_ID, track=track)] * 2
+    cls = gymnasium.vector.AsyncVectorEnv if asynchronous else gymnasium.vector.SyncVectorEnv
+    env = cls(fns)
+
+    def run(actions):  # actions: (steps, 2); autoreset (next-step mode) resets done envs
+        t0, c0 = time.perf_counter(), time.process_time()
+        env.reset(seed=seed)
+        episodes = 2
+        for a in actions:
+            _, _, terminated, truncated, _ = env.step(a)
+            episodes += int(np.sum(terminated | truncated))
+        return time.perf_counter() - t0, time.process_time() - c0, episodes
+
+    run.close = env.close
+    run.n_envs = 2
+    return run
+
+
+def make_sync2(track: str, seed: int = 0):
+    return _make_vector(track, seed, asynchronous=False)
+
+
+def make_async2(track: str, seed: int = 0):
+    return _make_vector(track, seed, asynchronous=True)
+
+
+VARIANTS = collections.OrderedDict(
+    raw=("raw physics (mujoco, same substeps + sensor trick)", make_raw),
+    minimal=("hand-written minimal gymnasium.Env", make_minimal),
+    dm_control=("dm_control env (mjdrive.suite.load)", make_dm_control),
+    gym=("Gymnasium gymnasium.make('mjdrive/Track-v0')  [main]", make_gym),
+    gym_unwrapped=("Gymnasium env.unwrapped (TrackEnv, no wrappers)",
+                   lambda track, seed=0: make_gym(track, seed, unwrapped=True)),
+    shimmy=("Shimmy DmControlCompatibilityV0", make_shimmy),
+    sync2=("SyncVectorEnv x2 (env-steps/s)", make_sync2),
+    async2=("AsyncVectorEnv x2 (env-steps/s)", make_async2),
+)
+
+
+def measure(track: str, steps: int = 5000, repeats: int = 3, seed: int = 0,
+            variants=None) -> dict[str, dict]:
+    """Best-of-``repeats`` env-steps/s of each variant, repetitions interleaved.
+
+    Two clocks: wall time (``perf_counter``) and this process's CPU time (``process_time``).
+    On a shared machine the CPU-time rate is the robust one (time spent descheduled while
+    other jobs run does not count); it is meaningless for AsyncVectorEnv, whose work is in
+    the worker processes, so that variant uses wall time for both.
+
+    Returns ``{name: {"steps_per_s" (wall, best), "cpu_steps_per_s" (best), "all" (wall
+    rates), "episodes"}}``.
+    """
+    names = list(variants or VARIANTS)
+    runners = {name: VARIANTS[name][1](track, seed) for name in names}
+    single = make_actions(steps, seed)
+    vec = make_actions(max(1, steps // 2), seed, n_envs=2)
+    rates = {name: [] for name in names}
+    cpu_rates = {name: [] for name in names}
+    episodes = {}
+    try:
+        for run in runners.values():  # warm-up (JIT-free, but caches, first resets)
+            run(vec[:5] if getattr(run, "n_envs", 1) == 2 else single[:5])
+        for _ in range(repeats):
+            for name, run in runners.items():
+                acts = vec if getattr(run, "n_envs", 1) == 2 else single
+                seconds, cpu, eps = run(acts)
+                rates[name].append(acts.size / seconds)
+                cpu_rates[name].append(acts.size / (seconds if name == "async2" else cpu))
+                episodes[name] = eps
+    finally:
+        for run in runners.values():
+            if hasattr(run, "close"):
+                run.close()
+    return {name: {"steps_per_s": max(r), "cpu_steps_per_s": max(cpu_rates[name]), "all": r,
+                   "episodes": episodes[name]}
+            for name, r in rates.items()}
+
+
+# ---------------------------------------------------------------------- profile
+def profile_dm_step(track: str, steps: int = 2000, seed: int = 0) -> dict[str, float]:
+    """Microseconds per piece of one dm_control step, timed with ``perf_counter`` around the
+    pieces of ``control.Environment.step`` (same order, same calls).
+
+    Returns ``{piece: (mean, median)}``; the median ignores steps where the process was
+    descheduled. Resets are amortised over all steps (mean) and their median is per reset.
+    """
+    env = suite.load("track", "fixed_start", task_kwargs={"track": track, "random": seed})
+    physics, task = env.physics, env.task
+    nsub = env._n_sub_steps
+    keys = ("before_step (action -> ctrl)", "physics.step (substeps + sensors)",
+            "task.after_step (progress, reward terms, diagnostics)", "get_reward",
+            "get_observation (state)", "get_termination + TimeStep", "reset (per episode)")
+    acc = {k: [] for k in keys}
+    pc = time.perf_counter
+    env.reset()
+    n_reset = 0
+    import dm_env
+
+    for a in make_actions(steps, seed):
+        t0 = pc()
+        task.before_step(a, physics)
+        t1 = pc()
+        physics.step(nsub)
+        t2 = pc()
+        task.after_step(physics)
+        t3 = pc()
+        reward = task.get_reward(physics)
+        t4 = pc()
+        obs = task.get_observation(physics)
+        t5 = pc()
+        env._step_count += 1
+        discount = 1.0 if env._step_count >= env._step_limit else task.get_termination(physics)
+        ts = dm_env.TimeStep(dm_env.StepType.MID if discount is None else dm_env.StepType.LAST,
+                             reward, 1.0 if discount is None else discount, obs)
+        t6 = pc()
+        for k, v in zip(keys[:-1], (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5),
+                        strict=True):
+            acc[k].append(v)
+        if ts.last():
+            t7 = pc()
+            env.reset()
+            acc[keys[-1]].append(pc() - t7)
+            n_reset += 1
+    out = {k: (1e6 * sum(v) / steps, 1e6 * float(np.median(v)) if v else 0.0)
+           for k, v in acc.items()}
+    out["episodes"] = n_reset
+    return out
+
+
+def micro_costs(track: str, number: int = 2000, seed: int = 0) -> dict[str, float]:
+    """Microseconds per call of the task/physics pieces on a mid-episode state (best of 5)."""
+    from mjdrive.suite.track import _validate_action
+    from mjdrive.track import wrap_angle
+
+    env = suite.load("track", "fixed_start", task_kwargs={"track": track, "random": seed})
+    physics, task, tr = env.physics, env.task, env.task.track
+    env.reset()
+    for _ in range(3):  # drive a little so the car is mid-track
+        env.step(0)
+    x, y, _ = physics.pose()
+    s = task._s
+    minimal = MinimalTrackEnv(track)
+    minimal.reset(seed=seed)
+    model, data = physics.model.ptr, physics.data.ptr  # the same model and state
+    nsub = env._n_sub_steps
+    bit = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+
+    def mj_step_sensors_off():
+        model.opt.disableflags |= bit
+        mujoco.mj_step(model, data, 1)
+        model.opt.disableflags &= ~bit
+
+    # Physics items run from a fresh reset (timeit's setup, once per repeat), so each
+    # variant simulates the same states: ``physics_n`` control steps from the start.
+    physics_n = 20
+    physics_items = collections.OrderedDict([
+        ("mujoco: control_step (5 substeps, sensors once) [raw]",
+         lambda: control_step(model, data, nsub)),
+        ("mujoco: Physics.step(nsub) (dm_control wrapper)", lambda: physics.step(nsub)),
+        ("mujoco: one mj_step, sensors on", lambda: mujoco.mj_step(model, data, 1)),
+        ("mujoco: one mj_step, sensors off", mj_step_sensors_off),
+    ])
+    items = collections.OrderedDict([
+        ("  check_invalid_state() context alone",
+         lambda: physics.check_invalid_state().__enter__()),
+        ("Track.project(x, y, s_hint)", lambda: tr.project(x, y, s_hint=s)),
+        ("Track.project(x, y) (no hint, reset)", lambda: tr.project(x, y)),
+        ("Track.forward_distance", lambda: tr.forward_distance(s, s + 0.1)),
+        ("physics.pose()", physics.pose),
+        ("physics.ranges()", physics.ranges),
+        ("physics.wall_contact()", physics.wall_contact),
+        ("physics.apply_action(ACTION_TABLE[0])", lambda: physics.apply_action(ACTION_TABLE[0])),
+        ("_validate_action(np.int64)", lambda: _validate_action(np.int64(3))),
+        ("wrap_angle(float)", lambda: wrap_angle(0.3)),
+        ("task._update_diagnostics", lambda: task._update_diagnostics(physics)),
+        ("task.state (observation)", lambda: task.state(physics)),
+        ("task.after_step (whole)", lambda: task.after_step(physics)),
+        ("TrackEnv: dict(diagnostics) copy", lambda: dict(task.diagnostics)),
+        ("env.reset() (dm_control, per episode)", env.reset),
+        ("MinimalTrackEnv.reset()", minimal.reset),
+    ])
+    out = {}
+    for name, fn in physics_items.items():
+        best = min(timeit.repeat(fn, setup=env.reset, number=physics_n, repeat=5)) / physics_n
+        out[name] = best * 1e6
+    env.reset()
+    for _ in range(3):
+        env.step(0)
+    for name, fn in items.items():
+        n = number if "reset" not in name else max(1, number // 20)
+        best = min(timeit.repeat(fn, number=n, repeat=5)) / n
+        out[name] = best * 1e6
+    return out
+
+
+# ---------------------------------------------------------------------- report
+def ratio_lines(results: dict[str, dict]) -> list[str]:
+    """Ratios by CPU-time rate (judged against the targets) and by wall-clock rate."""
+    c = {k: v["cpu_steps_per_s"] for k, v in results.items()}
+    w = {k: v["steps_per_s"] for k, v in results.items()}
+    lines = [f"  {'':<44} {'cpu':>6} {'wall':>7}"]
+
+    def add(label, num, den, target=None):
+        if num not in c or den not in c:
+            return
+        q, qw = c[num] / c[den], w[num] / w[den]
+        line = f"  {label:<44} {q:6.3f} {qw:7.3f}"
+        if target is not None:
+            verdict = "MET" if q >= target else "MISSED  <-- !!"
+            if q >= target and qw < target:
+                verdict += " (by CPU time; wall-clock ratio misses it)"
+            line += f"   target >= {target:.2f}: {verdict}"
+        lines.append(line)
+
+    add("Gymnasium (make) / hand-written", "gym", "minimal", 0.8)
+    add("Gymnasium (make) / raw physics", "gym", "raw", 0.7)
+    add("Gymnasium (unwrapped) / hand-written", "gym_unwrapped", "minimal")
+    add("Gymnasium (make) / Gymnasium (unwrapped)", "gym", "gym_unwrapped")
+    add("hand-written / raw physics", "minimal", "raw")
+    add("dm_control / raw physics", "dm_control", "raw")
+    add("Gymnasium (make) / dm_control", "gym", "dm_control")
+    add("Shimmy / ours (make)", "shimmy", "gym")
+    add("SyncVectorEnv x2 / single (make)", "sync2", "gym")
+    add("AsyncVectorEnv x2 / single (make)", "async2", "gym")
+    return lines
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--track", default="paper", choices=["paper", "oval"])
+    p.add_argument("--steps", type=int, default=5000, help="control steps per repetition")
+    p.add_argument("--repeats", type=int, default=3, help="repetitions; the best is reported")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--skip", nargs="*", default=[], choices=list(VARIANTS),
+                   help="variants to leave out")
+    args = p.parse_args(argv)
+
+    print(machine_info())
+    model, _ = load_model(args.track)
+    nsub = int(round(CONTROL_TIMESTEP / model.opt.timestep))
+    print(f"track {args.track}: {model.ngeom} geoms, {model.nsensor} sensors, timestep "
+          f"{model.opt.timestep} s, {nsub} substeps per {CONTROL_TIMESTEP} s control step | "
+          f"steps {args.steps} x repeats {args.repeats} (best), seed {args.seed}, "
+          f"load avg {os.getloadavg()[0]:.2f}")
+    names = [n for n in VARIANTS if n not in args.skip]
+    results = measure(args.track, args.steps, args.repeats, args.seed, names)
+
+    print("\nsteps/s, best of repeats: by this process's CPU time | by wall clock "
+          "[every wall repeat] | mean episode length")
+    for name, res in results.items():
+        n_steps = args.steps if name not in ("sync2", "async2") else 2 * max(1, args.steps // 2)
+        reps = ", ".join(f"{x:.0f}" for x in res["all"])
+        cpu = "   (wall)" if name == "async2" else f"{res['cpu_steps_per_s']:9.0f}"
+        print(f"  {VARIANTS[name][0]:<54} {cpu} | {res['steps_per_s']:7.0f}  [{reps}]  "
+              f"ep~{n_steps / res['episodes']:.0f} steps")
+    print("\nratios (targets judged on the CPU-time ratio, robust to other jobs on the machine)")
+    lines = ratio_lines(results)
+    print("\n".join(lines))
+    missed = [ln.split(" target")[0].strip() for ln in lines if "MISSED" in ln]
+
+    prof = profile_dm_step(args.track, steps=min(args.steps, 3000), seed=args.seed)
+    eps = prof.pop("episodes")
+    total = sum(v[0] for v in prof.values())
+    med_total = sum(v[1] for k, v in prof.items() if not k.startswith("reset"))
+    print(f"\nprofile of one dm_control step (perf_counter around the pieces, "
+          f"{min(args.steps, 3000)} steps, {eps} resets)")
+    print(f"  {'piece':<56} {'mean us':>8}  {'share':>6}  {'median us':>9}  {'share':>6}")
+    for k, (mean, med) in prof.items():
+        med_share = "" if k.startswith("reset") else f"{100 * med / med_total:5.1f}%"
+        print(f"  {k:<56} {mean:8.1f}  {100 * mean / total:5.1f}%  {med:9.1f}  {med_share:>6}")
+    print(f"  {'total (reset amortised in the mean; median: per step)':<56} {total:8.1f}  "
+          f"{'':6}  {med_total:9.1f}   -> {1e6 / total:.0f} (mean), "
+          f"{1e6 / med_total:.0f} (median) steps/s")
+    print("  (reset median is per reset, not per step)")
+
+    print("\nper-call costs of the pieces (timeit, best of 5, us per call)")
+    for k, v in micro_costs(args.track, seed=args.seed).items():
+        print(f"  {k:<66} {v:9.2f}")
+
+    if missed:
+        print("\nTARGETS MISSED: " + "; ".join(missed))
+    else:
+        print("\nall targets met")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

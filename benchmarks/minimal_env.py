@@ -1,0 +1,159 @@
+"""A hand-written, minimal Gymnasium env over the same MJCF as ``mjdrive/Track-v0``.
+
+It is the yardstick for ``benchmarks/env_speed.py``: raw ``mujoco`` bindings, the same
+sub-steps per control step and the same sensor trick as ``mjdrive.suite.track.Physics.step``
+(rangefinders disabled during the sub-steps, evaluated once by the final ``mj_step1``), the
+same 10-float state (8 ranges / d_max with misses -> 1, v / v_max from the position change,
+heading error toward the next checkpoint using ``Track.project`` with ``s_hint``), reward
+``-0.01 + progress`` (metres of arc length this step), termination on wall contact and
+truncation on a stall (no new checkpoint for 20 s) or the time limit. No dm_control, no
+diagnostics dict, no validation: minimal, but the same work per step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from mjdrive import scene
+from mjdrive.suite.track import ACTION_TABLE
+from mjdrive.track import load_track
+
+CONTROL_TIMESTEP = 0.1
+D_MAX = 20.0
+V_MAX = 20.0
+STALL_TIME = 20.0
+TIME_PENALTY = -0.01
+_SENSOR_BIT = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+
+
+def load_model(track: str):
+    """``(MjModel, MjData)`` of the track's MJCF, as ``mjdrive.scene`` ships it."""
+    xml, assets = scene.get_model_and_assets(track)
+    model = mujoco.MjModel.from_xml_string(xml, assets)
+    return model, mujoco.MjData(model)
+
+
+def wall_mask(model) -> np.ndarray:
+    """Boolean per geom: is it a wall (``wall_left_i`` / ``wall_right_i``)."""
+    return np.array(
+        [(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or "").startswith("wall_")
+         for i in range(model.ngeom)]
+    )
+
+
+def control_step(model, data, nsub: int) -> None:
+    """``nsub`` physics steps with sensors evaluated once, after the last one.
+
+    The same call sequence as ``mjdrive.suite.track.Physics.step`` (minus dm_control's
+    warning check): finish the pending step, ``nsub - 1`` full steps without sensors, then
+    ``mj_step1`` with sensors so ``sensordata`` matches the new state.
+    """
+    model.opt.disableflags |= _SENSOR_BIT
+    mujoco.mj_step2(model, data)
+    if nsub > 1:
+        mujoco.mj_step(model, data, nsub - 1)
+    model.opt.disableflags &= ~_SENSOR_BIT
+    mujoco.mj_step1(model, data)
+
+
+class MinimalTrackEnv(gymnasium.Env):
+    """``mjdrive/Track-v0`` (fixed start) written directly against ``mujoco``."""
+
+    metadata = {"render_modes": [], "render_fps": 10}
+
+    def __init__(self, track: str = "paper"):
+        self.model, self.data = load_model(track)
+        m = self.model
+        self.track = load_track(track)
+        self.nsub = int(round(CONTROL_TIMESTEP / m.opt.timestep))
+        self.dt = self.nsub * m.opt.timestep
+        self._wall = wall_mask(m)
+        self._range_adr = np.array([m.sensor_adr[m.sensor(f"range_{i}").id] for i in range(8)])
+        self._qadr = int(m.jnt_qposadr[m.joint("car_root").id])
+        self._top = float(m.actuator_ctrlrange[m.actuator("motor_left").id, 1])
+        self._commands = ACTION_TABLE * np.array([self._top, self._top, 1.0])
+        self._cp_xy = self.track.checkpoints
+        self._cp_s = self.track.checkpoint_s
+        self._length = self.track.length
+        self._start = self.track.start_pose(0.0)
+        self._step_limit = int(math.ceil(max(60.0, self.track.goal_s / 4.0) / self.dt))
+        self._goal_progress = self.track.goal_s
+        lo = np.array([0.0] * 9 + [-np.pi], np.float32)
+        hi = np.array([1.0] * 9 + [np.pi], np.float32)
+        self.observation_space = spaces.Box(lo, hi, (10,), np.float32)
+        self.action_space = spaces.Discrete(len(ACTION_TABLE))
+
+    # ------------------------------------------------------------------ helpers
+    def _pose(self):
+        q = self.data.qpos
+        a = self._qadr
+        w, x, y, z = q[a + 3 : a + 7]
+        return q[a], q[a + 1], math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+    def _obs(self, x, y, yaw):
+        r = self.data.sensordata[self._range_adr]
+        out = np.empty(10, np.float32)
+        out[:8] = np.where((r < 0) | (r > D_MAX), D_MAX, r) / D_MAX
+        out[8] = min(self._speed / V_MAX, 1.0)
+        cp = self._cp_xy[self._cp_order[min(self._next, len(self._cp_order) - 1)]]
+        e = yaw - math.atan2(cp[1] - y, cp[0] - x)
+        out[9] = (e + math.pi) % (2 * math.pi) - math.pi
+        return out
+
+    def _wall_contact(self) -> bool:
+        n = self.data.ncon
+        return n > 0 and bool(self._wall[self.data.contact.geom[:n]].any())
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        x, y, yaw = self._start
+        a = self._qadr
+        d.qpos[a : a + 7] = (x, y, scene.CAR_REST_Z, math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        mujoco.mj_forward(m, d)
+        s, _ = self.track.project(x, y)
+        self._s = s
+        ahead = (self._cp_s - s) % self._length
+        ahead[ahead < 1e-6] = self._length
+        self._cp_order = np.argsort(ahead)
+        self._cp_ahead = ahead[self._cp_order]
+        self._next = 0
+        self._progress = self._max_progress = 0.0
+        self._xy = (x, y)
+        self._speed = 0.0
+        self._t = 0
+        self._last_cp_t = 0
+        return self._obs(x, y, yaw), {}
+
+    def step(self, action):
+        d = self.data
+        c = self._commands[int(action)]
+        d.ctrl[0], d.ctrl[1], d.ctrl[2], d.ctrl[3] = c[0], c[1], c[2], c[2]
+        control_step(self.model, d, self.nsub)
+        self._t += 1
+        x, y, yaw = self._pose()
+        self._speed = math.hypot(x - self._xy[0], y - self._xy[1]) / self.dt
+        self._xy = (x, y)
+        s, _ = self.track.project(x, y, s_hint=self._s)
+        ds = (s - self._s) % self._length
+        if ds > self._length / 2:
+            ds -= self._length
+        self._s = s
+        self._progress += ds
+        reward = TIME_PENALTY + ds
+        while self._next < len(self._cp_ahead) and self._progress >= self._cp_ahead[self._next]:
+            if self._cp_ahead[self._next] > self._max_progress:
+                self._last_cp_t = self._t
+            self._next += 1
+        self._max_progress = max(self._max_progress, self._progress)
+        terminated = self._wall_contact() or self._progress >= self._goal_progress
+        truncated = (self._t >= self._step_limit
+                     or (self._t - self._last_cp_t) * self.dt > STALL_TIME)
+        return self._obs(x, y, yaw), reward, terminated, truncated, {}

@@ -1,0 +1,35 @@
+"""Smoke test of benchmarks/env_speed.py: every variant runs a few steps and reports a rate."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from benchmarks import env_speed
+from benchmarks.minimal_env import MinimalTrackEnv
+
+
+def test_env_speed_functions_return_positive_numbers():
+    results = env_speed.measure("oval", steps=12, repeats=1, seed=0)
+    assert set(results) == set(env_speed.VARIANTS)
+    for name, res in results.items():
+        assert np.isfinite(res["steps_per_s"]) and res["steps_per_s"] > 0, name
+        assert np.isfinite(res["cpu_steps_per_s"]) and res["cpu_steps_per_s"] > 0, name
+        assert res["episodes"] >= 1, name
+    lines = env_speed.ratio_lines(results)
+    assert any("hand-written" in line and "target" in line for line in lines)
+
+    prof = env_speed.profile_dm_step("oval", steps=10)
+    assert prof.pop("episodes") >= 0
+    assert all(mean >= 0 and med >= 0 for mean, med in prof.values())
+    assert sum(mean for mean, _ in prof.values()) > 0
+    costs = env_speed.micro_costs("oval", number=5)
+    assert all(np.isfinite(v) and v > 0 for v in costs.values())
+
+
+def test_minimal_env_matches_spaces():
+    env = MinimalTrackEnv("oval")
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    obs, reward, terminated, truncated, _ = env.step(0)
+    assert obs.shape == (10,) and np.isfinite(reward)
+    assert isinstance(terminated, bool) and isinstance(truncated, bool)
