@@ -34,8 +34,9 @@ def wall_boxes(polyline: np.ndarray, side: float, thickness: float) -> list[tupl
     The polyline runs in the driving direction; ``side`` is +1 for the left wall (boxes
     extend to the left of the face) and -1 for the right wall. Nearly collinear runs are
     merged into one box (fewer geoms = faster rays). Each box lies on the outer side of the
-    wall face, its inner face exactly one segment of the face polyline: consecutive faces meet at the polyline's vertices, so rays from the
-    corridor see exactly the polyline and nothing slips through a joint.
+    wall face, its inner face exactly one segment of the face polyline: consecutive faces
+    meet at the polyline's vertices, so rays from the corridor see exactly the polyline and
+    nothing slips through a joint.
     """
     pts = _simplify_closed(polyline, MERGE_TOLERANCE)
     boxes = []

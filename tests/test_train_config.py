@@ -5,7 +5,6 @@ import os
 
 import pytest
 import torch
-
 from mjdrive.train import dqn
 from mjdrive.train.checkpoint import CheckpointError, load_checkpoint
 from mjdrive.train.config import TrainConfig, build_parser, field_docs, parse_args

@@ -3,10 +3,9 @@
 import numpy as np
 import pytest
 import torch
-from torch import nn
-
 from mjdrive.train.q_network import QNetwork, sync_target, td_target
 from mjdrive.train.replay_buffer import ReplayBuffer
+from torch import nn
 
 
 def _add(buf, values):

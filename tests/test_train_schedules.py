@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from mjdrive.train.schedules import EpsilonSchedule, epsilon_eq9
 
 

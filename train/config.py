@@ -51,6 +51,9 @@ class TrainConfig:
     """dm_control Environment kwargs as JSON (passed through to mjdrive.suite.load)."""
     num_envs: int = 4
     """In-process environments stepped in lockstep (one batched forward pass for all)."""
+    async_learner: bool = False
+    """Run gradient updates in a background thread overlapping env steps (2nd core); same
+    update-to-data ratio, but runs are not bitwise reproducible."""
 
     # --- network and learner -------------------------------------------------------------
     hidden: tuple[int, ...] = (256, 256)
@@ -174,8 +177,8 @@ class TrainConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
                 bad(name, "must be a positive integer")
-        nonneg = ["exploration_episodes", "learning_starts", "max_episodes", "max_env_steps", "eval_every", "seed",
-                  "torch_threads"]
+        nonneg = ["exploration_episodes", "learning_starts", "max_episodes", "max_env_steps",
+                  "eval_every", "seed", "torch_threads"]
         for name in nonneg:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 0:
