@@ -43,7 +43,7 @@ def test_task_kwarg_and_info_diagnostics():
     assert np.array_equal(obs, obs2)
 
 
-def test_collision_is_terminated_and_stall_is_truncated():
+def test_collision_and_stall_are_terminated():
     env = gymnasium.make("mjdrive/TrackFixedStart-v0", track="oval")
     env.reset(seed=0)
     terminated = truncated = False
@@ -57,10 +57,11 @@ def test_collision_is_terminated_and_stall_is_truncated():
     )
     env.reset(seed=0)
     for _ in range(100):
-        _, _, terminated, truncated, info = env.step(1)  # brake: never moves
+        _, reward, terminated, truncated, info = env.step(1)  # brake: never moves
         if terminated or truncated:
             break
-    assert truncated and not terminated and not info["collision"]
+    assert terminated and not truncated and info["stalled"] and not info["collision"]
+    assert info["r_col"] == env.unwrapped.dm_env.task.rewards["stall_penalty"] == -100.0
 
 
 def test_time_limit_truncates():

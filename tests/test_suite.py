@@ -318,3 +318,15 @@ def test_jittered_fixed_start_does_not_reach_a_one_lap_goal_at_once():
         env.step(1)
         assert not env.task.diagnostics["goal"]
         assert env.task._goal_progress == pytest.approx(env.task.track.length)
+
+
+def test_time_limit_through_environment_kwargs_truncates():
+    env = suite.load(
+        "track", "fixed_start", task_kwargs={"track": "oval"}, environment_kwargs={"time_limit": 1.0}
+    )
+    ts = env.reset()
+    steps = 0
+    while not ts.last():
+        ts = env.step(1)
+        steps += 1
+    assert steps == 10 and ts.discount == 1.0

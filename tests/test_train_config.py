@@ -118,3 +118,11 @@ def test_corrupt_and_mismatched_checkpoints(tmp_path):
     pol = load_policy(run / "best.pt")
     assert 0 <= pol([0.5] * 10) < 7
     assert not any(n.startswith(".") and n.endswith(".tmp") for n in os.listdir(run))
+
+
+def test_cuda_without_gpu_is_a_clear_error(capsys):
+    if torch.cuda.is_available():
+        pytest.skip("a GPU is present")
+    assert dqn.main(["--device", "cuda", "--track", "oval", "--max-episodes", "1",
+                     "--runs-dir", "/nonexistent-never-created"]) == 2
+    assert "torch.cuda.is_available() is False" in capsys.readouterr().err

@@ -102,17 +102,3 @@ def test_sigint_writes_final_checkpoint_then_resumes(tmp_path):
     assert subprocess.run([sys.executable, str(script), str(k + 5)], timeout=120).returncode == 0
     assert [int(r["episode"]) for r in _rows(metrics)] == list(range(1, k + 6))
 
-
-def test_async_learner_same_update_count_and_resumes(tmp_path):
-    kw = {**BASE, "tensorboard": False, "eval_every": 10}
-    sync = dqn.train(TrainConfig(name="sync", runs_dir=str(tmp_path), max_env_steps=2400,
-                                 max_episodes=0, **kw), env_fn=make_standin)
-    cfg = TrainConfig(name="async", runs_dir=str(tmp_path), max_env_steps=2400,
-                      max_episodes=0, async_learner=True, **kw)
-    a = dqn.train(cfg, env_fn=make_standin)
-    assert a["env_steps"] == sync["env_steps"] and a["updates"] == sync["updates"] > 0
-    b = dqn.train(TrainConfig(**{**cfg.to_dict(), "max_env_steps": 3600}), resume=True,
-                  env_fn=make_standin)
-    assert b["env_steps"] == 3600 and b["updates"] > a["updates"]
-    rows = _rows(tmp_path / "async" / "metrics.csv")
-    assert [int(r["episode"]) for r in rows] == list(range(1, b["episodes"] + 1))

@@ -51,9 +51,6 @@ class TrainConfig:
     """dm_control Environment kwargs as JSON (passed through to mjdrive.suite.load)."""
     num_envs: int = 4
     """In-process environments stepped in lockstep (one batched forward pass for all)."""
-    async_learner: bool = False
-    """Run gradient updates in a background thread overlapping env steps (2nd core); same
-    update-to-data ratio, but runs are not bitwise reproducible."""
 
     # --- network and learner -------------------------------------------------------------
     hidden: tuple[int, ...] = (256, 256)

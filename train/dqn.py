@@ -18,11 +18,9 @@ import math
 import random
 import signal
 import sys
-import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -132,72 +130,6 @@ class _Stop:
     def __exit__(self, *exc) -> None:
         for s, h in self._old.items():
             signal.signal(s, h)
-
-
-class _LearnerThread(threading.Thread):
-    """Runs gradient updates on the second core while the main thread steps the envs.
-
-    The actor grants update credits (``gradient_steps`` per ``train_freq`` env steps, as in
-    the synchronous loop) and blocks while more than ``max_lag`` are outstanding, so the
-    update-to-data ratio is the same; only the interleaving differs (runs are not bitwise
-    reproducible). :meth:`drain` waits until every granted update is done (before evals and
-    checkpoints). torch kernels and MuJoCo's ``mj_step`` release the GIL, so the two overlap.
-    """
-
-    def __init__(self, update: Callable[[], None], max_lag: int) -> None:
-        super().__init__(name="mjdrive-learner", daemon=True)
-        self.update, self.max_lag = update, max_lag
-        self.cv = threading.Condition()
-        self.credits = 0
-        self.busy = False
-        self.closed = False
-        self.error: BaseException | None = None
-
-    def grant(self, n: int) -> None:
-        with self.cv:
-            self._check()
-            self.credits += n
-            self.cv.notify_all()
-            while self.credits > self.max_lag and self.error is None:
-                self.cv.wait()
-            self._check()
-
-    def drain(self) -> None:
-        with self.cv:
-            while (self.credits or self.busy) and self.error is None:
-                self.cv.wait()
-            self._check()
-
-    def close(self) -> None:
-        with self.cv:
-            self.closed = True
-            self.cv.notify_all()
-        self.join()
-
-    def _check(self) -> None:
-        if self.error is not None:
-            raise RuntimeError("the learner thread failed") from self.error
-
-    def run(self) -> None:
-        while True:
-            with self.cv:
-                while not self.credits and not self.closed:
-                    self.cv.wait()
-                if self.closed:
-                    return
-                self.credits -= 1
-                self.busy = True
-            try:
-                self.update()
-            except BaseException as exc:  # surfaced in the main thread
-                with self.cv:
-                    self.error = exc
-                    self.busy = False
-                    self.cv.notify_all()
-                return
-            with self.cv:
-                self.busy = False
-                self.cv.notify_all()
 
 
 # --- the trainer ------------------------------------------------------------------------------
@@ -311,14 +243,9 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
     q_sum = torch.zeros((), device=device)
     n_logged = 0
 
-    # with the learner thread, the buffer and the online weights are shared with the actor
-    buf_lock = threading.Lock() if cfg.async_learner else nullcontext()
-    param_lock = threading.Lock() if cfg.async_learner else nullcontext()
-
     def update() -> None:
         nonlocal loss_sum, q_sum, n_logged
-        with buf_lock:
-            b = buffer.sample(cfg.batch_size)
+        b = buffer.sample(cfg.batch_size)
         obs_t = torch.from_numpy(b["obs"]).to(device, non_blocking=True)
         act_t = torch.from_numpy(b["actions"]).to(device, non_blocking=True)
         rew_t = torch.from_numpy(b["rewards"]).to(device, non_blocking=True)
@@ -331,8 +258,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
         loss.backward()
         if cfg.max_grad_norm > 0:
             torch.nn.utils.clip_grad_norm_(q_net.parameters(), cfg.max_grad_norm)
-        with param_lock:
-            optimizer.step()
+        optimizer.step()
         counters["updates"] += 1
         if counters["updates"] % cfg.target_update_interval == 0:
             sync_target(q_net, q_net_target, cfg.tau)
@@ -341,18 +267,11 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
         n_logged += 1
 
     def greedy(obs_batch: np.ndarray) -> np.ndarray:
-        with param_lock, torch.inference_mode():
+        with torch.inference_mode():
             x = torch.from_numpy(obs_batch).to(device)
             return q_net(x).argmax(dim=1).cpu().numpy()
 
-    learner = _LearnerThread(update, max_lag=max(2 * cfg.gradient_steps,
-                                                 2 * n_envs * cfg.gradient_steps
-                                                 // cfg.train_freq)) \
-        if cfg.async_learner else None
-
     def save(path: Path) -> None:
-        if learner is not None:
-            learner.drain()
         payload = {
             "obs_dim": obs_dim, "n_actions": n_actions, "hidden": list(cfg.hidden),
             "config": cfg.to_dict(), "counters": dict(counters), "best": best,
@@ -375,8 +294,6 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
 
     def run_eval() -> None:
         nonlocal best
-        if learner is not None:
-            learner.drain()
         results = evaluate_policy(lambda o: int(greedy(o[None])[0]), env=eval_env,
                                   episodes=cfg.eval_episodes, trajectory=True)
         s = summarize(results)
@@ -427,8 +344,6 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
         return sched(k)
 
     ep_eps[:] = eps_now()
-    if learner is not None:
-        learner.start()
     with _Stop() as stop:
         while stop_reason is None:
             # act: epsilon-greedy, one forward pass for all envs that exploit
@@ -449,8 +364,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
                     ep_terms[i, j] += info.get(name, 0.0)
                 if term or trunc:
                     finished.append((i, info))
-            with buf_lock:
-                buffer.add(obs, actions, rewards, next_obs, terminated)
+            buffer.add(obs, actions, rewards, next_obs, terminated)
             obs = next_obs
             counters["env_steps"] += n_envs
 
@@ -459,12 +373,8 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
                     and len(buffer) >= min(cfg.learning_starts, cfg.buffer_size)):
                 pending += n_envs
                 rounds, pending = divmod(pending, cfg.train_freq)
-                if learner is not None:
-                    if rounds:
-                        learner.grant(rounds * cfg.gradient_steps)
-                else:
-                    for _ in range(rounds * cfg.gradient_steps):
-                        update()
+                for _ in range(rounds * cfg.gradient_steps):
+                    update()
 
             # episode ends: log, evaluate, checkpoint, stop checks
             for i, info in finished:
@@ -529,8 +439,6 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
 
         counters["wall_time"] = wall()
         save(ckpt_path)
-    if learner is not None:
-        learner.close()
     bar.close()
     metrics_csv.close()
     eval_csv.close()

@@ -83,6 +83,9 @@ def _make(task_cls, track, random, time_limit, control_timestep, environment_kwa
     physics = Physics.from_xml_string(xml, model_assets)
     task = task_cls(track_obj, random=random, **task_kw)
     environment_kwargs = dict(environment_kwargs or {})
+    # Accept the two timing options in either dict, as dm_control users would pass them.
+    time_limit = environment_kwargs.pop("time_limit", time_limit)
+    control_timestep = environment_kwargs.pop("control_timestep", control_timestep)
     if time_limit is None:
         # Long enough to drive start to goal at an average of 4 m/s.
         time_limit = max(60.0, track_obj.goal_s / 4.0)
@@ -271,7 +274,12 @@ class TrackTask(base.Task):
         v_max: Speed normalisation (m/s).
         goal_reward, collision_penalty, checkpoint_reward, recross_penalty,
         backward_penalty, time_penalty: Reward magnitudes (eq. 2); see README.
-        stall_time: Sim seconds without a new checkpoint before truncation (0 disables).
+        stall_time: Sim seconds without a new checkpoint after which the car counts as stuck:
+            the episode ends as a failure (terminal) and pays ``stall_penalty`` in r_col
+            (0 disables). Without it, standing still would be worth more than any drive
+            that ends in a crash, a trap for early learning.
+        stall_penalty: Reward paid (in r_col) when the car stalls; default: the collision
+            penalty.
     """
 
     def __init__(
@@ -294,6 +302,7 @@ class TrackTask(base.Task):
         backward_penalty: float = _DEFAULT_BACKWARD_PENALTY,
         time_penalty: float = _DEFAULT_TIME_PENALTY,
         stall_time: float = _DEFAULT_STALL_TIME,
+        stall_penalty: float | None = None,
     ):
         super().__init__(random=random)
         # Jitter defaults: none for the fixed start (identical episodes), some for dynamic.
@@ -344,6 +353,11 @@ class TrackTask(base.Task):
         self.v_max = float(v_max)
         self.rewards = {k: float(v) for k, v in rewards.items()}
         self.stall_time = float(stall_time)
+        if stall_penalty is None:
+            stall_penalty = collision_penalty
+        if not np.isfinite(stall_penalty):
+            raise ValueError(f"stall_penalty must be a finite number, got {stall_penalty!r}")
+        self.rewards["stall_penalty"] = float(stall_penalty)
         self._cp_s = track.checkpoint_s
         self._cp_xy = track.checkpoints
         self._cp_list = self._cp_xy.tolist()
@@ -388,7 +402,7 @@ class TrackTask(base.Task):
         self._prev_xy = (x, y)
         self._speed = 0.0
         self._last_cp_time = 0.0
-        self._goal = self._collision = False
+        self._goal = self._collision = self._stalled = False
         self._elapsed = 0.0
         self._start_time = self._prev_time = float(physics.data.time)
         self._terms = dict.fromkeys(("r_goal", "r_col", "r_cp", "r_rev", "r_time"), 0.0)
@@ -439,6 +453,13 @@ class TrackTask(base.Task):
         if physics.wall_contact():
             self._collision = True
             terms["r_col"] = r["collision_penalty"]
+        elif (
+            self.stall_time
+            and not self._goal
+            and self._elapsed - self._last_cp_time > self.stall_time
+        ):
+            self._stalled = True
+            terms["r_col"] = r["stall_penalty"]
         self._terms = terms
         self._update_diagnostics(physics, (x, y, yaw))
 
@@ -470,11 +491,12 @@ class TrackTask(base.Task):
         return float(sum(self._terms.values()))
 
     def get_termination(self, physics: Physics):
-        """Terminal (discount 0) on collision, divergence or goal; truncation on a stall."""
-        if self._collision or physics.diverged or self._goal:
+        """Terminal (discount 0) on collision, stall, divergence or goal.
+
+        The time limit (a truncation, discount 1) is dm_control's ``Environment``'s job.
+        """
+        if self._collision or self._stalled or physics.diverged or self._goal:
             return 0.0
-        if self.stall_time and self._elapsed - self._last_cp_time > self.stall_time:
-            return 1.0  # ends the episode with discount 1: a truncation, not a terminal
         return None
 
     def observation_spec(self, physics):
@@ -504,6 +526,7 @@ class TrackTask(base.Task):
                 np.searchsorted(self._cp_ahead, self._max_progress, side="right")
             ),
             "collision": self._collision,
+            "stalled": self._stalled,
             "goal": self._goal,
             "diverged": bool(physics.diverged),
             "sim_time": self._elapsed,

@@ -1,0 +1,96 @@
+"""Subprocess runs of ``python -m mjdrive.train.dqn`` / ``mjdrive.train.evaluate`` on the oval."""
+
+import csv
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mjdrive.suite")
+
+TINY = ["--track", "oval", "--num-envs", "2", "--hidden", "32", "32", "--learning-starts", "50",
+        "--batch-size", "16", "--buffer-size", "2000", "--exploration-episodes", "2",
+        "--eps-k-max", "10", "--eval-every", "3", "--checkpoint-every", "3", "--no-progress"]
+
+
+def _episodes(path):
+    with open(path, newline="") as f:
+        return [int(r["episode"]) for r in csv.DictReader(f)]
+
+
+def test_cli_run_writes_every_file_of_the_run_folder(tmp_path):
+    cmd = [sys.executable, "-m", "mjdrive.train.dqn", *TINY, "--runs-dir", str(tmp_path),
+           "--name", "cli", "--max-episodes", "6", "--seed", "1"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
+    assert out.returncode == 0, out.stderr
+    run = tmp_path / "cli"
+    for name in ("config.json", "metrics.csv", "eval.csv", "checkpoint.pt", "best.pt",
+                 "eval_trajectory_best.npz"):
+        assert (run / name).is_file(), name
+    assert any(p.name.startswith("events.out.tfevents") for p in (run / "tb").iterdir())
+    cfg = json.loads((run / "config.json").read_text())
+    assert cfg["track"] == "oval" and cfg["hidden"] == [32, 32] and cfg["max_episodes"] == 6
+    with open(run / "metrics.csv", newline="") as f:
+        reader = csv.DictReader(f)
+        rows = list(reader)
+    from mjdrive.train.dqn import EVAL_COLUMNS, METRICS_COLUMNS
+
+    assert reader.fieldnames == METRICS_COLUMNS
+    assert [int(r["episode"]) for r in rows] == [1, 2, 3, 4, 5, 6]
+    assert all(float(r["epsilon"]) == 1.0 for r in rows[:2])
+    with open(run / "eval.csv", newline="") as f:
+        reader = csv.DictReader(f)
+        evals = list(reader)
+    assert reader.fieldnames == EVAL_COLUMNS and [int(r["episode"]) for r in evals] == [3, 6]
+    traj = np.load(run / "eval_trajectory_best.npz")
+    assert set(traj.files) == {"x", "y", "arc_length"}
+    assert len(traj["x"]) == len(traj["y"]) == len(traj["arc_length"]) > 1
+    # the eval CLI loads the best model and prints the three metrics
+    ev = subprocess.run([sys.executable, "-m", "mjdrive.train.evaluate", "--checkpoint",
+                         str(run / "best.pt"), "--episodes", "1"],
+                        capture_output=True, text=True, timeout=120)
+    assert ev.returncode == 0, ev.stderr
+    assert "distance" in ev.stdout and "traversal" in ev.stdout and "completion time" in ev.stdout
+
+
+def test_cli_sigterm_checkpoints_and_resume_appends(tmp_path):
+    cmd = [sys.executable, "-m", "mjdrive.train.dqn", *TINY, "--runs-dir", str(tmp_path),
+           "--name", "sig", "--max-episodes", "100000", "--checkpoint-every", "100000",
+           "--no-tensorboard"]
+    metrics = tmp_path / "sig" / "metrics.csv"
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and p.poll() is None:
+        if metrics.exists() and len(metrics.read_text().splitlines()) > 5:
+            break
+        time.sleep(0.2)
+    p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "--resume" in out
+    k = len(_episodes(metrics))
+    assert _episodes(metrics) == list(range(1, k + 1))
+    r = subprocess.run([sys.executable, "-m", "mjdrive.train.dqn", "--resume",
+                        str(tmp_path / "sig"), "--max-episodes", str(k + 3)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert _episodes(metrics) == list(range(1, k + 4))
+    saved = json.loads((tmp_path / "sig" / "config.json").read_text())
+    assert saved["max_episodes"] == k + 3 and saved["hidden"] == [32, 32]
+
+
+def test_eval_cli_scripted_video(tmp_path):
+    pytest.importorskip("mjdrive.render")
+    out = tmp_path / "pp.mp4"
+    r = subprocess.run([sys.executable, "-m", "mjdrive.train.evaluate", "--scripted", "--track",
+                        "oval", "--video", str(out), "--width", "64", "--height", "48",
+                        "--frame-skip", "10"], capture_output=True, text=True, timeout=180)
+    if r.returncode != 0 and ("GL" in r.stderr or "EGL" in r.stderr):
+        pytest.skip(f"no offscreen GL here: {r.stderr[-300:]}")
+    assert r.returncode == 0, r.stderr
+    assert "traversal yes" in r.stdout
+    assert out.stat().st_size > 1000
