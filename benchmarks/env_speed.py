@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import math
 import os
 import platform
 import sys
@@ -40,7 +41,7 @@ import numpy as np  # noqa: E402
 import mjdrive  # noqa: E402, F401  (registers the Gymnasium ids)
 from benchmarks.minimal_env import MinimalTrackEnv, control_step, load_model, wall_mask  # noqa: E402
 from mjdrive import scene, suite  # noqa: E402
-from mjdrive.suite.track import ACTION_TABLE  # noqa: E402
+from mjdrive.suite.track import ACTION_TABLE, wheel_targets  # noqa: E402
 from mjdrive.track import load_track  # noqa: E402
 
 ENV_ID = "mjdrive/Track-v0"
@@ -77,10 +78,14 @@ def make_raw(track: str, seed: int = 0):
     walls = wall_mask(model)
     range_adr = np.array([model.sensor_adr[model.sensor(f"range_{i}").id] for i in range(8)])
     qadr = int(model.jnt_qposadr[model.joint("car_root").id])
-    assert float(model.actuator_ctrlrange[0, 1]) == 100.0
+    top = float(model.actuator_ctrlrange[0, 1])
+    radius = float(model.geom_size[model.geom("wheel_left").id, 0])
+    half_track = abs(float(model.body_pos[model.body("wheel_left").id, 1]))
+    vadr = int(model.jnt_dofadr[model.joint("car_root").id])
+    dt = nsub * model.opt.timestep
     x, y, yaw = load_track(track).start_pose(0.0)
     start = (x, y, scene.CAR_REST_Z, np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
-    commands = ACTION_TABLE  # ctrl[0:2] = command[0:2] * 100, ctrl[2:4] = command[2]
+    commands = ACTION_TABLE  # through the same drive controller as Physics.apply_action
 
     def reset():
         mujoco.mj_resetData(model, data)
@@ -93,10 +98,10 @@ def make_raw(track: str, seed: int = 0):
         t0, c0 = time.perf_counter(), time.process_time()
         reset()
         for a in actions:
-            c = commands[a]
-            ctrl[0] = c[0] * 100.0
-            ctrl[1] = c[1] * 100.0
-            ctrl[2] = ctrl[3] = c[2]
+            w, _, _, z = data.qpos[qadr + 3 : qadr + 7]
+            yaw = math.atan2(2 * w * z, 1 - 2 * z * z)
+            v = data.qvel[vadr] * math.cos(yaw) + data.qvel[vadr + 1] * math.sin(yaw)
+            ctrl[0], ctrl[1] = wheel_targets(commands[a], v, dt, half_track, radius, top)
             control_step(model, data, nsub)
             _ = data.sensordata[range_adr]  # what an agent reads
             t += 1
@@ -328,7 +333,8 @@ def micro_costs(track: str, number: int = 2000, seed: int = 0) -> dict[str, floa
         ("physics.pose()", physics.pose),
         ("physics.ranges()", physics.ranges),
         ("physics.wall_contact()", physics.wall_contact),
-        ("physics.apply_action(ACTION_TABLE[0])", lambda: physics.apply_action(ACTION_TABLE[0])),
+        ("physics.apply_action(ACTION_TABLE[0], 0.1)",
+         lambda: physics.apply_action(ACTION_TABLE[0], 0.1)),
         ("_validate_action(np.int64)", lambda: _validate_action(np.int64(3))),
         ("wrap_angle(float)", lambda: wrap_angle(0.3)),
         ("task._update_diagnostics", lambda: task._update_diagnostics(physics)),

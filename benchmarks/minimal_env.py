@@ -20,7 +20,7 @@ import numpy as np
 from gymnasium import spaces
 
 from mjdrive import scene
-from mjdrive.suite.track import ACTION_TABLE
+from mjdrive.suite.track import ACTION_TABLE, wheel_targets
 from mjdrive.track import load_track
 
 CONTROL_TIMESTEP = 0.1
@@ -76,7 +76,9 @@ class MinimalTrackEnv(gymnasium.Env):
         self._range_adr = np.array([m.sensor_adr[m.sensor(f"range_{i}").id] for i in range(8)])
         self._qadr = int(m.jnt_qposadr[m.joint("car_root").id])
         self._top = float(m.actuator_ctrlrange[m.actuator("motor_left").id, 1])
-        self._commands = ACTION_TABLE * np.array([self._top, self._top, 1.0])
+        self._radius = float(m.geom_size[m.geom("wheel_left").id, 0])
+        self._half_track = abs(float(m.body_pos[m.body("wheel_left").id, 1]))
+        self._vadr = int(m.jnt_dofadr[m.joint("car_root").id])
         self._cp_xy = self.track.checkpoints
         self._cp_s = self.track.checkpoint_s
         self._length = self.track.length
@@ -134,8 +136,11 @@ class MinimalTrackEnv(gymnasium.Env):
 
     def step(self, action):
         d = self.data
-        c = self._commands[int(action)]
-        d.ctrl[0], d.ctrl[1], d.ctrl[2], d.ctrl[3] = c[0], c[1], c[2], c[2]
+        _, _, yaw = self._pose()
+        v = d.qvel[self._vadr] * math.cos(yaw) + d.qvel[self._vadr + 1] * math.sin(yaw)
+        d.ctrl[0], d.ctrl[1] = wheel_targets(
+            ACTION_TABLE[int(action)], v, self.dt, self._half_track, self._radius, self._top
+        )
         control_step(self.model, d, self.nsub)
         self._t += 1
         x, y, yaw = self._pose()

@@ -53,13 +53,12 @@ class PurePursuitController:
     def act(self, physics) -> int:
         """The action for the current state of a ``mjdrive`` physics.
 
-        Pure pursuit gives the yaw rate that would reach the look-ahead point; the car's yaw
-        rate is then nudged toward it (left / right / straight), and the brake is used
-        whenever the speed exceeds what the corners ahead allow.
+        Pure pursuit gives the yaw rate that would reach the look-ahead point; the turning
+        actions are chosen when it is large enough, and the brake whenever the speed exceeds
+        what the corners ahead allow.
         """
         x, y, yaw = physics.pose()
         v = physics.speed()
-        yaw_rate = physics.yaw_rate()
         self._s, _ = self.track.project(x, y, s_hint=self._s)
         lookahead = float(np.clip(2.0 + 0.3 * v, 2.0, 6.0))
         tx, ty = self.track.point_at(self._s + lookahead)
@@ -69,17 +68,19 @@ class PurePursuitController:
         idx = (np.floor(self._s).astype(int) + horizon) % len(self._v_corner)
         v_target = float(np.min(np.sqrt(self._v_corner[idx] ** 2 + 2 * self.brake_decel * horizon)))
         desired_rate = 2.0 * max(v, 1.0) * np.sin(alpha) / lookahead
-        error = desired_rate - yaw_rate
-        if abs(alpha) > 1.0 or (v < 4.0 and abs(desired_rate) > 0.6):
-            # Hairpin: pivot (both motors near zero, opposite) - brakes and rotates at once.
-            if abs(error) < 0.15:
-                return BRAKE if v > v_target else STRAIGHT
-            return TURN_LEFT if error > 0 else TURN_RIGHT
+        if abs(alpha) > 1.0 or (v < 3.0 and abs(desired_rate) > 0.8):
+            # Hairpin: slow down, then pivot on the spot toward the look-ahead point.
+            if v > 1.5:
+                return BRAKE
+            return TURN_LEFT if alpha > 0 else TURN_RIGHT
         if v > v_target + 0.3:
             return BRAKE
-        if error > 0.15:
+        # A turning action gives the yaw rate of a 3 m circle (at most 6 m/s^2 sideways);
+        # alternating it with straight averages out.
+        turn_rate = min(v / 3.0, 6.0 / max(v, 1e-6))
+        if desired_rate > 0.5 * turn_rate:
             return LEFT
-        if error < -0.15:
+        if desired_rate < -0.5 * turn_rate:
             return RIGHT
         return STRAIGHT
 

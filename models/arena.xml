@@ -1,7 +1,7 @@
 <!-- The 300 x 200 m map of the paper: floor, lights, a top-down camera over the whole map.
      Physics options live here too, so every track shares them. -->
 <mujoco>
-  <option timestep="0.02" integrator="implicitfast" cone="pyramidal"/>
+  <option timestep="0.02" integrator="implicitfast" cone="elliptic" impratio="10"/>
   <visual>
     <global offwidth="1280" offheight="960"/>
     <quality shadowsize="2048"/>

@@ -1,9 +1,9 @@
 <!-- A differential-drive car: a chassis on two independently driven wheels and two
-     frictionless skids. Speed is a consequence of dynamics: velocity servos with force
-     limits drive the wheels, so acceleration, braking and cornering grip are limited by
-     motor force and tyre friction (mu = 1).
-     Dimensions (m): chassis 1.2 x 0.8 x 0.25, wheel radius 0.2, track width 0.9; mass 43 kg, centre of mass 0.15 m above the ground.
-     Top speed: wheel target 100 rad/s x 0.2 m = 20 m/s.
+     frictionless skids. Speed is a consequence of dynamics: force-limited velocity servos
+     drive the wheels (the drive controller in mjdrive/suite/track.py sets their targets), so
+     acceleration, braking and cornering grip are limited by motor torque and tyre friction
+     (mu = 1). Dimensions (m): chassis 1.2 x 0.8 x 0.25, wheel radius 0.2, track width 0.9;
+     mass 43 kg, centre of mass 0.15 m above the ground. Top speed 20 m/s.
      The eight rangefinders sit on the chassis 0.55 m above the ground, above the wheel tops
      (0.4 m), so no ray meets the car itself (MuJoCo excludes only the site's own body). -->
 <mujoco>
@@ -63,13 +63,10 @@
     </body>
   </worldbody>
   <actuator>
-    <!-- A DC motor per wheel: torque = kv (ctrl - wheel speed), a linear torque-speed curve
-         with no-load speed ctrl (rad/s) and stall torque kv * ctrl, capped at 20 N m. -->
-    <velocity name="motor_left" joint="wheel_left" kv="0.2" ctrlrange="-100 100" forcerange="-20 20"/>
-    <velocity name="motor_right" joint="wheel_right" kv="0.2" ctrlrange="-100 100" forcerange="-20 20"/>
-    <!-- Friction brakes: torque = -kv * ctrl * wheel speed, ctrl in [0, 1], capped at 20 N m. -->
-    <damper name="brake_left" joint="wheel_left" kv="1.0" ctrlrange="0 1" forcerange="-20 20"/>
-    <damper name="brake_right" joint="wheel_right" kv="1.0" ctrlrange="0 1" forcerange="-20 20"/>
+    <!-- Wheel motors as stiff velocity servos: torque = kv (target - wheel speed), capped at the
+         40 N m motor limit. The drive controller (mjdrive/suite/track.py) sets the targets. -->
+    <velocity name="motor_left" joint="wheel_left" kv="6" ctrlrange="-110 110" forcerange="-40 40"/>
+    <velocity name="motor_right" joint="wheel_right" kv="6" ctrlrange="-110 110" forcerange="-40 40"/>
   </actuator>
   <sensor>
     <rangefinder name="range_0" site="range_0"/>

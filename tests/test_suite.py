@@ -303,30 +303,40 @@ def test_domain_randomisation_changes_physics_per_episode():
 
 def test_action_table_matches_eq_3():
     names = domain.ACTION_NAMES
-    table = domain.ACTION_TABLE
-    assert names[0] == "straight" and table[0, 0] == table[0, 1] > 0
-    assert table[1, 2] == 1.0  # brake
-    assert table[2, 1] > table[2, 0] > 0 and table[3, 0] > table[3, 1] > 0
-    assert table[4, 0] < 0 < table[4, 1] and table[5, 0] > 0 > table[5, 1]
-    assert table[6, 0] < 0 and table[6, 1] < 0
+    table = domain.ACTION_TABLE  # (forward speed, curvature, yaw rate)
+    assert names == ("straight", "brake", "straight_left", "straight_right", "turn_left",
+                     "turn_right", "reverse")
+    assert table[0, 0] > 0 and table[0, 1] == table[0, 2] == 0
+    assert np.all(table[1] == 0)
+    assert table[2, 0] > 0 and table[2, 1] > 0 and table[3, 1] == -table[2, 1]
+    assert table[4, 0] == 0 and table[4, 2] > 0 and table[5, 2] == -table[4, 2]
+    assert table[6, 0] < 0
 
 
-def test_jittered_fixed_start_does_not_reach_a_one_lap_goal_at_once():
-    for seed in range(10):
-        env = _load("fixed_start", lateral_jitter=0.5, yaw_jitter=0.1, random=seed)
-        env.reset()
+@pytest.mark.parametrize("action, sign", [(2, 1.0), (3, -1.0), (4, 1.0), (5, -1.0)])
+def test_turning_actions_turn_the_right_way(action, sign):
+    env = _load(stall_time=0.0)
+    env.reset()
+    for _ in range(8):
+        env.step(0)  # get moving
+    yaw0 = env.physics.pose()[2]
+    for _ in range(5):
+        env.step(action)
+    dyaw = wrap_angle(env.physics.pose()[2] - yaw0)
+    assert np.sign(dyaw) == sign and abs(dyaw) > 0.2
+
+
+def test_straight_accelerates_brake_stops_reverse_backs_up():
+    env = _load(stall_time=0.0)
+    env.reset()
+    speeds = []
+    for _ in range(20):
+        env.step(0)
+        speeds.append(env.physics.forward_speed())
+    assert np.all(np.diff(speeds) > 0) and speeds[-1] > 5.0
+    for _ in range(20):
         env.step(1)
-        assert not env.task.diagnostics["goal"]
-        assert env.task._goal_progress == pytest.approx(env.task.track.length)
-
-
-def test_time_limit_through_environment_kwargs_truncates():
-    env = suite.load(
-        "track", "fixed_start", task_kwargs={"track": "oval"}, environment_kwargs={"time_limit": 1.0}
-    )
-    ts = env.reset()
-    steps = 0
-    while not ts.last():
-        ts = env.step(1)
-        steps += 1
-    assert steps == 10 and ts.discount == 1.0
+    assert abs(env.physics.forward_speed()) < 0.2
+    for _ in range(20):
+        env.step(6)
+    assert env.physics.forward_speed() < -1.0

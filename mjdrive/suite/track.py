@@ -26,8 +26,8 @@ SUITE = containers.TaggedTasks()
 
 #: Seconds of simulated time per agent step (the paper's "time step").
 _DEFAULT_CONTROL_TIMESTEP = 0.1
-#: Sim seconds without a new checkpoint before the episode is truncated (stuck car).
-_DEFAULT_STALL_TIME = 20.0
+#: Sim seconds without new forward progress after which the car counts as stuck.
+_DEFAULT_STALL_TIME = 5.0
 #: Rangefinder cutoff d_max (m); a miss reads d_max.
 _DEFAULT_D_MAX = 20.0
 #: Speed used to normalise v (m/s): the car's top speed (wheel 100 rad/s x 0.2 m).
@@ -46,19 +46,28 @@ _DEFAULT_START_PERIOD = 1
 _DEFAULT_LATERAL_JITTER = 0.5
 _DEFAULT_YAW_JITTER = 0.15
 
-#: Per action (eq. 3): left and right motor commands as fractions of the top wheel speed (each
-#: wheel's DC motor drives it toward that no-load speed) and the brake command in [0, 1].
+#: Per action (eq. 3), what the car's drive controller is asked for: ``(forward speed m/s,
+#: path curvature 1/m, yaw rate rad/s)``, counter-clockwise positive. Turning while driving is
+#: a curvature (like a steering angle); turning on the spot a yaw rate.
 ACTION_TABLE = np.array(
     [
-        [1.0, 1.0, 0.0],  # a1 straight
-        [0.0, 0.0, 1.0],  # a2 slow down / brake
-        [0.7, 1.0, 0.0],  # a3 straight + left
-        [1.0, 0.7, 0.0],  # a4 straight + right
-        [-0.06, 0.06, 0.0],  # a5 turn left in place
-        [0.06, -0.06, 0.0],  # a6 turn right in place
-        [-0.25, -0.25, 0.0],  # a7 reverse
+        [20.0, 0.0, 0.0],  # a1 straight: speed up toward top speed
+        [0.0, 0.0, 0.0],  # a2 slow down / brake
+        [20.0, 1 / 3, 0.0],  # a3 straight + left (3 m radius)
+        [20.0, -1 / 3, 0.0],  # a4 straight + right
+        [0.0, 0.0, 1.5],  # a5 turn left in place
+        [0.0, 0.0, -1.5],  # a6 turn right in place
+        [-3.0, 0.0, 0.0],  # a7 reverse
     ]
 )
+#: The drive controller ramps its forward-speed command from the measured forward speed at
+#: these rates (m/s^2) and caps the lateral acceleration a curvature asks for (m/s^2); the
+#: wheel motors (force-limited velocity servos) then track
+#: ``(v -/+ yaw_rate * track_width / 2) / wheel_radius``. The 40 N m motor torque and tyre
+#: friction limit what the car really does.
+ACCELERATION = 5.0
+DECELERATION = 8.0
+LATERAL_ACCELERATION = 6.0
 ACTION_NAMES = (
     "straight",
     "brake",
@@ -163,6 +172,9 @@ class Physics(dm_mujoco.Physics):
         self._wheel_geoms = np.array([model.geom("wheel_left").id, model.geom("wheel_right").id])
         self._motors = np.array([model.actuator("motor_left").id, model.actuator("motor_right").id])
         self._top_wheel_speed = float(model.actuator_ctrlrange[model.actuator("motor_left").id, 1])
+        self._wheel_radius = float(model.geom_size[model.geom("wheel_left").id, 0])
+        left, right = model.body("wheel_left").id, model.body("wheel_right").id
+        self._half_track = 0.5 * abs(float(model.body_pos[left, 1] - model.body_pos[right, 1]))
         self._qpos_adr = model.jnt_qposadr[model.joint("car_root").id]
         self._qvel_adr = model.jnt_dofadr[model.joint("car_root").id]
         self.diverged = False
@@ -199,22 +211,28 @@ class Physics(dm_mujoco.Physics):
         if not hasattr(self, "_nominal"):
             self._nominal = (
                 model.geom_friction[self._wheel_geoms, 0].copy(),
-                model.actuator_gainprm[self._motors, 0].copy(),
-                model.actuator_biasprm[self._motors, 2].copy(),
+                model.actuator_forcerange[self._motors].copy(),
             )
-        friction, gain, bias = self._nominal
+        friction, forcerange = self._nominal
         f = random.uniform(*friction_range) if friction_range else 1.0
         g = random.uniform(*motor_gain_range) if motor_gain_range else 1.0
         model.geom_friction[self._wheel_geoms, 0] = friction * f
-        model.actuator_gainprm[self._motors, 0] = gain * g
-        model.actuator_biasprm[self._motors, 2] = bias * g
+        model.actuator_forcerange[self._motors] = forcerange * g
 
-    def apply_action(self, command: np.ndarray) -> None:
-        """Sets motors and brakes from ``(left, right, brake)`` (see ``ACTION_TABLE``)."""
-        ctrl = self.data.ctrl
-        top = self._top_wheel_speed
-        ctrl[0], ctrl[1] = command[0] * top, command[1] * top
-        ctrl[2] = ctrl[3] = command[2]
+    def apply_action(self, command, dt: float) -> None:
+        """Sets the wheel speed targets for one ``ACTION_TABLE`` row (see :func:`wheel_targets`)."""
+        ctrl = self._mj_data.ctrl
+        ctrl[0], ctrl[1] = wheel_targets(
+            command, self.forward_speed(), dt, self._half_track,
+            self._wheel_radius, self._top_wheel_speed,
+        )
+
+    def forward_speed(self) -> float:
+        """Speed of the car along its heading (m/s, negative when reversing)."""
+        a = self._qvel_adr
+        vx, vy = self._mj_data.qvel[a : a + 2].tolist()
+        yaw = self.pose()[2]
+        return vx * math.cos(yaw) + vy * math.sin(yaw)
 
     def ranges(self) -> np.ndarray:
         """The eight rangefinder readings (m); -1 means no wall within sight."""
@@ -268,13 +286,13 @@ class TrackTask(base.Task):
         range_noise: Domain randomisation: std of Gaussian noise on each range reading (m).
         friction_range: Domain randomisation: ``(low, high)`` factor on tyre friction, drawn
             per episode.
-        motor_gain_range: Domain randomisation: ``(low, high)`` factor on motor strength,
-            drawn per episode.
+        motor_gain_range: Domain randomisation: ``(low, high)`` factor on the motor torque
+            limit, drawn per episode.
         d_max: Rangefinder cutoff (m).
         v_max: Speed normalisation (m/s).
         goal_reward, collision_penalty, checkpoint_reward, recross_penalty,
         backward_penalty, time_penalty: Reward magnitudes (eq. 2); see README.
-        stall_time: Sim seconds without a new checkpoint after which the car counts as stuck:
+        stall_time: Sim seconds without new forward progress after which the car is stuck:
             the episode ends as a failure (terminal) and pays ``stall_penalty`` in r_col
             (0 disables). Without it, standing still would be worth more than any drive
             that ends in a crash, a trap for early learning.
@@ -401,10 +419,12 @@ class TrackTask(base.Task):
         self._goal_progress = (self.track.goal_s - s) % self.track.length or self.track.length
         self._prev_xy = (x, y)
         self._speed = 0.0
-        self._last_cp_time = 0.0
+        self._last_progress_time = 0.0
         self._goal = self._collision = self._stalled = False
         self._elapsed = 0.0
         self._start_time = self._prev_time = float(physics.data.time)
+        if not hasattr(self, "_control_dt"):
+            self._control_dt = 0.1  # replaced by the measured step after the first step
         self._terms = dict.fromkeys(("r_goal", "r_col", "r_cp", "r_rev", "r_time"), 0.0)
         super().initialize_episode(physics)
         self._update_diagnostics(physics)
@@ -412,12 +432,13 @@ class TrackTask(base.Task):
     # ------------------------------------------------------------------ stepping
     def before_step(self, action, physics: Physics) -> None:
         a = _validate_action(action)
-        physics.apply_action(ACTION_TABLE[a])
+        physics.apply_action(ACTION_TABLE[a], self._control_dt)
 
     def after_step(self, physics: Physics) -> None:
         """Advances progress, checkpoints and reward terms once per control step."""
         now = float(physics.data.time)
         dt = max(now - self._prev_time, 1e-9)
+        self._control_dt = dt
         self._prev_time = now
         self._elapsed = now - self._start_time
         x, y, yaw = physics.pose()
@@ -444,8 +465,9 @@ class TrackTask(base.Task):
         while self._next < len(self._cp_ahead) and self._progress >= self._cp_ahead[self._next]:
             if self._cp_ahead[self._next] > self._max_progress:
                 terms["r_cp"] += r["checkpoint_reward"]
-                self._last_cp_time = self._elapsed
             self._next += 1
+        if self._progress > self._max_progress + 0.01:
+            self._last_progress_time = self._elapsed
         self._max_progress = max(self._max_progress, self._progress)
         if self._progress >= self._goal_progress:
             self._goal = True
@@ -456,7 +478,7 @@ class TrackTask(base.Task):
         elif (
             self.stall_time
             and not self._goal
-            and self._elapsed - self._last_cp_time > self.stall_time
+            and self._elapsed - self._last_progress_time > self.stall_time
         ):
             self._stalled = True
             terms["r_col"] = r["stall_penalty"]
@@ -536,6 +558,26 @@ class TrackTask(base.Task):
             "yaw": yaw,
             **self._terms,
         }
+
+
+def wheel_targets(command, v, dt, half_track, wheel_radius, top_wheel_speed):
+    """The drive controller: wheel speed targets (rad/s) for ``(speed, curvature, yaw rate)``.
+
+    The forward-speed command is ramped from the measured forward speed ``v`` by at most
+    ``ACCELERATION * dt`` up or ``DECELERATION * dt`` down, so the servos never saturate on a
+    speed change and keep their authority over the yaw rate; a curvature becomes a yaw rate
+    ``curvature * v``, capped at ``LATERAL_ACCELERATION / v``.
+    """
+    v_cmd = min(max(float(command[0]), v - DECELERATION * dt), v + ACCELERATION * dt)
+    rate = float(command[2])
+    if command[1]:
+        speed = abs(v_cmd)
+        turn = min(abs(float(command[1])) * speed, LATERAL_ACCELERATION / max(speed, 1e-6))
+        rate += math.copysign(turn, float(command[1]))
+    half = rate * half_track
+    left = min(max((v_cmd - half) / wheel_radius, -top_wheel_speed), top_wheel_speed)
+    right = min(max((v_cmd + half) / wheel_radius, -top_wheel_speed), top_wheel_speed)
+    return left, right
 
 
 def _validate_action(action) -> int:
