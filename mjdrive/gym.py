@@ -108,11 +108,6 @@ class TrackEnv(gymnasium.Env):
         )
 
 
-def _make_fixed(**kwargs):
-    kwargs.setdefault("task", "fixed_start")
-    return TrackEnv(**kwargs)
-
-
 def register_envs() -> None:
     """Registers the mjdrive ids with Gymnasium (idempotent; runs on ``import mjdrive``)."""
     for env_id, task in ENV_IDS.items():

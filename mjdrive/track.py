@@ -10,6 +10,7 @@ driving direction; ``goal_s`` is where the start-to-goal traversal ends.
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import math
 import os
@@ -222,34 +223,6 @@ class Track:
         return float(x), float(y), float(_wrap(yaw + yaw_offset))
 
     # ------------------------------------------------------------------ projection
-    @property
-    def _proj_arrays(self):
-        """Per-segment arrays for :meth:`project`, doubled so a window that wraps past the
-        start is one contiguous slice."""
-
-        def compute():
-            a, d, l2 = self._segments
-            cum = self.cumulative_s
-
-            def two(v):
-                return np.ascontiguousarray(np.concatenate([v, v]))
-
-            cum2 = np.concatenate([cum[:-1], cum[:-1] + cum[-1]])
-            return (
-                two(a[:, 0]),
-                two(a[:, 1]),
-                two(d[:, 0]),
-                two(d[:, 1]),
-                two(l2),
-                two(np.sqrt(l2)),
-                cum2,
-                cum,
-                len(self.centerline),
-                float(cum[-1]),
-            )
-
-        return _cached(self, "_proj", compute)
-
     def project(self, x: float, y: float, s_hint: float | None = None) -> tuple[float, float]:
         """Projects a point onto the centerline.
 
@@ -257,33 +230,52 @@ class Track:
             x: Point x (m).
             y: Point y (m).
             s_hint: Previous arc length of the same object. When given, only segments within
-                ``2 * width + 5`` m of arc length around the hint are searched, so a car
-                can't jump to a neighbouring lane behind a wall; else all segments.
+                ``2 * width + 5`` m of arc length around the hint are searched (fast), so a
+                car can't jump to a neighbouring lane behind a wall; else all segments.
 
         Returns:
             ``(s, lateral)``: arc length in ``[0, length)`` and signed offset (left positive).
         """
-        ax, ay, dx, dy, l2, seglen, cum2, cum, n, length = self._proj_arrays
-        if s_hint is None:
-            lo, hi = 0, n - 1  # every segment: exact, and cheap for a few thousand
-        else:
-            window = 2.0 * self.width + 5.0
-            lo = int(np.searchsorted(cum, (s_hint - window) % length, side="right")) - 1
-            hi = int(np.searchsorted(cum, (s_hint + window) % length, side="right")) - 1
-            if hi < lo:
-                hi += n
-        w = slice(lo, hi + 1)
-        a_x, a_y, d_x, d_y, len2 = ax[w], ay[w], dx[w], dy[w], l2[w]
-        px, py = x - a_x, y - a_y
-        t = np.clip((px * d_x + py * d_y) / len2, 0.0, 1.0)
-        fx = d_x * t - px
-        fy = d_y * t - py
-        dist2 = fx * fx + fy * fy
+        if s_hint is not None:
+            return self._project_near(x, y, s_hint)
+        # Every segment: exact, and cheap for a few thousand.
+        a, d, len2 = self._segments
+        px, py = x - a[:, 0], y - a[:, 1]
+        t = np.clip((px * d[:, 0] + py * d[:, 1]) / len2, 0.0, 1.0)
+        dist2 = (d[:, 0] * t - px) ** 2 + (d[:, 1] * t - py) ** 2
         k = int(dist2.argmin())
-        i = lo + k
-        s = float(cum2[i] + t[k] * seglen[i])
-        cross = float(d_x[k] * py[k] - d_y[k] * px[k])
-        return s % length, math.copysign(math.sqrt(float(dist2[k])), cross)
+        s = float(self.cumulative_s[k] + t[k] * math.sqrt(len2[k]))
+        cross = float(d[k, 0] * py[k] - d[k, 1] * px[k])
+        return s % self.length, math.copysign(math.sqrt(float(dist2[k])), cross)
+
+    def _project_near(self, x: float, y: float, s_hint: float) -> tuple[float, float]:
+        """:meth:`project` over the few segments within the hint window, in plain Python
+        (a handful of segments: faster than numpy's per-call overhead)."""
+        segs, cum, n, length = _cached(self, "_near", self._near_tables)
+        window = 2.0 * self.width + 5.0
+        lo = bisect.bisect_right(cum, (s_hint - window) % length) - 1
+        hi = bisect.bisect_right(cum, (s_hint + window) % length) - 1
+        if hi < lo:
+            hi += n
+        best = (math.inf, 0.0, 0.0)
+        for i in range(lo, hi + 1):
+            ax, ay, dx, dy, len2, seglen, s0 = segs[i % n]
+            px, py = x - ax, y - ay
+            t = (px * dx + py * dy) / len2
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            fx, fy = dx * t - px, dy * t - py
+            dist2 = fx * fx + fy * fy
+            if dist2 < best[0]:
+                best = (dist2, s0 + t * seglen, dx * py - dy * px)
+        dist2, s, cross = best
+        return s % length, math.copysign(math.sqrt(dist2), cross)
+
+    def _near_tables(self):
+        a, d, l2 = self._segments
+        cum = self.cumulative_s
+        segs = list(zip(a[:, 0].tolist(), a[:, 1].tolist(), d[:, 0].tolist(), d[:, 1].tolist(),
+                        l2.tolist(), np.sqrt(l2).tolist(), cum[:-1].tolist(), strict=True))
+        return segs, cum[:-1].tolist(), len(segs), float(cum[-1])
 
     def forward_distance(self, s_from: float, s_to: float) -> float:
         """Signed arc length from ``s_from`` to ``s_to``, the shorter way around the loop."""

@@ -24,7 +24,7 @@ def _episodes(path):
 
 def test_cli_run_writes_every_file_of_the_run_folder(tmp_path):
     cmd = [sys.executable, "-m", "mjdrive.train.dqn", *TINY, "--runs-dir", str(tmp_path),
-           "--name", "cli", "--max-episodes", "6", "--seed", "1"]
+           "--name", "cli", "--max-episodes", "6", "--seed", "1", "--video-every", "2"]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
     assert out.returncode == 0, out.stderr
     run = tmp_path / "cli"
@@ -46,6 +46,11 @@ def test_cli_run_writes_every_file_of_the_run_folder(tmp_path):
         reader = csv.DictReader(f)
         evals = list(reader)
     assert reader.fieldnames == EVAL_COLUMNS and [int(r["episode"]) for r in evals] == [3, 6]
+    videos = sorted((run / "videos").glob("*.mp4"))  # evals at episodes 3 and 6: one video
+    assert [v.name for v in videos] == ["eval_ep0000006.mp4"]
+    import imageio.v3 as iio
+
+    assert iio.improps(videos[0]).shape[1:] == (240, 320, 3)
     traj = np.load(run / "eval_trajectory_best.npz")
     assert set(traj.files) == {"x", "y", "arc_length"}
     assert len(traj["x"]) == len(traj["y"]) == len(traj["arc_length"]) > 1

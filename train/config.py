@@ -107,6 +107,11 @@ class TrainConfig:
     """Greedy evaluation from the fixed start every this many episodes (0: never)."""
     eval_episodes: int = 1
     """Greedy episodes per evaluation (the fixed start is deterministic)."""
+    video_every: int = 0
+    """Render one greedy fixed-start episode to <run>/videos/ every this many evaluations
+    (0: off). Needs an OpenGL backend (MUJOCO_GL=egl or osmesa)."""
+    video_frame_skip: int = 2
+    """Keep one video frame every this many control steps."""
     checkpoint_every: int = 500
     """Write checkpoint.pt every this many episodes (and always at the end)."""
     save_buffer: bool = False
@@ -169,13 +174,14 @@ class TrainConfig:
             if not isinstance(getattr(self, name), dict):
                 bad(name, "must be a JSON object (dict), e.g. '{}'")
         positive = ["num_envs", "batch_size", "buffer_size", "train_freq", "gradient_steps",
-                    "target_update_interval", "eval_episodes", "checkpoint_every"]
+                    "target_update_interval", "eval_episodes", "checkpoint_every",
+                    "video_frame_skip"]
         for name in positive:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
                 bad(name, "must be a positive integer")
         nonneg = ["exploration_episodes", "learning_starts", "max_episodes", "max_env_steps",
-                  "eval_every", "seed", "torch_threads"]
+                  "eval_every", "seed", "torch_threads", "video_every"]
         for name in nonneg:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 0:

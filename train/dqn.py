@@ -292,8 +292,11 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
     def wall() -> float:
         return wall0 + time.perf_counter() - t_start
 
+    n_evals = 0
+
     def run_eval() -> None:
-        nonlocal best
+        nonlocal best, n_evals
+        n_evals += 1
         results = evaluate_policy(lambda o: int(greedy(o[None])[0]), env=eval_env,
                                   episodes=cfg.eval_episodes, trajectory=True)
         s = summarize(results)
@@ -315,6 +318,14 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
             buf = io.BytesIO()
             np.savez(buf, x=top["x"], y=top["y"], arc_length=top["arc_length"])
             atomic_write_bytes(run_dir / "eval_trajectory_best.npz", buf.getvalue())
+        if cfg.video_every and n_evals % cfg.video_every == 0:
+            from mjdrive.render import record_rollout
+
+            (run_dir / "videos").mkdir(exist_ok=True)
+            record_rollout(eval_env.dm_env,
+                           lambda ts, _physics: int(greedy(ts.observation["state"][None])[0]),
+                           run_dir / "videos" / f"eval_ep{ep:07d}.mp4", camera="chase",
+                           frame_skip=cfg.video_frame_skip)
         if s["completed"] and counters["first_traversal_episode"] is None:
             counters["first_traversal_episode"] = ep
             if sched.fine_tune_eps is not None:
