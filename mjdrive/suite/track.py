@@ -26,8 +26,10 @@ SUITE = containers.TaggedTasks()
 
 #: Seconds of simulated time per agent step (the paper's "time step").
 _DEFAULT_CONTROL_TIMESTEP = 0.1
-#: Sim seconds without new forward progress after which the car counts as stuck.
+#: Sim seconds without 1 m (``_STALL_DISTANCE``) of new forward progress after which the car
+#: counts as stuck.
 _DEFAULT_STALL_TIME = 5.0
+_STALL_DISTANCE = 1.0
 #: Rangefinder cutoff d_max (m); a miss reads d_max.
 _DEFAULT_D_MAX = 20.0
 #: Speed used to normalise v (m/s): the car's top speed (wheel 100 rad/s x 0.2 m).
@@ -292,7 +294,7 @@ class TrackTask(base.Task):
         v_max: Speed normalisation (m/s).
         goal_reward, collision_penalty, checkpoint_reward, recross_penalty,
         backward_penalty, time_penalty: Reward magnitudes (eq. 2); see README.
-        stall_time: Sim seconds without new forward progress after which the car is stuck:
+        stall_time: Sim seconds without 1 m of new forward progress after which the car is stuck:
             the episode ends as a failure (terminal) and pays ``stall_penalty`` in r_col
             (0 disables). Without it, standing still would be worth more than any drive
             that ends in a crash, a trap for early learning.
@@ -420,6 +422,7 @@ class TrackTask(base.Task):
         self._prev_xy = (x, y)
         self._speed = 0.0
         self._last_progress_time = 0.0
+        self._progress_mark = 0.0
         self._goal = self._collision = self._stalled = False
         self._elapsed = 0.0
         self._start_time = self._prev_time = float(physics.data.time)
@@ -466,9 +469,10 @@ class TrackTask(base.Task):
             if self._cp_ahead[self._next] > self._max_progress:
                 terms["r_cp"] += r["checkpoint_reward"]
             self._next += 1
-        if self._progress > self._max_progress + 0.01:
-            self._last_progress_time = self._elapsed
         self._max_progress = max(self._max_progress, self._progress)
+        if self._max_progress >= self._progress_mark + _STALL_DISTANCE:
+            self._progress_mark = self._max_progress
+            self._last_progress_time = self._elapsed
         if self._progress >= self._goal_progress:
             self._goal = True
             terms["r_goal"] = r["goal_reward"]

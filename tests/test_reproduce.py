@@ -1,0 +1,209 @@
+"""mjdrive-reproduce: per-run numbers from fabricated run folders, job planning, a smoke run."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mjdrive.train import reproduce as rp
+from mjdrive.train.dqn import EVAL_COLUMNS, METRICS_COLUMNS
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _write_csv(path: Path, columns, rows) -> None:
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(columns)
+        for r in rows:
+            w.writerow(["" if r.get(c) is None else r.get(c) for c in columns])
+
+
+def make_run(runs: Path, name: str, start: str, seed: int, evals: list[tuple]) -> Path:
+    """A run folder with 100 episodes (10 steps each, 1 s each) and evals every 10 episodes.
+
+    ``evals``: (distance, completed, completion_time_min) for episodes 10, 20, ..., 100.
+    """
+    d = runs / name
+    d.mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({
+        "name": name, "start": start, "seed": seed, "track": "oval",
+        "exploration_episodes": 20}), encoding="utf-8")
+    metrics = []
+    for ep in range(1, 101):
+        row = dict.fromkeys(METRICS_COLUMNS, 0)
+        row.update(episode=ep, env_steps=10 * ep, distance=2.0 if ep <= 20 else 10.0,
+                   epsilon=1.0, wall_time=float(ep))
+        metrics.append(row)
+    _write_csv(d / "metrics.csv", METRICS_COLUMNS, metrics)
+    rows = []
+    for i, (dist, done, t) in enumerate(evals):
+        ep = 10 * (i + 1)
+        rows.append({"episode": ep, "env_steps": 10 * ep, "distance": dist,
+                     "completed": int(done), "completion_time_min": t if done else None,
+                     "return": 0.0, "wall_time": float(ep) + 0.5})
+    _write_csv(d / "eval.csv", EVAL_COLUMNS, rows)
+    return d
+
+
+PLATEAU = [(5, 0, None), (20, 0, None), (50, 0, None), (80, 0, None), (96, 0, None),
+           (97, 0, None), (99, 0, None), (100, 0, None), (100, 0, None), (90, 0, None)]
+TRAVERSE = [(10, 0, None), (30, 0, None), (80, 0, None), (150, 0, None), (170, 0, None),
+            (174, 1, 2.0), (174, 1, 1.8), (50, 0, None), (174, 1, 1.5), (174, 1, 1.6)]
+
+
+@pytest.fixture()
+def out(tmp_path):
+    runs = tmp_path / "runs"
+    make_run(runs, "fixed-s0", "fixed", 0, PLATEAU)
+    make_run(runs, "dynamic-s0", "dynamic", 0, TRAVERSE)
+    make_run(runs, "dynamic-s1", "dynamic", 1, PLATEAU)
+    return tmp_path
+
+
+def test_stall_episode_definition():
+    ep = np.array([10, 20, 30, 40, 50])
+    assert rp.stall_episode(ep, np.array([1.0, 50, 96, 90, 100])) == 30  # 96 >= 0.95 * 100
+    assert rp.stall_episode(ep, np.array([1.0, 50, 94, 90, 100])) == 50
+    assert rp.stall_episode(ep, np.zeros(5)) == 10  # never moved: the first eval
+    assert rp.stall_episode(np.zeros(0), np.zeros(0)) is None
+
+
+def test_plateau_run(out):
+    r = rp.summarize_run(out / "runs" / "fixed-s0")
+    assert r["protocol"] == "fixed" and r["seed"] == 0
+    assert r["max_distance"] == 100 and r["max_distance_episode"] == 80
+    assert r["max_distance_env_steps"] == 800
+    assert r["stall_episode"] == 50  # first eval >= 95 m
+    assert r["stall_fraction_of_run"] == pytest.approx(0.5)
+    assert r["first_traversal_episode"] is None and r["traversals"] == 0
+    assert r["lap_time_reduction_pct"] is None
+    assert r["episodes"] == 100 and r["env_steps"] == 1000
+    assert r["wall_time_s"] == pytest.approx(100.5)  # the last eval ran after the last episode
+    assert r["early_episodes"] == 20 and r["early_mean_distance"] == pytest.approx(2.0)
+    fr = r["distance_at_fraction"]
+    assert fr["0.1"] == 5 and fr["0.5"] == 96 and fr["0.725"] == 99 and fr["1"] == 90
+
+
+def test_traversal_run(out):
+    r = rp.summarize_run(out / "runs" / "dynamic-s0")
+    assert r["first_traversal_episode"] == 60
+    assert r["first_traversal_env_steps"] == 600
+    assert r["first_traversal_wall_time_s"] == pytest.approx(60.5)
+    assert r["lap_time_first_min"] == pytest.approx(2.0)
+    assert r["lap_time_best_min"] == pytest.approx(1.5)
+    assert r["lap_time_best_episode"] == 90
+    assert r["lap_time_reduction_pct"] == pytest.approx(25.0)
+    assert r["traversals"] == 4
+    assert r["max_distance"] == 174 and r["max_distance_episode"] == 60
+    assert r["stall_episode"] == 50  # 170 >= 0.95 * 174
+
+
+def test_aggregate_only_writes_reports(out, capsys):
+    assert rp.main(["--out", str(out), "--aggregate-only", "--no-generalization",
+                    "--track", "oval"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    dyn = summary["aggregate"]["dynamic"]
+    assert dyn["n_runs"] == 2 and dyn["traversed"] == 1
+    assert dyn["first_traversal_episode"]["n"] == 1
+    assert dyn["first_traversal_episode"]["median"] == 60
+    assert dyn["lap_time_reduction_pct"]["median"] == pytest.approx(25.0)
+    assert dyn["max_distance"]["median"] == pytest.approx(137.0)
+    assert summary["aggregate"]["fixed"]["stall_episode"]["median"] == 50
+    assert summary["compute"] == {"runs": 3, "env_steps": 3000, "episodes": 300,
+                                  "wall_time_s": pytest.approx(301.5)}
+    assert [r["run"] for r in summary["runs"]] == ["fixed-s0", "dynamic-s0", "dynamic-s1"]
+    assert summary["machine"]["cpu_count"] == os.cpu_count()
+    md = (out / "RESULTS.md").read_text()
+    for text in ("≈ 960 m", "53 000-54 000", "11.0 min -> 6.2 min", "1 of 2 seeds",
+                 "2.00 min -> 1.50 min (-25 %)", "| dynamic-s0 | dynamic | 0 |",
+                 "mjdrive-reproduce --out", "figs/distance.png", "Compute"):
+        assert text in md, text
+    assert (out / "figs" / "distance.png").is_file()
+    assert not (out / "generalization.csv").exists()
+
+
+def test_aggregate_only_without_runs(tmp_path):
+    assert rp.main(["--out", str(tmp_path), "--aggregate-only", "--no-generalization"]) == 2
+
+
+def test_plan_jobs_fresh_resume_skip(tmp_path):
+    args = rp.resolve_args(["--out", str(tmp_path), "--seeds", "3", "--protocols", "dynamic",
+                            "--budget-minutes", "2", "--extra-args", "--num-envs 2"])
+    runs = tmp_path / "runs"
+    (runs / "dynamic-s1").mkdir(parents=True)
+    (runs / "dynamic-s1" / "checkpoint.pt").write_bytes(b"x")
+    (runs / "dynamic-s2").mkdir()
+    (runs / "dynamic-s2" / "DONE").write_text("{}")
+    jobs = rp.plan_jobs(args, tmp_path)
+    assert [j.name for j in jobs] == ["dynamic-s0", "dynamic-s1", "dynamic-s2"]
+    fresh, resumed, done = jobs
+    assert fresh.cmd[1:3] == ["-m", "mjdrive.train.dqn"]
+    c = fresh.cmd
+    assert c[c.index("--name") + 1] == "dynamic-s0"
+    assert c[c.index("--runs-dir") + 1] == str(runs)
+    assert c[c.index("--max-wall-time") + 1] == "120"
+    assert c[c.index("--max-episodes") + 1] == "0"
+    assert c[c.index("--eps-k-max") + 1] == "3000"
+    assert c[c.index("--track") + 1] == "paper"
+    assert "--no-progress" in c and c[c.index("--torch-threads") + 1] == "1"
+    assert c[-2:] == ["--num-envs", "2"]  # extra args last: they override
+    assert resumed.resumed and "--resume" in resumed.cmd and "--name" not in resumed.cmd
+    assert resumed.cmd[resumed.cmd.index("--resume") + 1] == str(runs / "dynamic-s1")
+    assert "--max-wall-time" in resumed.cmd
+    assert done.skipped and not done.cmd
+
+
+def test_quick_defaults_and_overrides():
+    a = rp.resolve_args(["--quick"])
+    assert (a.track, a.seeds, a.budget_minutes, a.k_max, a.exploration_episodes,
+            a.eval_every, a.fine_tune_episodes) == ("oval", 2, 1.0, 300, 20, 10, 50)
+    b = rp.resolve_args(["--quick", "--seeds", "1", "--budget-minutes", "0.2"])
+    assert (b.seeds, b.budget_minutes, b.track) == (1, 0.2, "oval")
+    c = rp.resolve_args([])
+    assert (c.track, c.seeds, c.budget_minutes, c.k_max, c.jobs) == (
+        "paper", 3, 20.0, 3000, os.cpu_count())
+
+
+def test_generalization_helpers():
+    assert rp.held_out_tracks("paper") == ["paper_mirror", "spiral", "technical"]
+    assert "oval" not in rp.held_out_tracks("oval")
+    rows = [{"protocol": "dynamic", "cell": "train_fixed", "completion_rate": c,
+             "mean_distance_fraction": f} for c, f in ((1.0, 1.0), (0.0, 0.2), (1.0, 0.9))]
+    m = rp.generalization_matrix(rows)
+    assert m["dynamic"]["train_fixed"] == {"n": 3, "completion_rate": 1.0,
+                                           "distance_fraction": 0.9}
+
+
+@pytest.mark.slow
+def test_quick_smoke_run(tmp_path):
+    out = tmp_path / "res"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)}
+    proc = subprocess.run(
+        [sys.executable, "-m", "mjdrive.train.reproduce", "--quick", "--out", str(out),
+         "--seeds", "1", "--budget-minutes", "0.1", "--no-generalization", "--jobs", "2"],
+        capture_output=True, text=True, timeout=120, env=env, cwd=str(tmp_path))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    for name in ("fixed-s0", "dynamic-s0"):
+        run = out / "runs" / name
+        for f in ("config.json", "metrics.csv", "eval.csv", "checkpoint.pt", "DONE"):
+            assert (run / f).is_file(), f"{name}/{f}"
+        assert (out / "runs" / f"{name}.log").is_file()
+    for f in ("summary.json", "RESULTS.md", "reproduce.json", "figs/distance.png",
+              "figs/epsilon.png", "figs/completion_time.png"):
+        assert (out / f).is_file(), f
+    summary = json.loads((out / "summary.json").read_text())
+    assert {r["run"] for r in summary["runs"]} == {"fixed-s0", "dynamic-s0"}
+    assert all(j["returncode"] == 0 for j in summary["jobs"])
+    # a second invocation skips the finished runs
+    again = subprocess.run(
+        [sys.executable, "-m", "mjdrive.train.reproduce", "--quick", "--out", str(out),
+         "--seeds", "1", "--budget-minutes", "0.1", "--no-generalization", "--jobs", "2"],
+        capture_output=True, text=True, timeout=60, env=env, cwd=str(tmp_path))
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert again.stdout.count("already finished") == 2
