@@ -32,7 +32,7 @@ import time
 import timeit
 
 if __package__ in (None, ""):  # `python benchmarks/env_speed.py` from the repo root
-    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    sys.path.append(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import gymnasium  # noqa: E402
 import mujoco  # noqa: E402

@@ -82,6 +82,28 @@ class TrackEnv(gymnasium.Env):
     def track(self):
         return self._env.task.track
 
+    @property
+    def task(self):
+        """The dm_control ``Task`` (``task.diagnostics``, ``task.rewards``)."""
+        return self._env.task
+
+    @property
+    def control_timestep(self) -> float:
+        """Seconds of simulated time per step."""
+        return float(self._env.control_timestep())
+
+    def get_rng_state(self) -> dict:
+        """The task's random state (start draws, jitter) and episode counter, for resume."""
+        task = self._env.task
+        return {"random": task.random.get_state(), "episodes": task._episodes}
+
+    def set_rng_state(self, state: dict) -> None:
+        """Restores :meth:`get_rng_state`, so a resumed run continues the start sequence."""
+        task = self._env.task
+        task.random.set_state(state["random"])
+        if state.get("episodes") is not None:
+            task._episodes = int(state["episodes"])
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         if seed is not None:

@@ -23,7 +23,6 @@ from .checkpoint import load_checkpoint
 from .q_network import QNetwork
 
 __all__ = [
-    "SuiteEnv",
     "make_env",
     "resolve_device",
     "GreedyPolicy",
@@ -33,88 +32,8 @@ __all__ = [
     "main",
 ]
 
-class SuiteEnv:
-    """A minimal Gymnasium-style adapter over ``mjdrive.suite.load`` (no Shimmy in the loop).
-
-    ``reset() -> (obs, info)`` and ``step(a) -> (obs, reward, terminated, truncated, info)``,
-    with ``obs`` the float32[10] state and ``info`` a copy of ``env.task.diagnostics``.
-    ``terminated`` means the episode ended with discount 0 (collision, goal); ``truncated`` the
-    time limit. ``physics`` and ``dm_env`` give the underlying dm_control objects (rendering,
-    scripted controllers).
-
-    Args:
-        track: track name or CSV path.
-        task: ``"fixed_start"`` or ``"dynamic_start"``.
-        task_kwargs: extra task kwargs (``random`` is set from ``seed``).
-        environment_kwargs: ``control.Environment`` kwargs (``time_limit`` ...).
-        seed: seed of the task's random state.
-    """
-
-    def __init__(self, track: str, task: str, task_kwargs: dict | None = None,
-                 environment_kwargs: dict | None = None, seed: int | None = None) -> None:
-        import gymnasium as gym
-
-        from mjdrive import suite
-
-        kw = dict(task_kwargs or {})
-        kw["track"] = track
-        if seed is not None:
-            kw["random"] = int(seed)
-        self.dm_env = suite.load("track", task, task_kwargs=kw,
-                                 environment_kwargs=dict(environment_kwargs or {}))
-        obs_spec = self.dm_env.observation_spec()["state"]
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=obs_spec.shape,
-                                                dtype=np.float32)
-        act = self.dm_env.action_spec()
-        n = int(getattr(act, "num_values", 0) or (int(act.maximum) - int(act.minimum) + 1))
-        self.action_space = gym.spaces.Discrete(n)
-        self.control_timestep = float(self.dm_env.control_timestep())
-
-    @property
-    def physics(self):
-        """The dm_control ``Physics``."""
-        return self.dm_env.physics
-
-    @property
-    def task(self):
-        """The dm_control ``Task``."""
-        return self.dm_env.task
-
-    def _info(self) -> dict:
-        return dict(self.dm_env.task.diagnostics)
-
-    def reset(self) -> tuple[np.ndarray, dict]:
-        ts = self.dm_env.reset()
-        return np.asarray(ts.observation["state"], dtype=np.float32), self._info()
-
-    def step(self, action: int):
-        ts = self.dm_env.step(int(action))
-        obs = np.asarray(ts.observation["state"], dtype=np.float32)
-        done = ts.last()
-        terminated = bool(done and ts.discount == 0.0)
-        truncated = bool(done and not terminated)
-        return obs, float(ts.reward or 0.0), terminated, truncated, self._info()
-
-    def get_rng_state(self) -> dict:
-        """The task's random state (start draws, jitter) and its episode counter."""
-        task = self.dm_env.task
-        return {"random": task.random.get_state(), "episodes": getattr(task, "_episodes", None)}
-
-    def set_rng_state(self, state: dict) -> None:
-        """Restore :meth:`get_rng_state` (so a resumed run continues the start sequence)."""
-        task = self.dm_env.task
-        task.random.set_state(state["random"])
-        if state.get("episodes") is not None and hasattr(task, "_episodes"):
-            task._episodes = int(state["episodes"])
-
-    def close(self) -> None:
-        close = getattr(self.dm_env, "close", None)
-        if close is not None:
-            close()
-
-
 def make_env(track: str, start: str = "fixed", task_kwargs: dict | None = None,
-             environment_kwargs: dict | None = None, seed: int | None = None) -> SuiteEnv:
+             environment_kwargs: dict | None = None, seed: int | None = None):
     """Build one environment for protocol ``start`` (``"fixed"`` / ``"dynamic"``).
 
     Args:
@@ -126,11 +45,18 @@ def make_env(track: str, start: str = "fixed", task_kwargs: dict | None = None,
         seed: task seed.
 
     Returns:
-        A :class:`SuiteEnv`.
+        A :class:`mjdrive.gym.TrackEnv` (Gymnasium API; ``physics``, ``dm_env``, ``task``,
+        ``get_rng_state`` / ``set_rng_state`` for resume).
     """
+    from mjdrive.gym import TrackEnv
+
     if start not in ("fixed", "dynamic"):
         raise ValueError(f"start={start!r} is unknown; use 'fixed' or 'dynamic'")
-    return SuiteEnv(track, f"{start}_start", task_kwargs, environment_kwargs, seed)
+    kw = dict(task_kwargs or {})
+    if seed is not None:
+        kw["random"] = int(seed)
+    return TrackEnv(f"{start}_start", track, task_kwargs=kw,
+                    environment_kwargs=dict(environment_kwargs or {}))
 
 
 def resolve_device(device: str = "auto") -> torch.device:
@@ -227,7 +153,7 @@ def evaluate_policy(
         task_kwargs: task kwargs (see :func:`make_env`).
         environment_kwargs: environment kwargs (``time_limit`` ...).
         seed: task seed.
-        env: an existing env with the :class:`SuiteEnv` interface (reused, not closed).
+        env: an existing env with the :class:`mjdrive.gym.TrackEnv` interface (reused, not closed).
         trajectory: also return ``x, y, arc_length`` arrays per episode.
         on_step: ``callback(env, t)`` after the reset (t = 0) and after every step
             (video frames).
@@ -299,7 +225,7 @@ def summarize(results: list[dict]) -> dict:
 class _ScriptedPolicy:
     """``mjdrive.controllers.PurePursuitController`` as an ``obs -> action`` policy."""
 
-    def __init__(self, env: SuiteEnv, track: str) -> None:
+    def __init__(self, env, track: str) -> None:
         from mjdrive.controllers import PurePursuitController
 
         self.env = env
