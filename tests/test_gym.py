@@ -91,3 +91,18 @@ def test_vector_env():
 def test_register_is_idempotent():
     mjdrive.register_envs()
     assert set(ENV_IDS) <= set(gymnasium.registry)
+
+
+def test_render_rgb_array():
+    env = gymnasium.make(
+        "mjdrive/Track-v0", track="oval", render_mode="rgb_array", camera="top", width=96, height=72
+    )
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (72, 96, 3) and frame.dtype == np.uint8
+    assert frame.std() > 1.0  # not a blank image
+    env.close()
+    plain = gymnasium.make("mjdrive/Track-v0", track="oval")
+    plain.reset(seed=0)
+    with pytest.raises(RuntimeError, match="render_mode='rgb_array'"):
+        plain.unwrapped.render()
