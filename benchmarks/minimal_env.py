@@ -26,7 +26,7 @@ from mjdrive.track import load_track
 CONTROL_TIMESTEP = 0.1
 D_MAX = 20.0
 V_MAX = 20.0
-STALL_TIME = 20.0
+STALL_TIME = 5.0  # s without 1 m of new progress: stuck (terminal), as in the task
 TIME_PENALTY = -0.01
 _SENSOR_BIT = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
@@ -131,7 +131,8 @@ class MinimalTrackEnv(gymnasium.Env):
         self._xy = (x, y)
         self._speed = 0.0
         self._t = 0
-        self._last_cp_t = 0
+        self._last_progress_t = 0
+        self._mark = 0.0
         return self._obs(x, y, yaw), {}
 
     def step(self, action):
@@ -154,11 +155,11 @@ class MinimalTrackEnv(gymnasium.Env):
         self._progress += ds
         reward = TIME_PENALTY + ds
         while self._next < len(self._cp_ahead) and self._progress >= self._cp_ahead[self._next]:
-            if self._cp_ahead[self._next] > self._max_progress:
-                self._last_cp_t = self._t
             self._next += 1
         self._max_progress = max(self._max_progress, self._progress)
-        terminated = self._wall_contact() or self._progress >= self._goal_progress
-        truncated = (self._t >= self._step_limit
-                     or (self._t - self._last_cp_t) * self.dt > STALL_TIME)
+        if self._max_progress >= self._mark + 1.0:
+            self._mark, self._last_progress_t = self._max_progress, self._t
+        stalled = (self._t - self._last_progress_t) * self.dt > STALL_TIME
+        terminated = bool(self._wall_contact() or stalled or self._progress >= self._goal_progress)
+        truncated = bool(self._t >= self._step_limit)
         return self._obs(x, y, yaw), reward, terminated, truncated, {}
