@@ -102,13 +102,15 @@ def _make(task_cls, track, random, time_limit, control_timestep, environment_kwa
         time_limit = max(60.0, track_obj.goal_s / 4.0)
     _check_positive("time_limit", time_limit)
     _check_positive("control_timestep", control_timestep)
-    return control.Environment(
+    env = control.Environment(
         physics,
         task,
         time_limit=time_limit,
         control_timestep=control_timestep,
         **environment_kwargs,
     )
+    task.control_timestep = env.control_timestep()  # the drive controller's ramp step
+    return env
 
 
 @SUITE.add("benchmarking")
@@ -382,6 +384,7 @@ class TrackTask(base.Task):
         self._cp_xy = track.checkpoints
         self._cp_list = self._cp_xy.tolist()
         self._episodes = 0
+        self.control_timestep = _DEFAULT_CONTROL_TIMESTEP  # set by the task factory
         self._start_s = 0.0
         self._start_pose = track.start_pose(0.0)
         self.diagnostics: dict = {}
@@ -426,8 +429,6 @@ class TrackTask(base.Task):
         self._goal = self._collision = self._stalled = False
         self._elapsed = 0.0
         self._start_time = self._prev_time = float(physics.data.time)
-        if not hasattr(self, "_control_dt"):
-            self._control_dt = 0.1  # replaced by the measured step after the first step
         self._terms = dict.fromkeys(("r_goal", "r_col", "r_cp", "r_rev", "r_time"), 0.0)
         super().initialize_episode(physics)
         self._update_diagnostics(physics)
@@ -435,13 +436,12 @@ class TrackTask(base.Task):
     # ------------------------------------------------------------------ stepping
     def before_step(self, action, physics: Physics) -> None:
         a = _validate_action(action)
-        physics.apply_action(ACTION_TABLE[a], self._control_dt)
+        physics.apply_action(ACTION_TABLE[a], self.control_timestep)
 
     def after_step(self, physics: Physics) -> None:
         """Advances progress, checkpoints and reward terms once per control step."""
         now = float(physics.data.time)
         dt = max(now - self._prev_time, 1e-9)
-        self._control_dt = dt
         self._prev_time = now
         self._elapsed = now - self._start_time
         x, y, yaw = physics.pose()
