@@ -77,6 +77,11 @@ class TrainConfig:
     """Double DQN target (online argmax, target evaluation); --no-double-dqn = plain DQN."""
     max_grad_norm: float = 10.0
     """Clip the gradient to this global L2 norm (0 disables)."""
+    n_step: int = 1
+    """Bootstrap after this many env steps (n-step return, Rainbow); 1 = the paper's eq. 1."""
+    reward_scale: float = 1.0
+    """Rewards are multiplied by this before they enter the replay buffer (the learner's
+    units only; metrics stay in the env's units)."""
 
     # --- exploration (eq. 9) -------------------------------------------------------------
     eps_unit: str = "episode"
@@ -175,7 +180,7 @@ class TrainConfig:
                 bad(name, "must be a JSON object (dict), e.g. '{}'")
         positive = ["num_envs", "batch_size", "buffer_size", "train_freq", "gradient_steps",
                     "target_update_interval", "eval_episodes", "checkpoint_every",
-                    "video_frame_skip"]
+                    "video_frame_skip", "n_step"]
         for name in positive:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
@@ -190,6 +195,8 @@ class TrainConfig:
             bad("hidden", "must be one or more positive layer widths, e.g. --hidden 256 256")
         if not (math.isfinite(self.lr) and self.lr > 0):
             bad("lr", "must be a positive learning rate, e.g. 1e-4")
+        if not (math.isfinite(self.reward_scale) and self.reward_scale > 0):
+            bad("reward_scale", "must be a positive factor, e.g. 0.01 (1 = unscaled)")
         if not (0.0 <= self.gamma <= 1.0):
             bad("gamma", "must be in [0, 1], e.g. 0.99")
         if not (0.0 < self.tau <= 1.0):

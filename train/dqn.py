@@ -41,6 +41,7 @@ from .checkpoint import (
 )
 from .config import TrainConfig, parse_args
 from .evaluate import evaluate_policy, make_env, resolve_device, summarize
+from .n_step import NStepAccumulator
 from .q_network import QNetwork, sync_target, td_target
 from .replay_buffer import ReplayBuffer
 from .schedules import EpsilonSchedule
@@ -251,7 +252,8 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
         rew_t = torch.from_numpy(b["rewards"]).to(device, non_blocking=True)
         nobs_t = torch.from_numpy(b["next_obs"]).to(device, non_blocking=True)
         done_t = torch.from_numpy(b["dones"]).to(device, non_blocking=True)
-        y = td_target(q_net, q_net_target, rew_t, nobs_t, done_t, cfg.gamma, cfg.double_dqn)
+        y = td_target(q_net, q_net_target, rew_t, nobs_t, done_t, cfg.gamma**cfg.n_step,
+                      cfg.double_dqn)
         q = q_net(obs_t).gather(1, act_t.unsqueeze(1)).squeeze(1)
         loss = F.smooth_l1_loss(q, y)
         optimizer.zero_grad(set_to_none=True)
@@ -347,6 +349,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
     ep_eps = np.zeros(n_envs)
     for i, env in enumerate(envs):
         obs[i] = env.reset()[0]
+    n_step = NStepAccumulator(n_envs, cfg.n_step, cfg.gamma) if cfg.n_step > 1 else None
     pending = 0  # env steps since the last training round
     stop_reason = None
 
@@ -365,17 +368,26 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
             next_obs = np.empty_like(obs)
             rewards = np.empty(n_envs, dtype=np.float32)
             terminated = np.zeros(n_envs, dtype=bool)
+            truncated = np.zeros(n_envs, dtype=bool)
             finished = []
             for i, env in enumerate(envs):
                 o, r, term, trunc, info = env.step(int(actions[i]))
-                next_obs[i], rewards[i], terminated[i] = o, r, term
+                next_obs[i], rewards[i], terminated[i], truncated[i] = o, r, term, trunc
                 ep_ret[i] += r
                 ep_len[i] += 1
                 for j, name in enumerate(REWARD_TERMS):
                     ep_terms[i, j] += info.get(name, 0.0)
                 if term or trunc:
                     finished.append((i, info))
-            buffer.add(obs, actions, rewards, next_obs, terminated)
+            learn_rewards = rewards * cfg.reward_scale if cfg.reward_scale != 1.0 else rewards
+            if n_step is None:
+                buffer.add(obs, actions, learn_rewards, next_obs, terminated)
+            else:
+                ready = [t for i in range(n_envs) for t in n_step.push(
+                    i, obs[i], actions[i], learn_rewards[i], next_obs[i], terminated[i],
+                    truncated[i])]
+                if ready:
+                    buffer.add(*(np.array(col) for col in zip(*ready, strict=True)))
             obs = next_obs
             counters["env_steps"] += n_envs
 

@@ -54,12 +54,14 @@ DEFAULTS: dict[str, Any] = {
     "seeds": 3, "track": "paper", "budget_minutes": 20.0, "k_max": 3000,
     "exploration_episodes": 100, "eps_power": 2.0, "fine_tune_episodes": 300,
     "eval_every": 50, "generalization_seconds": 600.0,
+    "n_step": 3, "lr": 3e-4, "target_update_interval": 1000,
 }
 #: ``--quick``: a few minutes on the oval; explicit options still override these.
 QUICK: dict[str, Any] = {
     "seeds": 2, "track": "oval", "budget_minutes": 1.0, "k_max": 300,
     "exploration_episodes": 20, "eps_power": 2.0, "fine_tune_episodes": 50,
     "eval_every": 10, "generalization_seconds": 30.0,
+    "n_step": 3, "lr": 3e-4, "target_update_interval": 1000,
 }
 #: Episodes of the generalisation cells (full, quick).
 GEN_CAPS = {"full": {"n_starts": 10, "n_randomized": 3}, "quick": {"n_starts": 2,
@@ -109,6 +111,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-every", type=int, default=None,
                    help=f"greedy evaluation period, episodes (default {d['eval_every']}; "
                         "quick 10)")
+    p.add_argument("--n-step", type=int, default=None,
+                   help=f"n-step return of the learner (default {d['n_step']}; 1 = the "
+                        "paper's 1-step target; see docs/RESULTS.md for why 3)")
+    p.add_argument("--lr", type=float, default=None,
+                   help=f"Adam learning rate (default {d['lr']:g})")
+    p.add_argument("--target-update-interval", type=int, default=None,
+                   help=f"updates between target syncs (default "
+                        f"{d['target_update_interval']})")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                    help="trainers run at once (default: os.cpu_count())")
     p.add_argument("--quick", action="store_true",
@@ -142,6 +152,12 @@ def resolve_args(argv: Sequence[str] | None) -> argparse.Namespace:
         errors.append(f"--budget-minutes must be > 0, got {args.budget_minutes}")
     if args.generalization_seconds < 0:
         errors.append("--generalization-seconds must be >= 0")
+    if args.n_step < 1:
+        errors.append(f"--n-step must be >= 1, got {args.n_step}")
+    if not args.lr > 0:
+        errors.append(f"--lr must be > 0, got {args.lr}")
+    if args.target_update_interval < 1:
+        errors.append(f"--target-update-interval must be >= 1, got {args.target_update_interval}")
     try:
         args.extra = shlex.split(args.extra_args)
     except ValueError as exc:
@@ -181,6 +197,8 @@ def trainer_flags(args: argparse.Namespace, protocol: str, seed: int) -> list[st
         "--fine-tune-episodes", str(args.fine_tune_episodes),
         "--max-episodes", "0", "--max-wall-time", f"{args.budget_minutes * 60.0:g}",
         "--eval-every", str(args.eval_every), "--no-progress", "--torch-threads", "1",
+        "--n-step", str(args.n_step), "--lr", f"{args.lr:g}",
+        "--target-update-interval", str(args.target_update_interval),
         *args.extra,
     ]
 
@@ -658,6 +676,8 @@ def write_results_md(summary: dict, path: Path) -> None:
           f"{a['exploration_episodes']} exploration episodes, p = {a['eps_power']:g}, "
           f"fine-tune {a['fine_tune_episodes']} episodes after the first traversal, greedy "
           f"eval every {a['eval_every']} episodes"
+          + (f", learner n-step {a['n_step']}, lr {a['lr']:g}, target sync every "
+             f"{a['target_update_interval']} updates" if a.get("n_step") else "")
           + (f", extra trainer options `{a['extra_args']}`" if a.get("extra_args") else ""),
           ""]
     L += ["## The paper's results beside ours", "",
@@ -829,7 +849,7 @@ def _settings(args: argparse.Namespace) -> dict:
     return {k: getattr(args, k) for k in (
         "track", "protocols", "seeds", "budget_minutes", "k_max", "exploration_episodes",
         "eps_power", "fine_tune_episodes", "eval_every", "jobs", "quick",
-        "generalization_seconds", "extra_args")}
+        "generalization_seconds", "n_step", "lr", "target_update_interval", "extra_args")}
 
 
 def _read_history(out: Path) -> list[dict]:
