@@ -142,8 +142,9 @@ def test_plan_jobs_fresh_resume_skip(tmp_path):
     jobs = rp.plan_jobs(args, tmp_path)
     assert [j.name for j in jobs] == ["dynamic-s0", "dynamic-s1", "dynamic-s2"]
     fresh, resumed, done = jobs
-    assert fresh.cmd[1:3] == ["-m", "mjdrive.train.dqn"]
+    assert fresh.cmd[1:3] == ["-c", rp._TRAINER_BOOTSTRAP]
     c = fresh.cmd
+    assert c[c.index("--n-step") + 1] == "3" and c[c.index("--lr") + 1] == "0.0003"
     assert c[c.index("--name") + 1] == "dynamic-s0"
     assert c[c.index("--runs-dir") + 1] == str(runs)
     assert c[c.index("--max-wall-time") + 1] == "120"
@@ -207,3 +208,17 @@ def test_quick_smoke_run(tmp_path):
         capture_output=True, text=True, timeout=60, env=env, cwd=str(tmp_path))
     assert again.returncode == 0, again.stdout + again.stderr
     assert again.stdout.count("already finished") == 2
+
+
+def test_trainer_bootstrap_ignores_a_shadowing_checkout(tmp_path):
+    """A job started from a checkout root must not import the checkout's bare mjdrive/."""
+    (tmp_path / "mjdrive").mkdir()
+    (tmp_path / "mjdrive" / "__init__.py").write_text("raise ImportError('shadow copy')\n")
+    probe = rp._TRAINER_BOOTSTRAP.replace("sys.exit(main())", "print(main.__module__)")
+    r = subprocess.run([sys.executable, "-c", probe], cwd=tmp_path, env=rp._child_env(),
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "mjdrive.train.dqn"
+    shadowed = subprocess.run([sys.executable, "-c", "import mjdrive"], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=120)
+    assert "shadow copy" in shadowed.stderr  # what the bootstrap protects against

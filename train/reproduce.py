@@ -203,6 +203,13 @@ def trainer_flags(args: argparse.Namespace, protocol: str, seed: int) -> list[st
     ]
 
 
+#: How a job starts the trainer: ``python -m mjdrive.train.dqn`` would put the working
+#: directory first on ``sys.path``, and in a source checkout its ``mjdrive/`` folder (which
+#: lacks the ``train`` subpackage the wheel maps in) would shadow the installed package.
+_TRAINER_BOOTSTRAP = ("import sys; sys.path[:] = [p for p in sys.path if p not in ('', '.')]; "
+                      "from mjdrive.train.dqn import main; sys.exit(main())")
+
+
 def plan_jobs(args: argparse.Namespace, out: Path) -> list[Job]:
     """One job per (protocol, seed); DONE runs are skipped, checkpointed ones resumed."""
     runs = out / "runs"
@@ -211,7 +218,7 @@ def plan_jobs(args: argparse.Namespace, out: Path) -> list[Job]:
         for seed in range(args.seeds):
             name = run_name(protocol, seed)
             job = Job(name, protocol, seed, runs / name, runs / f"{name}.log")
-            base = [sys.executable, "-m", "mjdrive.train.dqn"]
+            base = [sys.executable, "-c", _TRAINER_BOOTSTRAP]
             flags = trainer_flags(args, protocol, seed)
             if (job.run_dir / DONE).is_file():
                 job.skipped = True
