@@ -102,11 +102,10 @@ def make_raw(track: str, seed: int = 0):
             yaw = math.atan2(2 * w * z, 1 - 2 * z * z)
             v = data.qvel[vadr] * math.cos(yaw) + data.qvel[vadr + 1] * math.sin(yaw)
             ctrl[0], ctrl[1] = wheel_targets(commands[a], v, dt, half_track, radius, top)
-            control_step(model, data, nsub)
+            hit = control_step(model, data, nsub, walls)
             _ = data.sensordata[range_adr]  # what an agent reads
             t += 1
-            n = data.ncon
-            if (n and walls[data.contact.geom[:n]].any()) or t >= RAW_EPISODE_STEPS:
+            if hit or t >= RAW_EPISODE_STEPS:
                 reset()
                 episodes, t = episodes + 1, 0
         return time.perf_counter() - t0, time.process_time() - c0, episodes
@@ -306,6 +305,7 @@ def micro_costs(track: str, number: int = 2000, seed: int = 0) -> dict[str, floa
     minimal = MinimalTrackEnv(track)
     minimal.reset(seed=seed)
     model, data = physics.model.ptr, physics.data.ptr  # the same model and state
+    walls = wall_mask(model)
     nsub = env._n_sub_steps
     bit = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
@@ -319,7 +319,7 @@ def micro_costs(track: str, number: int = 2000, seed: int = 0) -> dict[str, floa
     physics_n = 20
     physics_items = collections.OrderedDict([
         ("mujoco: control_step (5 substeps, sensors once) [raw]",
-         lambda: control_step(model, data, nsub)),
+         lambda: control_step(model, data, nsub, walls)),
         ("mujoco: Physics.step(nsub) (dm_control wrapper)", lambda: physics.step(nsub)),
         ("mujoco: one mj_step, sensors on", lambda: mujoco.mj_step(model, data, 1)),
         ("mujoco: one mj_step, sensors off", mj_step_sensors_off),

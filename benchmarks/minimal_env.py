@@ -46,19 +46,29 @@ def wall_mask(model) -> np.ndarray:
     )
 
 
-def control_step(model, data, nsub: int) -> None:
-    """``nsub`` physics steps with sensors evaluated once, after the last one.
+def control_step(model, data, nsub: int, walls: np.ndarray) -> bool:
+    """``nsub`` physics steps with sensors evaluated once, after the last one; returns
+    whether any sub-step touched a wall geom (``walls``: boolean mask over geoms).
 
     The same call sequence as ``mjdrive.suite.track.Physics.step`` (minus dm_control's
-    warning check): finish the pending step, ``nsub - 1`` full steps without sensors, then
-    ``mj_step1`` with sensors so ``sensordata`` matches the new state.
+    warning check): finish the pending step, ``nsub - 1`` full steps without sensors, each
+    followed by a wall-contact check, then ``mj_step1`` with sensors so ``sensordata``
+    matches the new state.
     """
     model.opt.disableflags |= _SENSOR_BIT
     mujoco.mj_step2(model, data)
-    if nsub > 1:
-        mujoco.mj_step(model, data, nsub - 1)
+    hit = False
+    for _ in range(nsub - 1):
+        mujoco.mj_step(model, data)
+        hit = hit or _touches(data, walls)
     model.opt.disableflags &= ~_SENSOR_BIT
     mujoco.mj_step1(model, data)
+    return hit or _touches(data, walls)
+
+
+def _touches(data, walls: np.ndarray) -> bool:
+    n = data.ncon
+    return n > 0 and bool(walls[data.contact.geom[:n]].any())
 
 
 class MinimalTrackEnv(gymnasium.Env):
@@ -107,10 +117,6 @@ class MinimalTrackEnv(gymnasium.Env):
         out[9] = (e + math.pi) % (2 * math.pi) - math.pi
         return out
 
-    def _wall_contact(self) -> bool:
-        n = self.data.ncon
-        return n > 0 and bool(self._wall[self.data.contact.geom[:n]].any())
-
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
@@ -142,7 +148,7 @@ class MinimalTrackEnv(gymnasium.Env):
         d.ctrl[0], d.ctrl[1] = wheel_targets(
             ACTION_TABLE[int(action)], v, self.dt, self._half_track, self._radius, self._top
         )
-        control_step(self.model, d, self.nsub)
+        hit = control_step(self.model, d, self.nsub, self._wall)
         self._t += 1
         x, y, yaw = self._pose()
         self._speed = math.hypot(x - self._xy[0], y - self._xy[1]) / self.dt
@@ -160,6 +166,6 @@ class MinimalTrackEnv(gymnasium.Env):
         if self._max_progress >= self._mark + 1.0:
             self._mark, self._last_progress_t = self._max_progress, self._t
         stalled = (self._t - self._last_progress_t) * self.dt > STALL_TIME
-        terminated = bool(self._wall_contact() or stalled or self._progress >= self._goal_progress)
+        terminated = bool(hit or stalled or self._progress >= self._goal_progress)
         truncated = bool(self._t >= self._step_limit)
         return self._obs(x, y, yaw), reward, terminated, truncated, {}

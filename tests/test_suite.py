@@ -128,6 +128,33 @@ def test_wall_hit_pays_collision_and_terminates():
     assert d["collision"] and d["r_col"] == env.task.rewards["collision_penalty"]
 
 
+def _glancing_hit(env):
+    """The car 1 m off the centerline of a straight, 10 m/s at 0.9 rad toward the left wall:
+    it touches the wall during the control step and has bounced clear by its end."""
+    track = env.task.track
+    x, y = track.point_at(300.0)
+    h = float(track.heading_at(300.0))
+    x, y, yaw = x - np.sin(h), y + np.cos(h), h + 0.9
+    env.physics.set_pose(x, y, yaw)
+    a = env.physics._qvel_adr
+    env.physics.data.qvel[a : a + 2] = 10 * np.cos(yaw), 10 * np.sin(yaw)
+    env.physics.forward()
+
+
+def test_wall_contact_during_sub_steps_is_a_collision():
+    env = suite.load("track", "fixed_start")
+    env.reset()
+    _glancing_hit(env)
+    assert not env.physics.wall_contact()
+    env.physics.step(5)
+    assert env.physics.hit_wall  # touched during a sub-step ...
+    assert not env.physics.wall_contact()  # ... but no contact is left at the end
+    env.reset()
+    _glancing_hit(env)
+    ts = env.step(0)
+    assert ts.last() and ts.discount == 0.0 and env.task.diagnostics["collision"]
+
+
 def test_checkpoint_once_then_reverse_pays_r_rev():
     env = _load(stall_time=0.0)
     env.reset()

@@ -182,6 +182,7 @@ class Physics(dm_mujoco.Physics):
         self._qpos_adr = model.jnt_qposadr[model.joint("car_root").id]
         self._qvel_adr = model.jnt_dofadr[model.joint("car_root").id]
         self.diverged = False
+        self.hit_wall = False  # any wall contact during the last step() (all sub-steps)
         self._mj_model, self._mj_data = model, self.data.ptr
         self._qpos = self._mj_data.qpos
 
@@ -189,24 +190,31 @@ class Physics(dm_mujoco.Physics):
         """Advances ``nstep`` physics steps, evaluating sensors only after the last one.
 
         Rangefinders cost about half the physics time; the agent reads them once per
-        control step, so they are disabled during the sub-steps. A divergent state sets
-        :attr:`diverged` instead of raising, and the task ends the episode.
+        control step, so they are disabled during the sub-steps. Wall contact is checked
+        after *every* sub-step (:attr:`hit_wall`): a car that hits a wall at speed can bounce
+        clear within one control step, and a check at its end alone would miss the crash. A
+        divergent state sets :attr:`diverged` instead of raising, and the task ends the
+        episode.
         """
         model, data = self._mj_model, self._mj_data
         model.opt.disableflags |= self._SENSOR_BIT
+        hit = False
         try:
             with self.check_invalid_state():
                 mujoco.mj_step2(model, data)
-                if nstep > 1:
-                    mujoco.mj_step(model, data, nstep - 1)
+                for _ in range(nstep - 1):
+                    mujoco.mj_step(model, data)  # collision runs on each sub-step's state
+                    hit = hit or self.wall_contact()
                 model.opt.disableflags &= ~self._SENSOR_BIT
                 mujoco.mj_step1(model, data)
+                hit = hit or self.wall_contact()
         except control.PhysicsError:
             self.diverged = True
         finally:
             model.opt.disableflags &= ~self._SENSOR_BIT
         if not np.isfinite(data.qpos).all():
             self.diverged = True
+        self.hit_wall = hit
 
     def randomize(self, random, friction_range=None, motor_gain_range=None) -> None:
         """Draws tyre friction and motor strength factors (domain randomisation), or restores
@@ -274,6 +282,7 @@ class Physics(dm_mujoco.Physics):
         self.data.qvel[:] = 0.0
         self.data.ctrl[:] = 0.0
         self.diverged = False
+        self.hit_wall = False
 
 
 class TrackTask(base.Task):
@@ -476,7 +485,7 @@ class TrackTask(base.Task):
         if self._progress >= self._goal_progress:
             self._goal = True
             terms["r_goal"] = r["goal_reward"]
-        if physics.wall_contact():
+        if physics.hit_wall:
             self._collision = True
             terms["r_col"] = r["collision_penalty"]
         elif (
