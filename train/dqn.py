@@ -1,9 +1,10 @@
 """DQN on the mjdrive track: the training loop and the ``mjdrive-train`` CLI.
 
-Reads top to bottom like CleanRL's ``dqn.py``: seed, envs, epsilon-greedy (eq. 9), replay add,
-update (Huber loss on the eq. 1 target, plain or Double DQN), target sync, greedy evaluation
-from the fixed start, save. Several in-process envs are stepped in lockstep so that one
-batched forward pass picks all greedy actions; gradient steps are counted per env step.
+Reads top to bottom like CleanRL's ``dqn.py``: seed, envs, epsilon-greedy (eq. 9), replay add
+(1- or n-step), update (Huber loss on the eq. 1 target, plain or Double DQN), target sync,
+greedy evaluation from the fixed start, save. Several in-process envs are stepped in lockstep
+so that one batched forward pass picks all greedy actions; gradient steps are counted per env
+step.
 
 Exit codes of ``mjdrive-train``: 0 finished (a stop criterion was met), 130 interrupted by
 SIGINT or SIGTERM after a final checkpoint was written (resume with ``--resume``), 2 bad
