@@ -222,3 +222,12 @@ def test_trainer_bootstrap_ignores_a_shadowing_checkout(tmp_path):
     shadowed = subprocess.run([sys.executable, "-c", "import mjdrive"], cwd=tmp_path,
                               capture_output=True, text=True, timeout=120)
     assert "shadow copy" in shadowed.stderr  # what the bootstrap protects against
+
+
+@pytest.mark.parametrize("flag, value", [("--n-step", "0"), ("--lr", "0"),
+                                         ("--target-update-interval", "0")])
+def test_bad_learner_options_are_named(flag, value, capsys):
+    with pytest.raises(SystemExit) as exc:
+        rp.resolve_args([flag, value])
+    assert exc.value.code == 2
+    assert f"{flag} must be" in capsys.readouterr().err

@@ -51,8 +51,3 @@ class NStepAccumulator:
             g += self.gamma**k * r
         obs0, a0, _ = q[0]
         return obs0, a0, g, np.array(next_obs, dtype=np.float32), done
-
-    def reset(self) -> None:
-        """Drops every queued step (a resumed run starts fresh episodes)."""
-        for q in self.queues:
-            q.clear()
