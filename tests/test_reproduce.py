@@ -127,6 +127,14 @@ def test_aggregate_only_writes_reports(out, capsys):
     assert not (out / "generalization.csv").exists()
 
 
+def test_extra_args_may_be_a_single_option(tmp_path):
+    # argparse alone rejects "--extra-args --save-buffer" (the value looks like an option).
+    args = rp.resolve_args(["--out", str(tmp_path), "--extra-args", "--save-buffer"])
+    assert args.extra == ["--save-buffer"]
+    jobs = rp.plan_jobs(args, tmp_path)
+    assert jobs[0].cmd[-1] == "--save-buffer"
+
+
 def test_aggregate_only_without_runs(tmp_path):
     assert rp.main(["--out", str(tmp_path), "--aggregate-only", "--no-generalization"]) == 2
 

@@ -130,14 +130,32 @@ def build_parser() -> argparse.ArgumentParser:
                         "30; 0 = the task's own limit)")
     p.add_argument("--extra-args", default="",
                    help="more mjdrive-train options, one shell-quoted string, appended last "
-                        "(they override ours), e.g. \"--num-envs 2 --double-dqn\"")
+                        "(they override ours), e.g. \"--num-envs 2 --double-dqn\" or --save-buffer")
     p.add_argument("--aggregate-only", action="store_true",
                    help="train nothing; re-aggregate the run folders already in OUT/runs")
     return p
 
 
+def _glue_extra_args(argv: Sequence[str]) -> list[str]:
+    """``--extra-args --save-buffer`` -> ``--extra-args=--save-buffer``.
+
+    argparse refuses a value that looks like an option (one word starting with '-'), and a
+    trainer option is exactly what --extra-args carries.
+    """
+    out, items = [], list(argv)
+    i = 0
+    while i < len(items):
+        if items[i] == "--extra-args" and i + 1 < len(items):
+            out.append(f"--extra-args={items[i + 1]}")
+            i += 2
+        else:
+            out.append(items[i])
+            i += 1
+    return out
+
+
 def resolve_args(argv: Sequence[str] | None) -> argparse.Namespace:
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(_glue_extra_args(sys.argv[1:] if argv is None else argv))
     base = QUICK if args.quick else DEFAULTS
     for key, value in base.items():
         if getattr(args, key) is None:

@@ -1,0 +1,219 @@
+"""Where along the track a run's episodes end, and what that implies for a full traversal.
+
+A traversal needs every part of the track driven without a crash in one episode, so the
+question after a run that never finished is *where* it fails. From ``metrics.csv`` (each
+training episode's start arc length, distance and how it ended) this counts, per bin of
+track, how many episodes entered the bin and how many crashed (or stalled) in it. Their
+ratio is the bin's hazard under the training policy (with its eps); the product of
+``1 - hazard`` over the bins from the start to the goal estimates the chance that one
+episode from the fixed start gets through. Bins are labelled by how sharply the track turns
+there, so the table says which kind of feature the crashes come from. ``eval.csv`` adds
+where the greedy fixed-start evaluations ended.
+
+    python -m mjdrive.train.crash_map runs/paper-dynamic-s0 --last-episodes 3000
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mjdrive.track import Track, TrackError, load_track
+
+__all__ = ["FEATURES", "CrashMap", "feature_labels", "crash_map", "main"]
+
+#: Bin labels by the total absolute heading change of the centerline within the bin plus
+#: ``LABEL_MARGIN_M`` on each side (so a hairpin on a bin edge labels both bins).
+FEATURES = (("hairpin", 150.0), ("corner", 30.0), ("straight", 0.0))
+LABEL_MARGIN_M = 10.0
+
+
+@dataclass
+class CrashMap:
+    """Per-bin counts of a set of training episodes (see the module docstring)."""
+
+    bin_m: float
+    edges: np.ndarray  # bin edges, arc length (m), len = n_bins + 1
+    labels: list[str]  # feature label per bin
+    turn_deg: np.ndarray  # absolute heading change per labelled window (degrees)
+    entries: np.ndarray  # episodes that drove into (or started in) each bin
+    crashes: np.ndarray  # episodes that ended by a collision in each bin
+    stalls: np.ndarray  # episodes that ended by the stall rule in each bin
+    episodes: int
+
+    @property
+    def hazard(self) -> np.ndarray:
+        """Failures (collision or stall) per entry, per bin; NaN where nothing entered."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(self.entries > 0, (self.crashes + self.stalls) / self.entries,
+                            np.nan)
+
+    def traversal_probability(self, until_m: float) -> float:
+        """Product of (1 - hazard) over the bins in [0, until_m); NaN if a bin has no data."""
+        n = int(np.searchsorted(self.edges, until_m, side="left"))
+        h = self.hazard[:max(n, 1)]
+        if np.isnan(h).any():
+            return math.nan
+        return float(np.prod(1.0 - h))
+
+    def by_feature(self) -> dict[str, dict[str, float]]:
+        """Per feature label: bins, share of all failures, mean hazard, survival of them all."""
+        fails = self.crashes + self.stalls
+        total = max(int(fails.sum()), 1)
+        out = {}
+        h = self.hazard
+        for name, _ in FEATURES:
+            idx = np.array([lab == name for lab in self.labels])
+            if not idx.any():
+                continue
+            hz = h[idx]
+            known = hz[~np.isnan(hz)]
+            out[name] = {
+                "bins": int(idx.sum()),
+                "failures": int(fails[idx].sum()),
+                "failure_share": float(fails[idx].sum() / total),
+                "mean_hazard": float(known.mean()) if known.size else math.nan,
+                "survival": float(np.prod(1.0 - known)) if known.size else math.nan,
+            }
+        return out
+
+
+def feature_labels(track: Track, edges: np.ndarray) -> tuple[list[str], np.ndarray]:
+    """Label each bin [edges[i], edges[i+1]) by the turn of the centerline around it."""
+    labels, turns = [], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        s = np.arange(a - LABEL_MARGIN_M, b + LABEL_MARGIN_M, 0.5)
+        h = np.unwrap(track.heading_at(s))
+        turn = float(np.degrees(np.abs(np.diff(h)).sum()))
+        turns.append(turn)
+        labels.append(next(name for name, lo in FEATURES if turn >= lo))
+    return labels, np.array(turns)
+
+
+def _read_csv(path: Path) -> list[dict[str, str]]:
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            return list(csv.DictReader(f))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path} not found: give a run folder written by "
+                                "mjdrive-train (it holds metrics.csv)") from None
+
+
+def crash_map(episodes: list[dict[str, str]], track: Track, bin_m: float = 25.0) -> CrashMap:
+    """Counts entries, crashes and stalls per bin for ``metrics.csv`` rows.
+
+    A row needs ``start_arc_length``, ``distance``, ``collision`` and ``r_col`` (a stall pays
+    r_col without a collision). The episode covers arc length [start, start + distance]
+    (wrapping around the loop); it ended where that interval ends.
+    """
+    if not bin_m > 0:
+        raise ValueError(f"bin_m must be > 0 m, got {bin_m!r}")
+    length = track.length
+    n_bins = max(1, int(math.ceil(length / bin_m)))
+    edges = np.minimum(np.arange(n_bins + 1) * bin_m, length)
+    labels, turns = feature_labels(track, edges)
+    entries = np.zeros(n_bins, dtype=np.int64)
+    crashes = np.zeros(n_bins, dtype=np.int64)
+    stalls = np.zeros(n_bins, dtype=np.int64)
+    for row in episodes:
+        try:
+            s0 = float(row["start_arc_length"]) % length
+            d = max(float(row["distance"]), 0.0)
+            collided = row["collision"] not in ("0", "", "False", "false")
+            failed = collided or float(row["r_col"] or 0.0) < 0.0
+        except (KeyError, ValueError) as exc:
+            raise ValueError(f"a metrics.csv row lacks a readable {exc} field: {row}") from None
+        first = int(s0 // bin_m)
+        last = int((s0 + min(d, length - 1e-9)) // bin_m)  # unwrapped bin index
+        idx = np.arange(first, last + 1) % n_bins
+        entries[np.unique(idx)] += 1
+        if failed:
+            end = last % n_bins
+            if collided:
+                crashes[end] += 1
+            else:
+                stalls[end] += 1
+    return CrashMap(bin_m, edges, labels, turns, entries, crashes, stalls, len(episodes))
+
+
+def _report(run: Path, last: int, bin_m: float, top: int) -> dict:
+    config = json.loads((run / "config.json").read_text()) if (run / "config.json").is_file() \
+        else {}
+    track = load_track(config.get("track", "paper"))
+    rows = _read_csv(run / "metrics.csv")
+    if not rows:
+        raise ValueError(f"{run / 'metrics.csv'} has no episodes yet")
+    rows = rows[-last:] if last > 0 else rows
+    cm = crash_map(rows, track, bin_m)
+    goal = track.goal_s or track.length
+    p = cm.traversal_probability(goal)
+    first_ep, last_ep = rows[0].get("episode", "?"), rows[-1].get("episode", "?")
+    print(f"{run.name}: track {track.name!r} ({goal:.0f} m to the goal), training episodes "
+          f"{first_ep}-{last_ep} ({cm.episodes}), bins of {bin_m:g} m")
+    print(f"  failures: {int(cm.crashes.sum())} collisions, {int(cm.stalls.sum())} stalls; "
+          f"P(one episode from the fixed start reaches the goal) ~ {p:.3g}")
+    print("  feature   bins  failures  share  mean hazard  survival of all such bins")
+    feats = cm.by_feature()
+    for name, f in feats.items():
+        print(f"  {name:<9} {f['bins']:>4}  {f['failures']:>8}  {f['failure_share']:>5.0%}  "
+              f"{f['mean_hazard']:>11.3f}  {f['survival']:.3g}")
+    h = np.nan_to_num(cm.hazard, nan=-1.0)
+    order = np.argsort(-h)[:top]
+    print(f"  the {top} most dangerous bins: arc length (m), label, turn (deg), entries, "
+          "hazard")
+    for i in order:
+        print(f"    {cm.edges[i]:7.0f}-{cm.edges[i + 1]:<7.0f} {cm.labels[i]:<9} "
+              f"{cm.turn_deg[i]:5.0f}  {cm.entries[i]:6d}  {cm.hazard[i]:.3f}")
+    ev = _read_csv(run / "eval.csv") if (run / "eval.csv").is_file() else []
+    since = float(rows[0].get("episode") or 0)  # the evaluations of the same episodes
+    ends = [float(r["distance"]) for r in ev
+            if r.get("completed") in ("0", "False") and float(r["episode"]) >= since]
+    greedy = {}
+    if ends:
+        labs = [cm.labels[min(int(x // bin_m), len(cm.labels) - 1)] for x in ends]
+        greedy = {name: labs.count(name) for name, _ in FEATURES}
+        print(f"  greedy fixed-start evaluations in these episodes that ended short of the goal: "
+              f"{len(ends)}; "
+              "where: " + ", ".join(f"{k} {v}" for k, v in greedy.items()))
+        bins, counts = np.unique([min(int(x // bin_m), len(cm.labels) - 1) for x in ends],
+                                 return_counts=True)
+        common = sorted(zip(counts, bins), reverse=True)[:3]
+        print("  their most common end bins: " + ", ".join(
+            f"{cm.edges[b]:.0f}-{cm.edges[b + 1]:.0f} m ({cm.labels[b]}) x{c}"
+            for c, b in common))
+    return {"run": run.name, "track": track.name, "episodes": cm.episodes,
+            "traversal_probability": p, "features": feats, "greedy_ends": greedy}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("runs", nargs="+", type=Path, help="run folders (runs/<name>)")
+    p.add_argument("--last-episodes", type=int, default=2000,
+                   help="use only the last N training episodes (0: all; default 2000)")
+    p.add_argument("--bin", type=float, default=25.0, help="bin length, m (default 25)")
+    p.add_argument("--top", type=int, default=8, help="most dangerous bins to list")
+    p.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    a = p.parse_args(argv)
+    if a.last_episodes < 0 or not a.bin > 0 or a.top < 0:
+        p.error("--last-episodes must be >= 0, --bin > 0 and --top >= 0")
+    out = []
+    for run in a.runs:
+        try:
+            out.append(_report(run, a.last_episodes, a.bin, a.top))
+        except (FileNotFoundError, ValueError, TrackError) as exc:
+            print(f"crash_map: error: {exc}", file=sys.stderr)
+            return 2
+    if a.json:
+        a.json.write_text(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
