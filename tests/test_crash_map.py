@@ -8,9 +8,9 @@ import math
 
 import numpy as np
 import pytest
+from mjdrive.train import crash_map as cmap
 
 from mjdrive.track import load_track
-from mjdrive.train import crash_map as cmap
 
 
 def _row(start, distance, collision=0, r_col=0.0, episode=1):
@@ -44,7 +44,7 @@ def test_labels_follow_the_turn_of_the_centerline():
     track = load_track("paper")
     edges = np.arange(0.0, 2000.0, 25.0)
     labels, turns = cmap.feature_labels(track, edges)
-    for lab, turn in zip(labels, turns):
+    for lab, turn in zip(labels, turns, strict=True):
         expected = "hairpin" if turn >= 150 else "corner" if turn >= 30 else "straight"
         assert lab == expected
     # The paper track's first 2 km hold long straights and its first r = 3 m hairpins.

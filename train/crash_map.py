@@ -88,7 +88,7 @@ class CrashMap:
 def feature_labels(track: Track, edges: np.ndarray) -> tuple[list[str], np.ndarray]:
     """Label each bin [edges[i], edges[i+1]) by the turn of the centerline around it."""
     labels, turns = [], []
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
         s = np.arange(a - LABEL_MARGIN_M, b + LABEL_MARGIN_M, 0.5)
         h = np.unwrap(track.heading_at(s))
         turn = float(np.degrees(np.abs(np.diff(h)).sum()))
@@ -184,7 +184,7 @@ def _report(run: Path, last: int, bin_m: float, top: int) -> dict:
               "where: " + ", ".join(f"{k} {v}" for k, v in greedy.items()))
         bins, counts = np.unique([min(int(x // bin_m), len(cm.labels) - 1) for x in ends],
                                  return_counts=True)
-        common = sorted(zip(counts, bins), reverse=True)[:3]
+        common = sorted(zip(counts, bins, strict=True), reverse=True)[:3]
         print("  their most common end bins: " + ", ".join(
             f"{cm.edges[b]:.0f}-{cm.edges[b + 1]:.0f} m ({cm.labels[b]}) x{c}"
             for c, b in common))
