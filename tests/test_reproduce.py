@@ -121,7 +121,8 @@ def test_aggregate_only_writes_reports(out, capsys):
     md = (out / "RESULTS.md").read_text()
     for text in ("≈ 960 m", "53 000-54 000", "11.0 min -> 6.2 min", "1 of 2 seeds",
                  "2.00 min -> 1.50 min (-25 %)", "| dynamic-s0 | dynamic | 0 |",
-                 "mjdrive-reproduce --out", "figs/distance.png", "Compute"):
+                 "mjdrive-reproduce --out", "figs/distance.png", "Compute",
+                 "## Where the runs fail", "- (a bin never entered)"):
         assert text in md, text
     assert (out / "figs" / "distance.png").is_file()
     assert not (out / "generalization.csv").exists()
@@ -133,6 +134,28 @@ def test_extra_args_may_be_a_single_option(tmp_path):
     assert args.extra == ["--save-buffer"]
     jobs = rp.plan_jobs(args, tmp_path)
     assert jobs[0].cmd[-1] == "--save-buffer"
+
+
+def test_failure_map_of_a_run(tmp_path):
+    d = make_run(tmp_path / "runs", "dynamic-s0", "dynamic_start", 0, PLATEAU)
+    rows = list(csv.DictReader(open(d / "metrics.csv", encoding="utf-8")))
+    for i, row in enumerate(rows):  # starts all around the 174 m oval, 60 m each
+        row.update(start_arc_length=(7 * i) % 174, distance=60.0)
+        if i % 4 == 0:  # every 4th crashes
+            row.update(collision=1, r_col=-100)
+    _write_csv(d / "metrics.csv", METRICS_COLUMNS, rows)
+    f = rp.summarize_run(d)["failures"]
+    assert f["episodes"] == 100 and f["from_episode"] == 1
+    assert sum(v["failures"] for v in f["features"].values()) == 25
+    assert 0.0 < f["traversal_probability"] < 1.0
+    assert f["worst_bin_hazard"] > 0 and f["worst_bin_m"][1] > f["worst_bin_m"][0]
+    summary = {"runs": [rp.summarize_run(d)]}
+    assert summary["runs"][0]["failures"] == f
+    # A run folder from before start_arc_length was logged has no map (and no error).
+    old = make_run(tmp_path / "old", "fixed-s0", "fixed_start", 0, PLATEAU)
+    cols = [c for c in METRICS_COLUMNS if c != "start_arc_length"]
+    _write_csv(old / "metrics.csv", cols, [dict.fromkeys(cols, 0)])
+    assert rp.summarize_run(old)["failures"] is None
 
 
 def test_aggregate_only_without_runs(tmp_path):

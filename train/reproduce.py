@@ -418,6 +418,7 @@ def summarize_run(run_dir: Path) -> dict:
                                   else None)
     out["train_max_distance"] = _num(np.nanmax(m["distance"])) if n_ep else None
 
+    out["failures"] = failure_summary(run_dir, cfg)
     ep = e.get("episode", np.zeros(0))
     out["evals"] = int(len(ep))
     # the eval file can hold a later episode than metrics after a kill; take the larger
@@ -470,6 +471,44 @@ def summarize_run(run_dir: Path) -> dict:
             if first:
                 out["lap_time_reduction_pct"] = 100.0 * (first - laps[j]) / first
     return out
+
+
+#: Training episodes (the last ones of a run) that the failure map is drawn from.
+FAILURE_EPISODES = 2000
+
+
+def failure_summary(run_dir: Path, cfg: dict) -> dict | None:
+    """Where the run's last training episodes ended (`mjdrive.train.crash_map`), or None.
+
+    None when the run has no metrics rows or its track cannot be loaded here.
+    """
+    from mjdrive.train import crash_map
+
+    from mjdrive.track import TrackError, load_track
+
+    path = run_dir / "metrics.csv"
+    if not path.is_file():
+        return None
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))[-FAILURE_EPISODES:]
+    if not rows or "start_arc_length" not in rows[0]:
+        return None
+    try:
+        track = load_track(cfg.get("track") or "paper")
+        cm = crash_map.crash_map(rows, track)
+    except (TrackError, ValueError, OSError):
+        return None
+    h = np.nan_to_num(cm.hazard, nan=-1.0)
+    worst = int(np.argmax(h))
+    return {
+        "episodes": cm.episodes,
+        "from_episode": _int(_num(rows[0].get("episode"))),
+        "traversal_probability": cm.traversal_probability(track.goal_s or track.length),
+        "features": cm.by_feature(),
+        "worst_bin_m": [float(cm.edges[worst]), float(cm.edges[worst + 1])],
+        "worst_bin_label": cm.labels[worst],
+        "worst_bin_hazard": float(cm.hazard[worst]),
+    }
 
 
 # ---------------------------------------------------------------------- aggregation
@@ -749,6 +788,30 @@ def write_results_md(summary: dict, path: Path) -> None:
         L.append(f"| greedy distance at {f:g} of the run (m) | " + " | ".join(
             _agg_cell(summary["aggregate"][p][f"distance_at_{f:g}"], ".1f") for p in protos)
             + " |")
+    fails = [r for r in summary["runs"] if r.get("failures")]
+    if fails:
+        L += ["", "## Where the runs fail", "",
+              f"The last {FAILURE_EPISODES} training episodes of each run (with their eps), "
+              "binned by where they ended along the track (`python -m "
+              "mjdrive.train.crash_map RUN`). P(traversal): the product over the 25 m bins "
+              "from start to goal of (1 - failures / entries), the chance that one such "
+              "episode from the fixed start gets through. Share: of all collisions and stalls, "
+              "those in bins labelled hairpin (>= 150 deg of turn within the bin +/- 10 m), "
+              "corner (>= 30 deg), straight.", "",
+              "| run | episodes | P(traversal) | hairpin share | corner share | "
+              "straight share | most dangerous bin (m): failures per entry |",
+              "|" + " --- |" * 7]
+        for r in fails:
+            f = r["failures"]
+            share = {k: f"{v['failure_share']:.0%}" for k, v in f["features"].items()}
+            a0, a1 = f["worst_bin_m"]
+            prob = f["traversal_probability"]
+            prob = "- (a bin never entered)" if not math.isfinite(prob) else f"{prob:.2g}"
+            L.append(f"| {r['run']} | {f['episodes']} (from {f['from_episode']}) | "
+                     f"{prob} | {share.get('hairpin', '-')} | "
+                     f"{share.get('corner', '-')} | {share.get('straight', '-')} | "
+                     f"{a0:.0f}-{a1:.0f} ({f['worst_bin_label']}): "
+                     f"{f['worst_bin_hazard']:.2f} |")
     c = summary["compute"]
     L += ["", "## Compute", "",
           f"{c['runs']} runs, {c['env_steps']} env steps, {c['episodes']} episodes, "
