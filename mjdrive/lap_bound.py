@@ -1,0 +1,95 @@
+"""A lower bound on a track's lap time for our car: the fastest speed profile on the centerline.
+
+The paper reports lap times (11.0 min at the first traversal, 6.2 min after fine-tuning) but
+not its track's corners, so "is our track as hard as theirs?" needs a number that depends only
+on geometry and the car's limits. This is it: the classic forward-backward speed profile
+(start from rest; never faster than the top speed or than ``sqrt(a_lat / curvature)``;
+accelerate and brake at the drive controller's rates), integrated along the centerline from
+the start to the goal. A policy following the centerline cannot be faster; cutting corners
+inside a 4 m corridor gains little.
+
+    python -m mjdrive.lap_bound --all
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from mjdrive.assets import track_names
+from mjdrive.suite.track import ACCELERATION, ACTION_TABLE, DECELERATION, LATERAL_ACCELERATION
+from mjdrive.track import Track, load_track
+
+__all__ = ["speed_profile", "centerline_curvature", "min_lap_time", "main"]
+
+#: The car's limits are the drive controller's (mjdrive.suite.track); the top speed is what
+#: the fastest action asks for (the wheels' 100 rad/s x 0.2 m).
+TOP_SPEED = float(ACTION_TABLE[:, 0].max())
+
+
+def speed_profile(curvature: np.ndarray, ds: float, top_speed: float = TOP_SPEED,
+                  acceleration: float = ACCELERATION, deceleration: float = DECELERATION,
+                  lateral_acceleration: float = LATERAL_ACCELERATION) -> np.ndarray:
+    """The fastest speed (m/s) at each of the points ``ds`` apart, starting from rest."""
+    k = np.abs(np.asarray(curvature, dtype=float))
+    if k.ndim != 1 or k.size < 2 or not ds > 0:
+        raise ValueError("curvature must be a 1-D array of >= 2 points and ds > 0")
+    for name, value in (("top_speed", top_speed), ("acceleration", acceleration),
+                        ("deceleration", deceleration),
+                        ("lateral_acceleration", lateral_acceleration)):
+        if not value > 0:
+            raise ValueError(f"{name} must be > 0, got {value!r}")
+    with np.errstate(divide="ignore"):
+        v = np.minimum(top_speed, np.sqrt(lateral_acceleration / k))
+    v[0] = 0.0
+    for i in range(1, v.size):  # accelerate
+        v[i] = min(v[i], np.sqrt(v[i - 1] ** 2 + 2.0 * acceleration * ds))
+    for i in range(v.size - 2, -1, -1):  # brake in time
+        v[i] = min(v[i], np.sqrt(v[i + 1] ** 2 + 2.0 * deceleration * ds))
+    return v
+
+
+def centerline_curvature(track: Track, ds: float = 0.25, smooth_m: float = 1.0):
+    """Arc lengths from the start to the goal and |curvature| there (1/m).
+
+    The centerline is a polyline, so curvature is the heading change per metre averaged over
+    ``smooth_m`` (the track designs build corners as arcs of many short segments).
+    """
+    s = np.arange(0.0, track.goal_s, ds)
+    heading = np.unwrap(track.heading_at(s))
+    k = np.abs(np.gradient(heading, ds))
+    w = max(1, int(round(smooth_m / ds)))
+    return s, np.convolve(k, np.ones(w) / w, mode="same")
+
+
+def min_lap_time(track: Track | str, ds: float = 0.25, **limits) -> float:
+    """Seconds of the fastest start-to-goal drive along the centerline (see module doc)."""
+    track = load_track(track)
+    s, k = centerline_curvature(track, ds)
+    v = speed_profile(k, ds, **limits)
+    mean = np.maximum(0.5 * (v[1:] + v[:-1]), 1e-6)
+    return float(np.sum(np.diff(s) / mean))
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("tracks", nargs="*", help="track names or centerline CSVs")
+    p.add_argument("--all", action="store_true", help="every shipped track")
+    a = p.parse_args(argv)
+    names = list(track_names()) if a.all else a.tracks
+    if not names:
+        p.error("name a track (e.g. paper) or pass --all")
+    print(f"car: top speed {TOP_SPEED:g} m/s, acceleration {ACCELERATION:g}, braking "
+          f"{DECELERATION:g}, lateral {LATERAL_ACCELERATION:g} m/s^2")
+    print("track            start-to-goal (m)   fastest lap (min)   mean speed (m/s)")
+    for name in names:
+        track = load_track(name)
+        t = min_lap_time(track)
+        print(f"{track.name:<16} {track.goal_s:>17.0f} {t / 60:>19.2f} {track.goal_s / t:>18.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
