@@ -71,6 +71,11 @@ def test_cli_reports_a_run_and_refuses_a_folder_without_metrics(tmp_path, capsys
     report = json.loads(out_json.read_text())[0]
     assert report["episodes"] == len(rows) and 0.0 <= report["traversal_probability"] <= 1.0
 
+    assert cmap.main([str(run), "--episodes", "1", "5"]) == 0
+    assert "training episodes 1-5 (5)" in capsys.readouterr().out
+    assert cmap.main([str(run), "--episodes", "900", "901"]) == 2
+    assert "no episodes in 900..901" in capsys.readouterr().err
+
     empty = tmp_path / "empty"
     empty.mkdir()
     assert cmap.main([str(empty)]) == 2

@@ -143,14 +143,21 @@ def crash_map(episodes: list[dict[str, str]], track: Track, bin_m: float = 25.0)
     return CrashMap(bin_m, edges, labels, turns, entries, crashes, stalls, len(episodes))
 
 
-def _report(run: Path, last: int, bin_m: float, top: int) -> dict:
+def _report(run: Path, last: int, bin_m: float, top: int,
+            episodes: tuple[int, int] | None = None) -> dict:
     config = json.loads((run / "config.json").read_text()) if (run / "config.json").is_file() \
         else {}
     track = load_track(config.get("track", "paper"))
     rows = _read_csv(run / "metrics.csv")
     if not rows:
         raise ValueError(f"{run / 'metrics.csv'} has no episodes yet")
-    rows = rows[-last:] if last > 0 else rows
+    if episodes is not None:
+        lo, hi = episodes
+        rows = [r for r in rows if lo <= int(float(r["episode"])) <= hi]
+        if not rows:
+            raise ValueError(f"{run / 'metrics.csv'} has no episodes in {lo}..{hi}")
+    else:
+        rows = rows[-last:] if last > 0 else rows
     cm = crash_map(rows, track, bin_m)
     goal = track.goal_s or track.length
     p = cm.traversal_probability(goal)
@@ -172,9 +179,10 @@ def _report(run: Path, last: int, bin_m: float, top: int) -> dict:
         print(f"    {cm.edges[i]:7.0f}-{cm.edges[i + 1]:<7.0f} {cm.labels[i]:<9} "
               f"{cm.turn_deg[i]:5.0f}  {cm.entries[i]:6d}  {cm.hazard[i]:.3f}")
     ev = _read_csv(run / "eval.csv") if (run / "eval.csv").is_file() else []
-    since = float(rows[0].get("episode") or 0)  # the evaluations of the same episodes
+    # the evaluations made during the same training episodes
+    lo, hi = float(rows[0].get("episode") or 0), float(rows[-1].get("episode") or math.inf)
     ends = [float(r["distance"]) for r in ev
-            if r.get("completed") in ("0", "False") and float(r["episode"]) >= since]
+            if r.get("completed") in ("0", "False") and lo <= float(r["episode"]) <= hi + 1]
     greedy = {}
     if ends:
         labs = [cm.labels[min(int(x // bin_m), len(cm.labels) - 1)] for x in ends]
@@ -197,16 +205,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("runs", nargs="+", type=Path, help="run folders (runs/<name>)")
     p.add_argument("--last-episodes", type=int, default=2000,
                    help="use only the last N training episodes (0: all; default 2000)")
+    p.add_argument("--episodes", type=int, nargs=2, metavar=("FIRST", "LAST"), default=None,
+                   help="use training episodes FIRST..LAST instead of the last N")
     p.add_argument("--bin", type=float, default=25.0, help="bin length, m (default 25)")
     p.add_argument("--top", type=int, default=8, help="most dangerous bins to list")
     p.add_argument("--json", type=Path, default=None, help="also write the figures here")
     a = p.parse_args(argv)
     if a.last_episodes < 0 or not a.bin > 0 or a.top < 0:
         p.error("--last-episodes must be >= 0, --bin > 0 and --top >= 0")
+    if a.episodes is not None and not 1 <= a.episodes[0] <= a.episodes[1]:
+        p.error("--episodes FIRST LAST needs 1 <= FIRST <= LAST")
     out = []
     for run in a.runs:
         try:
-            out.append(_report(run, a.last_episodes, a.bin, a.top))
+            out.append(_report(run, a.last_episodes, a.bin, a.top, a.episodes))
         except (FileNotFoundError, ValueError, TrackError) as exc:
             print(f"crash_map: error: {exc}", file=sys.stderr)
             return 2
