@@ -5,6 +5,11 @@ mean training-episode distance in consecutive wall-time windows (with the dynami
 these episodes begin all along the track, so this is the less noisy learning signal).
 
     python scripts/probe_summary.py runs/a runs/b --window 150 --until 900
+    python scripts/probe_summary.py runs/a runs/b --by env_steps --window 250000 --until 1500000
+
+Windows of env steps compare runs fairly when they ran at different speeds (wall time also
+depends on what else the machine was doing). The third line per run counts the greedy
+evaluations of at least 1 000 m in each window.
 """
 
 from __future__ import annotations
@@ -30,23 +35,31 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("runs", nargs="+", type=Path, help="run folders (runs/<name>)")
     p.add_argument("--window", type=float, default=150.0, help="window length, s")
     p.add_argument("--until", type=float, default=900.0, help="last window end, s")
+    p.add_argument("--by", choices=("wall_time", "env_steps"), default="wall_time",
+                   help="what the windows measure: wall time (s, default) or env steps")
     a = p.parse_args(argv)
     ends = np.arange(a.window, a.until + 1e-9, a.window)
     head = " ".join(f"{e:>6.0f}" for e in ends)
-    print(f"wall time (s) at window end:                 {head}")
+    unit = "wall time (s)" if a.by == "wall_time" else "env steps"
+    print(f"{unit + ' at window end:':<45}{head}")
     for run in a.runs:
         m, e = _read(run / "metrics.csv"), _read(run / "eval.csv")
         if not m:
             print(f"{run.name}: no episodes yet")
             continue
-        means, best = [], []
+        means, best, long = [], [], []
         for t in ends:
-            sel = (m["wall_time"] > t - a.window) & (m["wall_time"] <= t)
+            sel = (m[a.by] > t - a.window) & (m[a.by] <= t)
             means.append(f"{m['distance'][sel].mean():6.0f}" if sel.any() else "     -")
-            done = e["wall_time"] <= t if e else np.zeros(0, bool)
+            done = e[a.by] <= t if e else np.zeros(0, bool)
             best.append(f"{e['distance'][done].max():6.0f}" if done.any() else "     -")
-        print(f"{run.name:>20}  mean training distance (m): {' '.join(means)}")
+            win = (e[a.by] > t - a.window) & done if e else np.zeros(0, bool)
+            long.append(f"{int((e['distance'][win] >= 1000).sum()):6d}" if win.any()
+                        else "     -")
+        label = str(run) if [r.name for r in a.runs].count(run.name) > 1 else run.name
+        print(f"{label}\n{'':>20}  mean training distance (m): {' '.join(means)}")
         print(f"{'':>20}  best greedy distance (m):   {' '.join(best)}")
+        print(f"{'':>20}  greedy evals >= 1000 m:     {' '.join(long)}")
         last = int(m["episode"][-1]), int(m["env_steps"][-1]), float(m["wall_time"][-1])
         print(f"{'':>20}  {last[0]} episodes, {last[1]} env steps, {last[2]:.0f} s")
 
