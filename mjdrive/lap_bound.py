@@ -51,17 +51,27 @@ def speed_profile(curvature: np.ndarray, ds: float, top_speed: float = TOP_SPEED
     return v
 
 
-def centerline_curvature(track: Track, ds: float = 0.25, smooth_m: float = 1.0):
+def centerline_curvature(track: Track, ds: float = 0.25):
     """Arc lengths from the start to the goal and |curvature| there (1/m).
 
-    The centerline is a polyline, so curvature is the heading change per metre averaged over
-    ``smooth_m`` (the track designs build corners as arcs of many short segments).
+    The centerline is a polyline: corners are arcs of short segments, so curvature lives at
+    the vertices. Each vertex gets its turning angle over the mean length of its two segments
+    (exact for a uniformly sampled arc), and each point of the centerline the curvature of
+    the nearest vertex.
     """
+    pts = np.asarray(track.centerline, dtype=float)
+    seg = np.roll(pts, -1, axis=0) - pts  # segment i: vertex i -> i + 1 (closed loop)
+    length = np.hypot(seg[:, 0], seg[:, 1])
+    heading = np.arctan2(seg[:, 1], seg[:, 0])
+    turn = np.abs((heading - np.roll(heading, 1) + np.pi) % (2 * np.pi) - np.pi)  # at vertex i
+    kappa = turn / (0.5 * (length + np.roll(length, 1)))
+    vertex_s = np.concatenate([[0.0], np.cumsum(length)])  # vertex i at vertex_s[i]
     s = np.arange(0.0, track.goal_s, ds)
-    heading = np.unwrap(track.heading_at(s))
-    k = np.abs(np.gradient(heading, ds))
-    w = max(1, int(round(smooth_m / ds)))
-    return s, np.convolve(k, np.ones(w) / w, mode="same")
+    nearest = np.searchsorted(vertex_s, s, side="left")
+    before = np.clip(nearest - 1, 0, len(vertex_s) - 1)
+    nearest = np.where(np.abs(vertex_s[np.minimum(nearest, len(vertex_s) - 1)] - s)
+                       < np.abs(vertex_s[before] - s), nearest, before)
+    return s, kappa[nearest % len(pts)]
 
 
 def min_lap_time(track: Track | str, ds: float = 0.25, **limits) -> float:

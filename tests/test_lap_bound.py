@@ -44,3 +44,29 @@ def test_bad_limits_are_refused():
         lap_bound.speed_profile(np.zeros(5), 0.1, deceleration=0)
     with pytest.raises(ValueError, match="1-D array"):
         lap_bound.speed_profile(np.zeros(1), 0.1)
+
+
+def test_curvature_of_the_polyline_arcs_is_one_over_the_radius():
+    # The oval's half circles are r = 15 m arcs of 3.9 m segments; the paper's hairpins r = 3 m.
+    from mjdrive.track import load_track
+
+    _, k = lap_bound.centerline_curvature(load_track("oval"))
+    assert np.percentile(k, 90) == pytest.approx(1 / 15, rel=0.02)
+    assert k.max() == pytest.approx(1 / 15, rel=0.02)
+    _, k = lap_bound.centerline_curvature(load_track("paper"))
+    assert k.max() == pytest.approx(1 / 3, rel=0.03)
+
+
+def test_oval_bound_matches_the_hand_computed_lap():
+    # From rest: 40 m straight (accelerate, brake to sqrt(6 * 15)), a 15 m half circle at
+    # that speed, the second straight (up and down again), the second half circle.
+    v_c = np.sqrt(6 * 15)
+
+    def straight(v0):  # fastest 40 m from v0 to v_c: accelerate at 5, brake at 8
+        s_acc = (16 * 40 + v_c**2 - v0**2) / (10 + 16)
+        v_peak = np.sqrt(v0**2 + 10 * s_acc)
+        return (v_peak - v0) / 5 + (v_peak - v_c) / 8
+
+    arc = np.pi * 15 / v_c
+    expected = straight(0.0) + arc + straight(v_c) + arc
+    assert lap_bound.min_lap_time("oval") == pytest.approx(expected, rel=0.03)
