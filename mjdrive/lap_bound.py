@@ -59,19 +59,15 @@ def centerline_curvature(track: Track, ds: float = 0.25):
     (exact for a uniformly sampled arc), and each point of the centerline the curvature of
     the nearest vertex.
     """
-    pts = np.asarray(track.centerline, dtype=float)
-    seg = np.roll(pts, -1, axis=0) - pts  # segment i: vertex i -> i + 1 (closed loop)
-    length = np.hypot(seg[:, 0], seg[:, 1])
-    heading = np.arctan2(seg[:, 1], seg[:, 0])
+    length = track.segment_lengths  # segment i: vertex i -> i + 1 (closed loop)
+    d = np.diff(track.closed, axis=0)
+    heading = np.arctan2(d[:, 1], d[:, 0])
     turn = np.abs((heading - np.roll(heading, 1) + np.pi) % (2 * np.pi) - np.pi)  # at vertex i
     kappa = turn / (0.5 * (length + np.roll(length, 1)))
-    vertex_s = np.concatenate([[0.0], np.cumsum(length)])  # vertex i at vertex_s[i]
     s = np.arange(0.0, track.goal_s, ds)
-    nearest = np.searchsorted(vertex_s, s, side="left")
-    before = np.clip(nearest - 1, 0, len(vertex_s) - 1)
-    nearest = np.where(np.abs(vertex_s[np.minimum(nearest, len(vertex_s) - 1)] - s)
-                       < np.abs(vertex_s[before] - s), nearest, before)
-    return s, kappa[nearest % len(pts)]
+    # fractional vertex index along the loop, rounded: the nearest vertex
+    nearest = np.rint(np.interp(s, track.cumulative_s, np.arange(len(track.cumulative_s))))
+    return s, kappa[nearest.astype(int) % len(kappa)]
 
 
 def min_lap_time(track: Track | str, ds: float = 0.25, **limits) -> float:
@@ -95,7 +91,11 @@ def main(argv: list[str] | None = None) -> int:
           f"{DECELERATION:g}, lateral {LATERAL_ACCELERATION:g} m/s^2")
     print("track            start-to-goal (m)   fastest lap (min)   mean speed (m/s)")
     for name in names:
-        track = load_track(name)
+        try:
+            track = load_track(name)
+        except (ValueError, OSError) as exc:  # TrackError is a ValueError
+            print(f"lap_bound: error: {exc}", file=sys.stderr)
+            return 2
         t = min_lap_time(track)
         print(f"{track.name:<16} {track.goal_s:>17.0f} {t / 60:>19.2f} {track.goal_s / t:>18.1f}")
     return 0

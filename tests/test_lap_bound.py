@@ -70,3 +70,8 @@ def test_oval_bound_matches_the_hand_computed_lap():
     arc = np.pi * 15 / v_c
     expected = straight(0.0) + arc + straight(v_c) + arc
     assert lap_bound.min_lap_time("oval") == pytest.approx(expected, rel=0.03)
+
+
+def test_cli_names_an_unknown_track(capsys):
+    assert lap_bound.main(["no_such_track"]) == 2
+    assert "unknown track 'no_such_track'" in capsys.readouterr().err
