@@ -34,12 +34,21 @@ TINY = dict(num_envs=2, hidden=(16,), buffer_size=2000, learning_starts=64, batc
     ("fine_tune_eps", 2.0, "'fine_tune_eps'"),
     ("eps_unit", "minute", "'eps_unit'"),
     ("max_wall_time", -5.0, "'max_wall_time'"),
+    ("lr_decay_steps", -1, "'lr_decay_steps'.*>= 0"),
+    ("lr_decay_start", -10, "'lr_decay_start'.*>= 0"),
+    ("init_from", "no/such/best.pt", "'init_from'.*not a file"),
 ])
 def test_bad_values_raise_clear_error(field, value, match):
     cfg = TrainConfig(buffer_size=1000)
     setattr(cfg, field, value)
     with pytest.raises(ValueError, match=match):
         cfg.validate()
+
+
+def test_lr_final_above_lr_rejected_only_with_a_decay():
+    TrainConfig(lr=1e-4, lr_final=1.0).validate()  # no decay: lr_final unused
+    with pytest.raises(ValueError, match="'lr_final'.*--lr-final"):
+        TrainConfig(lr=1e-4, lr_final=1e-3, lr_decay_steps=1000).validate()
 
 
 def test_never_ending_run_rejected():

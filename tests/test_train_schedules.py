@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from mjdrive.train.schedules import EpsilonSchedule, epsilon_eq9
+from mjdrive.train.schedules import EpsilonSchedule, epsilon_eq9, linear_lr
 
 
 def test_eq9_key_points():
@@ -41,3 +41,13 @@ def test_fine_tune_phase():
     off = EpsilonSchedule(exploration=10, k_max=100, fine_tune_eps=None)
     off.fine_tune_from = 1
     assert off(50) == epsilon_eq9(50, exploration=10, k_max=100)
+
+
+def test_linear_lr_constant_then_line_then_constant():
+    kw = dict(lr=3e-4, lr_final=3e-5, start=1000, steps=2000)
+    assert linear_lr(0, **kw) == 3e-4
+    assert linear_lr(1000, **kw) == 3e-4
+    assert linear_lr(2000, **kw) == pytest.approx(1.65e-4)
+    assert linear_lr(3000, **kw) == pytest.approx(3e-5)
+    assert linear_lr(10**9, **kw) == pytest.approx(3e-5)
+    assert linear_lr(5000, lr=3e-4, lr_final=0.0, start=0, steps=0) == 3e-4  # decay off

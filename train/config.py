@@ -56,7 +56,16 @@ class TrainConfig:
     hidden: tuple[int, ...] = (256, 256)
     """Hidden layer widths of the Q-network MLP."""
     lr: float = 1e-4
-    """Adam learning rate."""
+    """Adam learning rate (the start of the decay when lr_decay_steps > 0)."""
+    lr_decay_steps: int = 0
+    """Decay the learning rate linearly over this many env steps (0: constant lr)."""
+    lr_decay_start: int = 0
+    """Env step at which the linear lr decay begins."""
+    lr_final: float = 0.0
+    """Learning rate at the end of the decay (and after it), e.g. 3e-5."""
+    init_from: str = ""
+    """Start a fresh run from the Q-network weights of this best.pt or checkpoint.pt
+    (fine-tuning a trained policy); optimizer, replay buffer and counters start fresh."""
     gamma: float = 0.99
     """Discount factor of eq. 1."""
     batch_size: int = 128
@@ -186,7 +195,8 @@ class TrainConfig:
             if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
                 bad(name, "must be a positive integer")
         nonneg = ["exploration_episodes", "learning_starts", "max_episodes", "max_env_steps",
-                  "eval_every", "seed", "torch_threads", "video_every"]
+                  "eval_every", "seed", "torch_threads", "video_every", "lr_decay_steps",
+                  "lr_decay_start"]
         for name in nonneg:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 0:
@@ -195,6 +205,12 @@ class TrainConfig:
             bad("hidden", "must be one or more positive layer widths, e.g. --hidden 256 256")
         if not (math.isfinite(self.lr) and self.lr > 0):
             bad("lr", "must be a positive learning rate, e.g. 1e-4")
+        if self.lr_decay_steps > 0 and not (math.isfinite(self.lr_final)
+                                            and 0 <= self.lr_final <= self.lr):
+            bad("lr_final", f"must be in [0, lr={self.lr}] for a decay, e.g. --lr-final 3e-5")
+        if self.init_from and not os.path.isfile(self.init_from):
+            bad("init_from", "is not a file; pass a best.pt or checkpoint.pt written by "
+                "mjdrive-train (runs/<name>/best.pt)")
         if not (math.isfinite(self.reward_scale) and self.reward_scale > 0):
             bad("reward_scale", "must be a positive factor, e.g. 0.01 (1 = unscaled)")
         if not (0.0 <= self.gamma <= 1.0):

@@ -45,7 +45,7 @@ from .evaluate import evaluate_policy, make_env, resolve_device, summarize
 from .n_step import NStepAccumulator
 from .q_network import QNetwork, sync_target, td_target
 from .replay_buffer import ReplayBuffer
-from .schedules import EpsilonSchedule
+from .schedules import EpsilonSchedule, linear_lr
 
 __all__ = ["train", "main", "METRICS_COLUMNS", "EVAL_COLUMNS"]
 
@@ -185,6 +185,9 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
     # learner ---------------------------------------------------------------------------
     q_net = QNetwork(obs_dim, n_actions, cfg.hidden).to(device)
     q_net_target = QNetwork(obs_dim, n_actions, cfg.hidden).to(device)
+    if cfg.init_from and not resume:
+        _load_weights(q_net, cfg.init_from, obs_dim=obs_dim, n_actions=n_actions,
+                      hidden=cfg.hidden)
     q_net_target.load_state_dict(q_net.state_dict())
     q_net_target.requires_grad_(False)
     try:
@@ -247,6 +250,11 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
 
     def update() -> None:
         nonlocal loss_sum, q_sum, n_logged
+        if cfg.lr_decay_steps:
+            lr = linear_lr(counters["env_steps"], lr=cfg.lr, lr_final=cfg.lr_final,
+                           start=cfg.lr_decay_start, steps=cfg.lr_decay_steps)
+            for group in optimizer.param_groups:
+                group["lr"] = lr
         b = buffer.sample(cfg.batch_size)
         obs_t = torch.from_numpy(b["obs"]).to(device, non_blocking=True)
         act_t = torch.from_numpy(b["actions"]).to(device, non_blocking=True)
@@ -430,6 +438,8 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
                         tb.add_scalar("train/loss", (loss_sum / n_logged).item(), steps)
                         tb.add_scalar("train/q_mean", (q_sum / n_logged).item(), steps)
                         tb.add_scalar("train/n_updates", counters["updates"], steps)
+                        tb.add_scalar("train/learning_rate",
+                                      optimizer.param_groups[0]["lr"], steps)
                 if n_logged:
                     loss_sum.zero_()
                     q_sum.zero_()
@@ -479,6 +489,20 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
         "interrupted": stop.signum, "stop_reason": stop_reason, "run_dir": str(run_dir),
         "wall_time_this_process": time.perf_counter() - t_start,
     }
+
+
+def _load_weights(q_net: torch.nn.Module, path: str, **dims) -> None:
+    """Copy the Q-network weights of a best.pt / checkpoint.pt into ``q_net`` (--init-from)."""
+    ckpt = load_checkpoint(path)
+    check_compatible(path, ckpt, **dims)
+    if "q_net" not in ckpt:
+        raise CheckpointError(f"--init-from {path}: the file holds no 'q_net' weights; pass a "
+                              "best.pt or checkpoint.pt written by mjdrive-train")
+    try:
+        q_net.load_state_dict(ckpt["q_net"])
+    except (RuntimeError, KeyError, ValueError) as exc:
+        raise CheckpointError(f"--init-from {path}: the weights do not fit this network "
+                              f"({exc}); use the --hidden it was trained with") from exc
 
 
 def _eval_key(s: dict) -> tuple:

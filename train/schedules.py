@@ -7,13 +7,16 @@ with K_explore = 1000 episodes, eps0 = 0.95 and k the 1-based episode number (se
 Past k_max the base is clamped at 0, so eps stays at eps_min. An optional fine-tune phase
 (section 5.3) replaces the decay by a fixed small epsilon (the paper's 1 %) once the agent has
 completed its first full traversal.
+
+The learning rate can follow a linear decay in env steps (:func:`linear_lr`), the shape
+Stable-Baselines3's ``get_linear_fn`` gives: constant, then a straight line, then constant.
 """
 
 from __future__ import annotations
 
 import math
 
-__all__ = ["epsilon_eq9", "EpsilonSchedule"]
+__all__ = ["epsilon_eq9", "EpsilonSchedule", "linear_lr"]
 
 
 def epsilon_eq9(
@@ -92,3 +95,16 @@ class EpsilonSchedule:
             eps_start=self.eps_start,
             eps_min=self.eps_min,
         )
+
+
+def linear_lr(step: int, *, lr: float, lr_final: float, start: int, steps: int) -> float:
+    """Learning rate at env step ``step``: ``lr`` until ``start``, then a straight line to
+    ``lr_final`` over ``steps`` env steps, then ``lr_final``. ``steps == 0``: always ``lr``.
+
+    A function of the env-step counter, so a resumed run sets exactly the rate it would have
+    had without the interruption.
+    """
+    if steps <= 0 or step <= start:
+        return lr
+    frac = min((step - start) / steps, 1.0)
+    return lr + frac * (lr_final - lr)
