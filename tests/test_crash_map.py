@@ -85,3 +85,48 @@ def test_cli_reports_a_run_and_refuses_a_folder_without_metrics(tmp_path, capsys
 def test_bad_bin_length_is_refused():
     with pytest.raises(ValueError, match="bin_m must be > 0"):
         cmap.crash_map([], load_track("oval"), bin_m=0.0)
+
+
+def test_numeric_fields_count_like_csv_strings():
+    track = load_track("oval")
+    as_text = cmap.crash_map([_row(0.0, 60.0), _row(0.0, 30.0, 1, -100)], track)
+    as_numbers = cmap.crash_map([
+        {"start_arc_length": 0.0, "distance": 60.0, "collision": 0, "r_col": 0.0},
+        {"start_arc_length": 0.0, "distance": 30.0, "collision": 1, "r_col": -100.0}], track)
+    assert as_numbers.crashes.tolist() == as_text.crashes.tolist() == [0, 1, 0, 0, 0, 0, 0]
+
+
+def test_crash_side_is_inner_or_outer_wall_of_the_turn():
+    track = load_track("oval")  # 40 m straight, then a left half circle (r = 15 m: "hairpin")
+    s = 40.0 + 15.0 * math.pi / 2  # the middle of the first turn
+    centre = track.point_at(s)
+    heading = float(track.heading_at(s))
+    left = np.array([-math.sin(heading), math.cos(heading)])
+
+    def crash(offset, speed):
+        x, y = centre + offset * left
+        return {"x": x, "y": y, "collision": 1, "speed": speed, "start_arc_length": 0.0,
+                "distance": s, "r_col": -100.0}
+
+    rows = [crash(1.5, 6.0), crash(1.5, 8.0), crash(-1.5, 10.0),
+            {**crash(0.0, 1.0), "collision": 0}]  # a stall: no side, no speed
+    m = cmap.crash_map(rows, track, bin_m=25.0)
+    sides = cmap.crash_sides(rows, track, m)
+    assert sides == {"hairpin": {"inner": 2, "outer": 1, "collisions": 3,
+                                "mean_speed": pytest.approx(8.0), "max_speed": 10.0}}
+
+
+def test_greedy_episodes_are_crash_map_rows():
+    from mjdrive.generalization import range_heuristic_policy
+
+    rows = cmap.greedy_episodes(range_heuristic_policy, "oval", 3, seed=1)
+    assert len(rows) == 3
+    starts = {round(r["start_arc_length"], 3) for r in rows}
+    assert len(starts) == 3  # dynamic starts: each episode somewhere else
+    for r in rows:
+        assert r["distance"] >= 0 and r["speed"] >= 0
+        assert r["r_col"] == (-1.0 if r["collision"] or r["stalled"] else 0.0)
+    m = cmap.crash_map(rows, load_track("oval"), bin_m=25.0)
+    assert int(m.crashes.sum()) == sum(r["collision"] for r in rows)
+    with pytest.raises(ValueError, match="at least 1"):
+        cmap.greedy_episodes(range_heuristic_policy, "oval", 0)

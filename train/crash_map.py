@@ -10,7 +10,12 @@ episode from the fixed start gets through. Bins are labelled by how sharply the 
 there, so the table says which kind of feature the crashes come from. ``eval.csv`` adds
 where the greedy fixed-start evaluations ended.
 
+With ``--greedy N`` the map is of the run's ``best.pt`` driving greedily (no eps) from N
+starts of the dynamic-start distribution instead: the hazard of the policy one would deploy,
+and for each crash at a turn whether the car hit the turn's inner or outer wall, and how fast.
+
     python -m mjdrive.train.crash_map runs/paper-dynamic-s0 --last-episodes 3000
+    python -m mjdrive.train.crash_map runs/paper-dynamic-s0 --greedy 300
 """
 
 from __future__ import annotations
@@ -27,7 +32,8 @@ import numpy as np
 
 from mjdrive.track import Track, TrackError, load_track
 
-__all__ = ["FEATURES", "CrashMap", "feature_labels", "crash_map", "main"]
+__all__ = ["FEATURES", "CrashMap", "feature_labels", "crash_map", "greedy_episodes",
+           "crash_sides", "main"]
 
 #: Bin labels by the total absolute heading change of the centerline within the bin plus
 #: ``LABEL_MARGIN_M`` on each side (so a hairpin on a bin edge labels both bins).
@@ -126,7 +132,7 @@ def crash_map(episodes: list[dict[str, str]], track: Track, bin_m: float = 25.0)
         try:
             s0 = float(row["start_arc_length"]) % length
             d = max(float(row["distance"]), 0.0)
-            collided = row["collision"] not in ("0", "", "False", "false")
+            collided = str(row["collision"]).strip() not in ("0", "0.0", "", "False", "false")
             failed = collided or float(row["r_col"] or 0.0) < 0.0
         except (KeyError, ValueError) as exc:
             raise ValueError(f"a metrics.csv row lacks a readable {exc} field: {row}") from None
@@ -141,6 +147,109 @@ def crash_map(episodes: list[dict[str, str]], track: Track, bin_m: float = 25.0)
             else:
                 stalls[end] += 1
     return CrashMap(bin_m, edges, labels, turns, entries, crashes, stalls, len(episodes))
+
+
+def greedy_episodes(policy_fn, track: str, n: int, *, seed: int = 0,
+                    task_kwargs: dict | None = None) -> list[dict]:
+    """``n`` greedy episodes of ``policy_fn`` from dynamic starts, as crash-map rows.
+
+    Each row has the fields :func:`crash_map` reads (``r_col`` is -1 for a collision or a
+    stall) plus the end of the drive: ``x``, ``y``, ``speed`` (m/s, the step before the end:
+    the impact speed of a collision) and ``stalled``.
+    """
+    from mjdrive.train.evaluate import make_env
+
+    if n < 1:
+        raise ValueError(f"need at least 1 greedy episode, got {n}")
+    env = make_env(track, "dynamic", task_kwargs, None, seed)
+    rows = []
+    try:
+        for _ in range(n):
+            if hasattr(policy_fn, "reset"):
+                policy_fn.reset()
+            obs, info = env.reset()
+            speed, done = 0.0, False
+            while not done:
+                speed = float(info.get("speed", 0.0))
+                obs, _, terminated, truncated, info = env.step(policy_fn(obs))
+                done = terminated or truncated
+            failed = bool(info["collision"]) or bool(info["stalled"])
+            rows.append({"start_arc_length": info["start_arc_length"],
+                         "distance": info["distance"], "collision": int(info["collision"]),
+                         "r_col": -1.0 if failed else 0.0, "goal": int(info["goal"]),
+                         "stalled": int(info["stalled"]), "x": info["x"], "y": info["y"],
+                         "speed": speed})
+    finally:
+        env.close()
+    return rows
+
+
+def crash_sides(rows: list[dict], track: Track, cm: CrashMap) -> dict[str, dict]:
+    """Per feature label: collisions on the turn's inner / outer wall and the impact speeds.
+
+    A crash's side is the sign of its lateral offset from the centerline relative to the
+    direction the centerline turns within 10 m of it (left offset in a left turn = inner).
+    """
+    out: dict[str, dict] = {}
+    for row in rows:
+        if not int(row["collision"]):
+            continue
+        s, lateral = track.project(float(row["x"]), float(row["y"]))
+        b = min(int(s // cm.bin_m), len(cm.labels) - 1)
+        label = cm.labels[b]
+        h = np.unwrap(track.heading_at(np.arange(s - LABEL_MARGIN_M, s + LABEL_MARGIN_M, 0.5)))
+        turn = float(h[-1] - h[0])
+        entry = out.setdefault(label, {"inner": 0, "outer": 0, "speeds": []})
+        if label != "straight" and abs(turn) > 1e-3:
+            entry["inner" if turn * lateral > 0 else "outer"] += 1
+        entry["speeds"].append(float(row["speed"]))
+    for entry in out.values():
+        sp = entry.pop("speeds")
+        entry.update(collisions=len(sp), mean_speed=float(np.mean(sp)),
+                     max_speed=float(np.max(sp)))
+    return out
+
+
+def _report_greedy(run: Path, n: int, seed: int, bin_m: float, top: int) -> dict:
+    from mjdrive.train.evaluate import load_policy
+
+    config = json.loads((run / "config.json").read_text()) if (run / "config.json").is_file() \
+        else {}
+    track = load_track(config.get("track", "paper"))
+    policy = load_policy(run)
+    rows = greedy_episodes(policy, config.get("track", "paper"), n, seed=seed,
+                           task_kwargs=config.get("task_kwargs") or {})
+    cm = crash_map(rows, track, bin_m)
+    goal = track.goal_s or track.length
+    fails = cm.crashes + cm.stalls
+    print(f"{run.name}: best.pt greedy from {n} dynamic starts (seed {seed}) on "
+          f"{track.name!r}, bins of {bin_m:g} m")
+    done = sum(int(r["goal"]) and not int(r["collision"]) for r in rows)
+    print(f"  episodes reaching the goal without a collision: {done}; failures: "
+          f"{int(cm.crashes.sum())} collisions, {int(cm.stalls.sum())} stalls; mean distance "
+          f"{np.mean([float(r['distance']) for r in rows]):.0f} m")
+    p = cm.traversal_probability(goal)
+    known = cm.entries[: int(np.searchsorted(cm.edges, goal, side="left"))] > 0
+    print(f"  P(traversal from the fixed start) ~ {p:.3g}"
+          + ("" if known.all() else f" (- : {int((~known).sum())} bins never entered)"))
+    feats = cm.by_feature()
+    sides = crash_sides(rows, track, cm)
+    print("  feature   bins  failures  share  mean hazard  collisions: inner / outer wall, "
+          "impact speed mean / max (m/s)")
+    for name, f in feats.items():
+        sd = sides.get(name, {})
+        side = (f"{sd.get('inner', 0)} / {sd.get('outer', 0)}" if name != "straight" else "-")
+        speed = (f"{sd['mean_speed']:.1f} / {sd['max_speed']:.1f}" if sd else "-")
+        print(f"  {name:<9} {f['bins']:>4}  {f['failures']:>8}  {f['failure_share']:>5.0%}  "
+              f"{f['mean_hazard']:>11.3f}  {side:>11}  {speed}")
+    h = np.where(cm.entries >= 3, np.nan_to_num(cm.hazard, nan=-1.0), -1.0)
+    order = [i for i in np.argsort(-h)[:top] if fails[i] > 0]
+    print("  the most dangerous bins entered >= 3 times: arc length (m), label, entries, hazard")
+    for i in order:
+        print(f"    {cm.edges[i]:7.0f}-{cm.edges[i + 1]:<7.0f} {cm.labels[i]:<9} "
+              f"{cm.entries[i]:6d}  {cm.hazard[i]:.3f}")
+    return {"run": run.name, "track": track.name, "greedy_episodes": n, "seed": seed,
+            "traversal_probability": p, "features": feats, "crash_sides": sides}
 
 
 def _report(run: Path, last: int, bin_m: float, top: int,
@@ -210,15 +319,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--bin", type=float, default=25.0, help="bin length, m (default 25)")
     p.add_argument("--top", type=int, default=8, help="most dangerous bins to list")
     p.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    p.add_argument("--greedy", type=int, default=0, metavar="N",
+                   help="map N greedy episodes of the run's best.pt from dynamic starts "
+                   "instead of the training episodes")
+    p.add_argument("--seed", type=int, default=0, help="seed of the --greedy starts")
     a = p.parse_args(argv)
-    if a.last_episodes < 0 or not a.bin > 0 or a.top < 0:
-        p.error("--last-episodes must be >= 0, --bin > 0 and --top >= 0")
+    if a.last_episodes < 0 or not a.bin > 0 or a.top < 0 or a.greedy < 0:
+        p.error("--last-episodes and --greedy must be >= 0, --bin > 0 and --top >= 0")
     if a.episodes is not None and not 1 <= a.episodes[0] <= a.episodes[1]:
         p.error("--episodes FIRST LAST needs 1 <= FIRST <= LAST")
     out = []
     for run in a.runs:
         try:
-            out.append(_report(run, a.last_episodes, a.bin, a.top, a.episodes))
+            if a.greedy:
+                out.append(_report_greedy(run, a.greedy, a.seed, a.bin, a.top))
+            else:
+                out.append(_report(run, a.last_episodes, a.bin, a.top, a.episodes))
         except (FileNotFoundError, ValueError, TrackError) as exc:
             print(f"crash_map: error: {exc}", file=sys.stderr)
             return 2
