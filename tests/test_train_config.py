@@ -36,7 +36,6 @@ TINY = dict(num_envs=2, hidden=(16,), buffer_size=2000, learning_starts=64, batc
     ("max_wall_time", -5.0, "'max_wall_time'"),
     ("lr_decay_steps", -1, "'lr_decay_steps'.*>= 0"),
     ("lr_decay_start", -10, "'lr_decay_start'.*>= 0"),
-    ("init_from", "no/such/best.pt", "'init_from'.*not a file"),
 ])
 def test_bad_values_raise_clear_error(field, value, match):
     cfg = TrainConfig(buffer_size=1000)

@@ -67,3 +67,21 @@ def test_init_from_other_widths_is_a_clear_error(tmp_path):
                       init_from=str(tmp_path / "src" / "best.pt"), **{**TINY, "hidden": (8,)})
     with pytest.raises(CheckpointError, match="hidden"):
         dqn.train(bad, env_fn=make_standin)
+
+
+def test_init_from_a_missing_file_is_a_clear_error_and_resume_does_not_need_it(tmp_path):
+    missing = TrainConfig(name="m", runs_dir=str(tmp_path), max_episodes=2,
+                          init_from=str(tmp_path / "nope.pt"), **TINY)
+    with pytest.raises(CheckpointError, match="nope.pt does not exist"):
+        dqn.train(missing, env_fn=make_standin)
+
+    src = TrainConfig(name="src", runs_dir=str(tmp_path), max_episodes=2, **TINY)
+    dqn.train(src, env_fn=make_standin)
+    (tmp_path / "copy.pt").write_bytes((tmp_path / "src" / "best.pt").read_bytes())
+    ft = TrainConfig(name="ft", runs_dir=str(tmp_path), max_episodes=2,
+                     init_from=str(tmp_path / "copy.pt"), **TINY)
+    dqn.train(ft, env_fn=make_standin)
+    (tmp_path / "copy.pt").unlink()  # the resumed run has its own weights
+    r = dqn.train(TrainConfig(**{**ft.to_dict(), "max_episodes": 4}), resume=True,
+                  env_fn=make_standin)
+    assert r["episodes"] == 4

@@ -65,7 +65,8 @@ class TrainConfig:
     """Learning rate at the end of the decay (and after it), e.g. 3e-5."""
     init_from: str = ""
     """Start a fresh run from the Q-network weights of this best.pt or checkpoint.pt
-    (fine-tuning a trained policy); optimizer, replay buffer and counters start fresh."""
+    (fine-tuning a trained policy); optimizer, replay buffer and counters start fresh.
+    A resumed run continues from its own checkpoint and ignores this."""
     gamma: float = 0.99
     """Discount factor of eq. 1."""
     batch_size: int = 128
@@ -208,9 +209,6 @@ class TrainConfig:
         if self.lr_decay_steps > 0 and not (math.isfinite(self.lr_final)
                                             and 0 <= self.lr_final <= self.lr):
             bad("lr_final", f"must be in [0, lr={self.lr}] for a decay, e.g. --lr-final 3e-5")
-        if self.init_from and not os.path.isfile(self.init_from):
-            bad("init_from", "is not a file; pass a best.pt or checkpoint.pt written by "
-                "mjdrive-train (runs/<name>/best.pt)")
         if not (math.isfinite(self.reward_scale) and self.reward_scale > 0):
             bad("reward_scale", "must be a positive factor, e.g. 0.01 (1 = unscaled)")
         if not (0.0 <= self.gamma <= 1.0):
