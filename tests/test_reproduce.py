@@ -176,6 +176,9 @@ def test_plan_jobs_fresh_resume_skip(tmp_path):
     assert fresh.cmd[1:3] == ["-c", rp._TRAINER_BOOTSTRAP]
     c = fresh.cmd
     assert c[c.index("--n-step") + 1] == "3" and c[c.index("--lr") + 1] == "0.0003"
+    assert c[c.index("--lr-decay-start") + 1] == "650000"
+    assert c[c.index("--lr-decay-steps") + 1] == "650000"
+    assert c[c.index("--lr-final") + 1] == "3e-05"
     assert c[c.index("--name") + 1] == "dynamic-s0"
     assert c[c.index("--runs-dir") + 1] == str(runs)
     assert c[c.index("--max-wall-time") + 1] == "120"
@@ -256,7 +259,8 @@ def test_trainer_bootstrap_ignores_a_shadowing_checkout(tmp_path):
 
 
 @pytest.mark.parametrize("flag, value", [("--n-step", "0"), ("--lr", "0"),
-                                         ("--target-update-interval", "0")])
+                                         ("--target-update-interval", "0"),
+                                         ("--lr-decay-steps", "-1"), ("--lr-final", "1")])
 def test_bad_learner_options_are_named(flag, value, capsys):
     with pytest.raises(SystemExit) as exc:
         rp.resolve_args([flag, value])

@@ -55,6 +55,7 @@ DEFAULTS: dict[str, Any] = {
     "exploration_episodes": 100, "eps_power": 2.0, "fine_tune_episodes": 300,
     "eval_every": 50, "generalization_seconds": 600.0,
     "n_step": 3, "lr": 3e-4, "target_update_interval": 1000,
+    "lr_decay_start": 650_000, "lr_decay_steps": 650_000, "lr_final": 3e-5,
 }
 #: ``--quick``: a few minutes on the oval; explicit options still override these.
 QUICK: dict[str, Any] = {
@@ -62,6 +63,7 @@ QUICK: dict[str, Any] = {
     "exploration_episodes": 20, "eps_power": 2.0, "fine_tune_episodes": 50,
     "eval_every": 10, "generalization_seconds": 30.0,
     "n_step": 3, "lr": 3e-4, "target_update_interval": 1000,
+    "lr_decay_start": 0, "lr_decay_steps": 0, "lr_final": 3e-5,
 }
 #: Episodes of the generalisation cells (full, quick).
 GEN_CAPS = {"full": {"n_starts": 10, "n_randomized": 3}, "quick": {"n_starts": 2,
@@ -119,6 +121,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--target-update-interval", type=int, default=None,
                    help=f"updates between target syncs (default "
                         f"{d['target_update_interval']})")
+    p.add_argument("--lr-decay-start", type=int, default=None,
+                   help=f"env step where the linear lr decay begins (default "
+                        f"{d['lr_decay_start']}; see docs/RESULTS.md for why)")
+    p.add_argument("--lr-decay-steps", type=int, default=None,
+                   help=f"env steps of the decay from --lr to --lr-final (default "
+                        f"{d['lr_decay_steps']}; 0 = constant lr; quick 0)")
+    p.add_argument("--lr-final", type=float, default=None,
+                   help=f"learning rate after the decay (default {d['lr_final']:g})")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                    help="trainers run at once (default: os.cpu_count())")
     p.add_argument("--quick", action="store_true",
@@ -176,6 +186,10 @@ def resolve_args(argv: Sequence[str] | None) -> argparse.Namespace:
         errors.append(f"--lr must be > 0, got {args.lr}")
     if args.target_update_interval < 1:
         errors.append(f"--target-update-interval must be >= 1, got {args.target_update_interval}")
+    if args.lr_decay_start < 0 or args.lr_decay_steps < 0:
+        errors.append("--lr-decay-start and --lr-decay-steps must be >= 0 env steps")
+    if args.lr_decay_steps > 0 and not 0 <= args.lr_final <= args.lr:
+        errors.append(f"--lr-final must be in [0, --lr={args.lr:g}], got {args.lr_final:g}")
     try:
         args.extra = shlex.split(args.extra_args)
     except ValueError as exc:
@@ -217,6 +231,8 @@ def trainer_flags(args: argparse.Namespace, protocol: str, seed: int) -> list[st
         "--eval-every", str(args.eval_every), "--no-progress", "--torch-threads", "1",
         "--n-step", str(args.n_step), "--lr", f"{args.lr:g}",
         "--target-update-interval", str(args.target_update_interval),
+        "--lr-decay-start", str(args.lr_decay_start), "--lr-decay-steps",
+        str(args.lr_decay_steps), "--lr-final", f"{args.lr_final:g}",
         *args.extra,
     ]
 
@@ -742,6 +758,9 @@ def write_results_md(summary: dict, path: Path) -> None:
           f"eval every {a['eval_every']} episodes"
           + (f", learner n-step {a['n_step']}, lr {a['lr']:g}, target sync every "
              f"{a['target_update_interval']} updates" if a.get("n_step") else "")
+          + (f", lr decayed linearly to {a['lr_final']:g} over env steps "
+             f"{a['lr_decay_start']}-{a['lr_decay_start'] + a['lr_decay_steps']}"
+             if a.get("lr_decay_steps") else "")
           + (f", extra trainer options `{a['extra_args']}`" if a.get("extra_args") else ""),
           ""]
     L += ["## The paper's results beside ours", "",
@@ -816,8 +835,8 @@ def write_results_md(summary: dict, path: Path) -> None:
     L += ["", "## Compute", "",
           f"{c['runs']} runs, {c['env_steps']} env steps, {c['episodes']} episodes, "
           f"{c['wall_time_s'] / 60.0:.1f} min ({c['wall_time_s'] / 3600.0:.2f} h) of "
-          "trainer wall time in total (sum over runs; "
-          f"runs ran {a['jobs']} at a time)."]
+          "trainer wall time in total (sum over runs; the training commands above say "
+          "how many ran at a time)."]
     gen = summary.get("generalization")
     if gen:
         cells = list(dict.fromkeys(c for p in gen.values() for c in p))
@@ -937,7 +956,8 @@ def _settings(args: argparse.Namespace) -> dict:
     return {k: getattr(args, k) for k in (
         "track", "protocols", "seeds", "budget_minutes", "k_max", "exploration_episodes",
         "eps_power", "fine_tune_episodes", "eval_every", "jobs", "quick",
-        "generalization_seconds", "n_step", "lr", "target_update_interval", "extra_args")}
+        "generalization_seconds", "n_step", "lr", "target_update_interval", "lr_decay_start",
+        "lr_decay_steps", "lr_final", "extra_args")}
 
 
 def _read_history(out: Path) -> list[dict]:
