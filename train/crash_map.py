@@ -25,6 +25,7 @@ import csv
 import json
 import math
 import sys
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -155,30 +156,29 @@ def greedy_episodes(policy_fn, track: str, n: int, *, seed: int = 0,
 
     Each row has the fields :func:`crash_map` reads (``r_col`` is -1 for a collision or a
     stall) plus the end of the drive: ``x``, ``y``, ``speed`` (m/s, the step before the end:
-    the impact speed of a collision) and ``stalled``.
+    the impact speed of a collision), ``stalled`` and ``completed``.
     """
-    from mjdrive.train.evaluate import make_env
+    from mjdrive.train.evaluate import evaluate_policy, make_env
 
     if n < 1:
         raise ValueError(f"need at least 1 greedy episode, got {n}")
+    speeds: deque[float] = deque(maxlen=2)  # the last two steps' speeds of the episode
+
+    def record(env, t: int) -> None:
+        if t == 0:
+            speeds.clear()
+        speeds.append(float(env.task.diagnostics.get("speed", 0.0)))
+
     env = make_env(track, "dynamic", task_kwargs, None, seed)
     rows = []
     try:
         for _ in range(n):
-            if hasattr(policy_fn, "reset"):
-                policy_fn.reset()
-            obs, info = env.reset()
-            speed, done = 0.0, False
-            while not done:
-                speed = float(info.get("speed", 0.0))
-                obs, _, terminated, truncated, info = env.step(policy_fn(obs))
-                done = terminated or truncated
-            failed = bool(info["collision"]) or bool(info["stalled"])
-            rows.append({"start_arc_length": info["start_arc_length"],
-                         "distance": info["distance"], "collision": int(info["collision"]),
-                         "r_col": -1.0 if failed else 0.0, "goal": int(info["goal"]),
-                         "stalled": int(info["stalled"]), "x": info["x"], "y": info["y"],
-                         "speed": speed})
+            r = evaluate_policy(policy_fn, env=env, episodes=1, on_step=record)[0]
+            failed = r["collision"] or r["stalled"]
+            rows.append({"start_arc_length": r["start_arc_length"], "distance": r["distance"],
+                         "collision": int(r["collision"]), "r_col": -1.0 if failed else 0.0,
+                         "completed": int(r["completed"]), "stalled": int(r["stalled"]),
+                         "x": float(r["x"][-1]), "y": float(r["y"][-1]), "speed": speeds[0]})
     finally:
         env.close()
     return rows
@@ -210,12 +210,17 @@ def crash_sides(rows: list[dict], track: Track, cm: CrashMap) -> dict[str, dict]
     return out
 
 
+def _run_config(run: Path) -> tuple[dict, Track]:
+    """A run folder's saved config (empty if none) and the track it trained on."""
+    config = json.loads((run / "config.json").read_text()) if (run / "config.json").is_file() \
+        else {}
+    return config, load_track(config.get("track", "paper"))
+
+
 def _report_greedy(run: Path, n: int, seed: int, bin_m: float, top: int) -> dict:
     from mjdrive.train.evaluate import load_policy
 
-    config = json.loads((run / "config.json").read_text()) if (run / "config.json").is_file() \
-        else {}
-    track = load_track(config.get("track", "paper"))
+    config, track = _run_config(run)
     policy = load_policy(run)
     rows = greedy_episodes(policy, config.get("track", "paper"), n, seed=seed,
                            task_kwargs=config.get("task_kwargs") or {})
@@ -224,7 +229,7 @@ def _report_greedy(run: Path, n: int, seed: int, bin_m: float, top: int) -> dict
     fails = cm.crashes + cm.stalls
     print(f"{run.name}: best.pt greedy from {n} dynamic starts (seed {seed}) on "
           f"{track.name!r}, bins of {bin_m:g} m")
-    done = sum(int(r["goal"]) and not int(r["collision"]) for r in rows)
+    done = sum(r["completed"] for r in rows)
     print(f"  episodes reaching the goal without a collision: {done}; failures: "
           f"{int(cm.crashes.sum())} collisions, {int(cm.stalls.sum())} stalls; mean distance "
           f"{np.mean([float(r['distance']) for r in rows]):.0f} m")
@@ -254,9 +259,7 @@ def _report_greedy(run: Path, n: int, seed: int, bin_m: float, top: int) -> dict
 
 def _report(run: Path, last: int, bin_m: float, top: int,
             episodes: tuple[int, int] | None = None) -> dict:
-    config = json.loads((run / "config.json").read_text()) if (run / "config.json").is_file() \
-        else {}
-    track = load_track(config.get("track", "paper"))
+    _, track = _run_config(run)
     rows = _read_csv(run / "metrics.csv")
     if not rows:
         raise ValueError(f"{run / 'metrics.csv'} has no episodes yet")

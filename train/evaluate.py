@@ -161,8 +161,8 @@ def evaluate_policy(
     Returns:
         One dict per episode: ``distance`` (m), ``completed`` (full collision-free traversal),
         ``completion_time_min`` (sim minutes, NaN when not completed), ``return``, ``steps``,
-        ``sim_time`` (s), ``start_arc_length``, ``collision``, and with ``trajectory`` the
-        arrays ``x``, ``y``, ``arc_length``.
+        ``sim_time`` (s), ``start_arc_length``, ``collision``, ``stalled``, and with
+        ``trajectory`` the arrays ``x``, ``y``, ``arc_length``.
     """
     own = env is None
     if own:
@@ -200,6 +200,7 @@ def evaluate_policy(
                 "sim_time": sim_time,
                 "start_arc_length": float(info.get("start_arc_length", np.nan)),
                 "collision": bool(info.get("collision", False)),
+                "stalled": bool(info.get("stalled", False)),
             }
             if trajectory:
                 res.update(x=np.asarray(xs, dtype=np.float64), y=np.asarray(ys, dtype=np.float64),
