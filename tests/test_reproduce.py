@@ -193,6 +193,16 @@ def test_plan_jobs_fresh_resume_skip(tmp_path):
     assert done.skipped and not done.cmd
 
 
+def test_first_seed_shifts_the_seed_range(tmp_path):
+    args = rp.resolve_args(["--out", str(tmp_path), "--seeds", "2", "--first-seed", "3",
+                            "--protocols", "fixed", "dynamic"])
+    jobs = rp.plan_jobs(args, tmp_path)
+    assert [j.name for j in jobs] == ["fixed-s3", "fixed-s4", "dynamic-s3", "dynamic-s4"]
+    assert all(j.cmd[j.cmd.index("--seed") + 1] == str(j.seed) for j in jobs)
+    assert rp._seed_range(rp._settings(args)) == "3-4"
+    assert rp._seed_range({"seeds": 5}) == "5"  # a summary written before --first-seed
+
+
 def test_quick_defaults_and_overrides():
     a = rp.resolve_args(["--quick"])
     assert (a.track, a.seeds, a.budget_minutes, a.k_max, a.exploration_episodes,
@@ -260,7 +270,8 @@ def test_trainer_bootstrap_ignores_a_shadowing_checkout(tmp_path):
 
 @pytest.mark.parametrize("flag, value", [("--n-step", "0"), ("--lr", "0"),
                                          ("--target-update-interval", "0"),
-                                         ("--lr-decay-steps", "-1"), ("--lr-final", "1")])
+                                         ("--lr-decay-steps", "-1"), ("--lr-final", "1"),
+                                         ("--first-seed", "-1")])
 def test_bad_learner_options_are_named(flag, value, capsys):
     with pytest.raises(SystemExit) as exc:
         rp.resolve_args([flag, value])

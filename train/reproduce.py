@@ -93,6 +93,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument("--seeds", type=int, default=None,
                    help=f"seeds 0..N-1 per protocol (default {d['seeds']}; quick 2)")
+    p.add_argument("--first-seed", type=int, default=0,
+                   help="first seed: train seeds F..F+N-1 instead of 0..N-1, e.g. to add "
+                        "seeds to a study or rerun one seed (default 0)")
     p.add_argument("--track", default=None,
                    help=f"track name or centerline CSV (default {d['track']}; quick oval)")
     p.add_argument("--protocols", nargs="+", choices=PROTOCOLS, default=list(PROTOCOLS),
@@ -174,6 +177,8 @@ def resolve_args(argv: Sequence[str] | None) -> argparse.Namespace:
     errors = []
     if args.seeds < 1:
         errors.append(f"--seeds must be >= 1, got {args.seeds}")
+    if args.first_seed < 0:
+        errors.append(f"--first-seed must be >= 0, got {args.first_seed}")
     if args.jobs < 1:
         errors.append(f"--jobs must be >= 1, got {args.jobs}")
     if not args.budget_minutes > 0:
@@ -249,7 +254,7 @@ def plan_jobs(args: argparse.Namespace, out: Path) -> list[Job]:
     runs = out / "runs"
     jobs = []
     for protocol in args.protocols:
-        for seed in range(args.seeds):
+        for seed in range(args.first_seed, args.first_seed + args.seeds):
             name = run_name(protocol, seed)
             job = Job(name, protocol, seed, runs / name, runs / f"{name}.log")
             base = [sys.executable, "-c", _TRAINER_BOOTSTRAP]
@@ -751,7 +756,7 @@ def write_results_md(summary: dict, path: Path) -> None:
     L += [f"- settings: track `{a['track']}`"
           + (f" ({summary['track_length_m']:.0f} m start to goal)"
              if summary.get("track_length_m") else "")
-          + f", protocols {', '.join(a['protocols'])}, seeds {a['seeds']}, budget "
+          + f", protocols {', '.join(a['protocols'])}, seeds {_seed_range(a)}, budget "
           f"{a['budget_minutes']:g} min per run and process, eq. 9 with k_max {a['k_max']}, "
           f"{a['exploration_episodes']} exploration episodes, p = {a['eps_power']:g}, "
           f"fine-tune {a['fine_tune_episodes']} episodes after the first traversal, greedy "
@@ -952,10 +957,16 @@ def aggregate_out(args: argparse.Namespace, out: Path, run_dirs: list[Path],
     return summary
 
 
+def _seed_range(a: dict) -> str:
+    """The last invocation's seeds: "5" for 0..4, "3-4" when it started at --first-seed 3."""
+    first, n = int(a.get("first_seed") or 0), int(a["seeds"])
+    return str(n) if first == 0 else f"{first}-{first + n - 1}"
+
+
 def _settings(args: argparse.Namespace) -> dict:
     return {k: getattr(args, k) for k in (
-        "track", "protocols", "seeds", "budget_minutes", "k_max", "exploration_episodes",
-        "eps_power", "fine_tune_episodes", "eval_every", "jobs", "quick",
+        "track", "protocols", "seeds", "first_seed", "budget_minutes", "k_max",
+        "exploration_episodes", "eps_power", "fine_tune_episodes", "eval_every", "jobs", "quick",
         "generalization_seconds", "n_step", "lr", "target_update_interval", "lr_decay_start",
         "lr_decay_steps", "lr_final", "extra_args")}
 
