@@ -201,6 +201,7 @@ def test_first_seed_shifts_the_seed_range(tmp_path):
     assert all(j.cmd[j.cmd.index("--seed") + 1] == str(j.seed) for j in jobs)
     assert rp._seed_range(rp._settings(args)) == "3-4"
     assert rp._seed_range({"seeds": 5}) == "5"  # a summary written before --first-seed
+    assert rp._seed_range({"seeds": 1, "first_seed": 3}) == "3 only"
 
 
 def test_quick_defaults_and_overrides():

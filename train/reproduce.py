@@ -958,9 +958,11 @@ def aggregate_out(args: argparse.Namespace, out: Path, run_dirs: list[Path],
 
 
 def _seed_range(a: dict) -> str:
-    """The last invocation's seeds: "5" for 0..4, "3-4" when it started at --first-seed 3."""
+    """The last invocation's seeds: "5" for 0..4, "3-4" from --first-seed 3, "3 only" for one."""
     first, n = int(a.get("first_seed") or 0), int(a["seeds"])
-    return str(n) if first == 0 else f"{first}-{first + n - 1}"
+    if first == 0:
+        return str(n)
+    return f"{first} only" if n == 1 else f"{first}-{first + n - 1}"
 
 
 def _settings(args: argparse.Namespace) -> dict:
