@@ -37,8 +37,8 @@
            it can roll over. -->
       <geom name="ballast" type="box" size="0.4 0.3 0.04" pos="0 0 -0.1" mass="30" contype="0"
             conaffinity="0" material="wheel"/>
-      <geom name="skid_front" class="skid" pos="0.5 0 -0.085"/>
-      <geom name="skid_rear" class="skid" pos="-0.5 0 -0.085"/>
+      <geom name="skid_front" class="skid" pos="0.5 0 -0.098"/>
+      <geom name="skid_rear" class="skid" pos="-0.5 0 -0.098"/>
       <geom name="mast" type="cylinder" size="0.04 0.05" pos="0 0 0.3" material="sensor" mass="0.1"
             contype="0" conaffinity="0"/>
       <site name="range_0" class="ranger" pos="0 0 0.35" zaxis="1 0 0"/>

@@ -91,6 +91,12 @@ class GreedyPolicy:
         with torch.inference_mode():
             return self.q_net(x.reshape(-1, self.q_net.obs_dim)).argmax(dim=1).cpu().numpy()
 
+    def q_values(self, obs: np.ndarray) -> np.ndarray:
+        """Q(obs, a) for every action of one observation, as float64 (traces)."""
+        x = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
+        with torch.inference_mode():
+            return self.q_net(x.reshape(1, self.q_net.obs_dim))[0].double().cpu().numpy()
+
     def __call__(self, obs: np.ndarray) -> int:
         return int(self.act_batch(obs)[0])
 
@@ -270,6 +276,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--frame-skip", type=int, default=1,
                    help="record every K-th control step (default: 1)")
     p.add_argument("--rays", action="store_true", help="draw the range-sensor rays in the video")
+    p.add_argument("--trace", default=None, metavar="OUT.csv",
+                   help="write one row per control step: state, observation, action and "
+                   "Q-values (columns: mjdrive.train.trace.TRACE_COLUMNS)")
     p.add_argument("--json", action="store_true", help="print the results as JSON lines")
     return p
 
@@ -317,12 +326,36 @@ def main(argv: list[str] | None = None) -> int:
                                            height=args.height, fast=True, rays=args.rays,
                                            text=text))
 
+    tracer = None
+    if args.trace:
+        from .trace import TracingPolicy
+
+        try:
+            os.makedirs(os.path.dirname(os.path.abspath(args.trace)), exist_ok=True)
+            with open(args.trace, "a"):
+                pass
+        except OSError as exc:
+            env.close()
+            print(f"mjdrive-eval: error: cannot write --trace {args.trace}: {exc}; "
+                  "choose a writable path", file=sys.stderr)
+            return 2
+
+        tracer = TracingPolicy(policy)
+        policy, video_step = tracer, on_step
+
+        def on_step(e, t):
+            tracer.on_step(e, t)
+            if video_step is not None:
+                video_step(e, t)
+
     try:
         results = evaluate_policy(policy, track, args.start, args.episodes, env=env,
                                   trajectory=False, on_step=on_step)
     finally:
         if writer is not None:
             writer.__exit__(None, None, None)
+        if tracer is not None:
+            tracer.write_csv(args.trace)
         env.close()
     for i, r in enumerate(results, 1):
         if args.json:
@@ -339,6 +372,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{'yes' if s['completed'] else 'no'}, completion time {t}")
         if args.video:
             print(f"video: {args.video}")
+        if args.trace:
+            print(f"trace: {args.trace} ({len(tracer.rows)} rows)")
     return 0
 
 

@@ -1,0 +1,119 @@
+"""Step-by-step traces of evaluation episodes: what a policy saw and did before it crashed.
+
+``mjdrive-eval --trace OUT.csv`` writes one row per control step. A row holds the car's state
+at that step (pose, speed, arc length, the reward terms received on arriving there), what the
+policy saw (the eight range readings in metres and the heading error of eq. 7, as observed,
+noise included) and what it chose (the action, and for a DQN the Q-value of every action).
+The last row of an episode is its end state: no observation, no action. Aggregate statistics
+(``crash_map``) say *where* runs fail; a trace says *how*: whether the car braked, what its
+sensors read, which action it preferred and by how much.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+__all__ = ["TRACE_COLUMNS", "TracingPolicy", "read_trace"]
+
+#: Range columns in ray order: 0 straight ahead, then every 45 degrees counter-clockwise
+#: (2 left, 4 behind, 6 right), as the ``range_0..7`` sites of models/car.xml.
+RANGE_COLUMNS = [f"range_{i}" for i in range(8)]
+REWARD_COLUMNS = ["r_goal", "r_col", "r_cp", "r_rev", "r_time"]
+
+
+def _action_names() -> tuple[str, ...]:
+    from mjdrive.suite.track import ACTION_NAMES
+
+    return tuple(ACTION_NAMES)
+
+
+TRACE_COLUMNS = (
+    ["episode", "step", "sim_time", "arc_length", "distance", "speed", "x", "y", "yaw",
+     "heading_error", *RANGE_COLUMNS, "collision", "stalled", "goal", *REWARD_COLUMNS,
+     "action", "action_name"]
+    + [f"q_{name}" for name in _action_names()]
+)
+
+
+class TracingPolicy:
+    """Wraps an ``obs -> action`` policy and records a :data:`TRACE_COLUMNS` row per step.
+
+    Use it as the policy of :func:`mjdrive.train.evaluate.evaluate_policy` and pass
+    :meth:`on_step` as (or call it from) that function's ``on_step`` hook. Q-values are
+    recorded when the wrapped policy has a ``q_values(obs)`` method (``GreedyPolicy``).
+    """
+
+    def __init__(self, policy: Callable[[np.ndarray], int]) -> None:
+        self.policy = policy
+        self.d_max = math.nan
+        self.rows: list[dict] = []
+        self._episode = 0
+        self._names = _action_names()
+
+    def reset(self) -> None:
+        self._episode += 1
+        if hasattr(self.policy, "reset"):
+            self.policy.reset()
+
+    def on_step(self, env: Any, t: int) -> None:
+        """Records the state after the reset (t = 0) or after step t."""
+        d = env.task.diagnostics
+        self.d_max = float(env.task.d_max)
+        row = {"episode": self._episode, "step": t}
+        for key in ("sim_time", "arc_length", "distance", "speed", "x", "y", "yaw"):
+            row[key] = float(d.get(key, math.nan))
+        row.update(dict.fromkeys(["heading_error", *RANGE_COLUMNS], ""))
+        for key in ("collision", "stalled", "goal"):
+            row[key] = int(bool(d.get(key, False)))
+        for key in REWARD_COLUMNS:
+            row[key] = float(d.get(key, 0.0))
+        row["action"] = row["action_name"] = ""
+        row.update({f"q_{n}": "" for n in self._names})
+        self.rows.append(row)
+
+    def __call__(self, obs: np.ndarray) -> int:
+        action = int(self.policy(obs))
+        if self.rows:
+            row = self.rows[-1]
+            state = np.asarray(obs, dtype=np.float64).reshape(-1)
+            row["heading_error"] = float(state[9])
+            row.update(zip(RANGE_COLUMNS, (state[:8] * self.d_max).tolist(), strict=True))
+            row["action"], row["action_name"] = action, self._names[action]
+            if hasattr(self.policy, "q_values"):
+                q = self.policy.q_values(obs)
+                row.update({f"q_{n}": float(v) for n, v in zip(self._names, q, strict=True)})
+        return action
+
+    def write_csv(self, path: str | os.PathLike) -> None:
+        """Writes the rows recorded so far (folders are created)."""
+        folder = os.path.dirname(os.path.abspath(path))
+        os.makedirs(folder, exist_ok=True)
+        with open(path, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=TRACE_COLUMNS)
+            writer.writeheader()
+            writer.writerows(self.rows)
+
+
+def read_trace(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """A trace CSV as column arrays (numbers as float, ``action_name`` as str; no action: NaN)."""
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        if reader.fieldnames != TRACE_COLUMNS:
+            raise ValueError(f"{path} is not an mjdrive-eval --trace file (its header differs "
+                             "from mjdrive.train.trace.TRACE_COLUMNS); write it again with "
+                             "mjdrive-eval --trace")
+        rows = list(reader)
+    out: dict[str, np.ndarray] = {}
+    for col in TRACE_COLUMNS:
+        values = [r[col] for r in rows]
+        if col == "action_name":
+            out[col] = np.array(values, dtype=object)
+        else:
+            out[col] = np.array([float(v) if v != "" else math.nan for v in values])
+    return out
