@@ -87,6 +87,36 @@ def test_rangefinders_match_analytic_wall_distances(track_name, s, lateral, yaw_
     assert checked >= 4
 
 
+def test_rangefinders_stay_level_while_the_car_accelerates_and_brakes():
+    """The rays must read the planar wall distance while driving, not only at rest.
+
+    With a rocking chassis (skids 15 mm off the ground, pitch +-1.7 deg) the forward ray flew
+    over the 1 m walls beyond 15 m when accelerating and hit the floor at 19 m when braking.
+    """
+    env = _load(stall_time=0.0)
+    ts = env.reset()
+    track, d_max = env.task.track, env.task.d_max
+    braking, compared, far_hits = False, 0, 0
+    for _ in range(120):
+        heading_error = float(ts.observation["state"][9])
+        action = 2 if heading_error > 0.03 else 3 if heading_error < -0.03 else 0
+        braking = braking or env.task.diagnostics["speed"] > 11.0
+        ts = env.step(1 if braking else action)
+        if ts.last() or (braking and env.task.diagnostics["speed"] < 1.0):
+            break
+        x, y, yaw = env.physics.pose()
+        state = ts.observation["state"]
+        for i in range(8):
+            expected = _ray_to_walls(track, x, y, yaw + i * np.pi / 4, d_max)
+            if expected is None:
+                assert state[i] == 1.0, f"ray {i} reads {state[i] * d_max:.1f} m, sees no wall"
+            else:
+                assert state[i] * d_max == pytest.approx(expected, rel=0.02, abs=0.05), f"ray {i}"
+                far_hits += expected > 12.0
+            compared += 1
+    assert braking and compared > 300 and far_hits > 5
+
+
 def test_miss_reads_one():
     env = _load()
     env.reset()

@@ -55,11 +55,25 @@ def test_cli_run_writes_every_file_of_the_run_folder(tmp_path):
     assert set(traj.files) == {"x", "y", "arc_length"}
     assert len(traj["x"]) == len(traj["y"]) == len(traj["arc_length"]) > 1
     # the eval CLI loads the best model and prints the three metrics
+    trace = tmp_path / "trace" / "eval.csv"
     ev = subprocess.run([sys.executable, "-m", "mjdrive.train.evaluate", "--checkpoint",
-                         str(run / "best.pt"), "--episodes", "1"],
+                         str(run / "best.pt"), "--episodes", "2", "--trace", str(trace)],
                         capture_output=True, text=True, timeout=120)
     assert ev.returncode == 0, ev.stderr
     assert "distance" in ev.stdout and "traversal" in ev.stdout and "completion time" in ev.stdout
+    # the trace: one row per state, the greedy action is the argmax of the recorded Q-values
+    from mjdrive.train.trace import read_trace
+
+    t = read_trace(trace)
+    assert set(t["episode"]) == {1.0, 2.0}
+    acted = ~np.isnan(t["action"])
+    q = np.stack([t[c] for c in t if c.startswith("q_")], axis=1)
+    assert np.array_equal(np.argmax(q[acted], axis=1), t["action"][acted].astype(int))
+    for e in (1.0, 2.0):  # every step acted on but the episode's last (its end state)
+        rows = np.flatnonzero(t["episode"] == e)
+        assert acted[rows[:-1]].all() and not acted[rows[-1]]
+        assert t["step"][rows].tolist() == list(range(len(rows)))
+    assert ((t["range_0"][acted] > 0) & (t["range_0"][acted] <= 20.0)).all()
 
 
 def test_cli_sigterm_checkpoints_and_resume_appends(tmp_path):
@@ -99,3 +113,27 @@ def test_eval_cli_scripted_video(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "traversal yes" in r.stdout
     assert out.stat().st_size > 1000
+
+
+def test_eval_cli_trace_of_the_scripted_driver(tmp_path):
+    out = tmp_path / "pp.csv"
+    r = subprocess.run([sys.executable, "-m", "mjdrive.train.evaluate", "--scripted", "--track",
+                        "oval", "--trace", str(out)], capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stderr
+    assert "traversal yes" in r.stdout and "trace:" in r.stdout
+    from mjdrive.train.trace import TRACE_COLUMNS, read_trace
+
+    t = read_trace(out)
+    assert t["goal"][-1] == 1.0 and not t["collision"].any()
+    assert np.isnan(t["q_straight"]).all()  # no Q-values for a scripted driver
+    assert np.all(np.diff(t["sim_time"]) > 0) and t["arc_length"][-1] > t["arc_length"][0]
+    with open(out) as f:
+        assert f.readline().strip().split(",") == TRACE_COLUMNS
+    bad = subprocess.run([sys.executable, "-m", "mjdrive.train.evaluate", "--scripted",
+                          "--track", "oval", "--trace", str(out / "x.csv")],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "cannot write --trace" in bad.stderr
+    other = tmp_path / "other.csv"
+    other.write_text("a,b\n1,2\n")
+    with pytest.raises(ValueError, match="not an mjdrive-eval --trace file"):
+        read_trace(other)
