@@ -4,8 +4,9 @@ The paper reports lap times (11.0 min at the first traversal, 6.2 min after fine
 not its track's corners, so "is our track as hard as theirs?" needs a number that depends only
 on geometry and the car's limits. This is it: the classic forward-backward speed profile
 (start from rest; never faster than the top speed or than ``sqrt(a_lat / curvature)``;
-accelerate and brake at the drive controller's rates), integrated along the centerline from
-the start to the goal. A policy following the centerline cannot be faster; cutting corners
+accelerate and brake at the drive controller's rates, or with ``--measured`` at the rates the
+car achieves, ``mjdrive.car_limits``), integrated along the centerline from the start to the
+goal. A policy following the centerline cannot be faster; cutting corners
 inside a 4 m corridor gains little.
 
     python -m mjdrive.lap_bound --all
@@ -83,12 +84,26 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("tracks", nargs="*", help="track names or centerline CSVs")
     p.add_argument("--all", action="store_true", help="every shipped track")
+    p.add_argument("--measured", action="store_true",
+                   help="use the limits the car achieves (python -m mjdrive.car_limits) "
+                   "instead of those the drive controller asks for")
     a = p.parse_args(argv)
     names = list(track_names()) if a.all else a.tracks
     if not names:
         p.error("name a track (e.g. paper) or pass --all")
-    print(f"car: top speed {TOP_SPEED:g} m/s, acceleration {ACCELERATION:g}, braking "
-          f"{DECELERATION:g}, lateral {LATERAL_ACCELERATION:g} m/s^2")
+    limits = {"acceleration": ACCELERATION, "deceleration": DECELERATION,
+              "lateral_acceleration": LATERAL_ACCELERATION}
+    source = "the drive controller's limits"
+    if a.measured:
+        from mjdrive.car_limits import measure
+
+        lim = measure()
+        limits = {"acceleration": lim.acceleration, "deceleration": lim.deceleration,
+                  "lateral_acceleration": lim.lateral_acceleration}
+        source = "limits measured by mjdrive.car_limits"
+    print(f"car, {source}: top speed {TOP_SPEED:g} m/s, acceleration "
+          f"{limits['acceleration']:.3g}, braking {limits['deceleration']:.3g}, lateral "
+          f"{limits['lateral_acceleration']:.3g} m/s^2")
     print("track            start-to-goal (m)   fastest lap (min)   mean speed (m/s)")
     for name in names:
         try:
@@ -96,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
         except (ValueError, OSError) as exc:  # TrackError is a ValueError
             print(f"lap_bound: error: {exc}", file=sys.stderr)
             return 2
-        t = min_lap_time(track)
+        t = min_lap_time(track, **limits)
         print(f"{track.name:<16} {track.goal_s:>17.0f} {t / 60:>19.2f} {track.goal_s / t:>18.1f}")
     return 0
 
