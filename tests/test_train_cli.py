@@ -137,3 +137,25 @@ def test_eval_cli_trace_of_the_scripted_driver(tmp_path):
     other.write_text("a,b\n1,2\n")
     with pytest.raises(ValueError, match="not an mjdrive-eval --trace file"):
         read_trace(other)
+
+
+def test_crash_approaches_reads_where_the_wall_first_showed(tmp_path):
+    from mjdrive.train.trace import TRACE_COLUMNS, crash_approaches, main, read_trace
+
+    # one episode: the wall ahead is out of sight (20 m), shows at 14 m, the car crashes
+    fronts = [20.0, 20.0, 14.0, 9.0, 4.0, ""]
+    speeds = [10.0, 11.0, 12.0, 10.0, 8.0, 6.0]
+    path = tmp_path / "t.csv"
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=TRACE_COLUMNS)
+        w.writeheader()
+        for i, (front, v) in enumerate(zip(fronts, speeds, strict=True)):
+            row = dict.fromkeys(TRACE_COLUMNS, 0)
+            row.update(episode=1, step=i, speed=v, arc_length=100.0 + i, range_0=front,
+                       collision=int(i == 5), action="" if i == 5 else 0)
+            w.writerow(row)
+    (rec,) = crash_approaches(read_trace(path))
+    assert rec["sighted_range"] == 14.0 and rec["sighted_speed"] == 12.0
+    assert rec["steps_sighted_to_crash"] == 3 and rec["speed_before_crash"] == 8.0
+    assert main([str(path), "--track", "oval"]) == 0
+    assert main([str(tmp_path / "missing.csv")]) == 2

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["TRACE_COLUMNS", "TracingPolicy", "read_trace"]
+__all__ = ["TRACE_COLUMNS", "TracingPolicy", "read_trace", "crash_approaches", "main"]
 
 #: Range columns in ray order: 0 straight ahead, then every 45 degrees counter-clockwise
 #: (2 left, 4 behind, 6 right), as the ``range_0..7`` sites of models/car.xml.
@@ -117,3 +117,80 @@ def read_trace(path: str | os.PathLike) -> dict[str, np.ndarray]:
         else:
             out[col] = np.array([float(v) if v != "" else math.nan for v in values])
     return out
+
+
+def crash_approaches(trace: dict[str, np.ndarray], track=None, bin_m: float = 25.0) -> list[dict]:
+    """For every episode that ended in a collision: how the car came to the wall.
+
+    ``sighted_*`` describe the step at which the forward ray (``range_0``) last went from a
+    miss (``d_max``) to a hit before the crash: how far ahead the wall first showed and how
+    fast the car was then. ``label`` is the crash site's turn label (``crash_map``'s
+    hairpin / corner / straight for its ``bin_m`` bin) when ``track`` is given.
+    """
+    labels = None
+    if track is not None:
+        from .crash_map import feature_labels
+
+        n_bins = max(1, int(math.ceil(track.length / bin_m)))
+        edges = np.minimum(np.arange(n_bins + 1) * bin_m, track.length)
+        labels, _ = feature_labels(track, edges)  # the bins of crash_map
+    out = []
+    for ep in np.unique(trace["episode"]):
+        rows = np.flatnonzero(trace["episode"] == ep)
+        end = rows[-1]
+        if not trace["collision"][end]:
+            continue
+        acted = rows[:-1]
+        front = trace["range_0"][acted]
+        d_max = np.nanmax(front) if front.size else math.nan
+        miss = np.flatnonzero(front >= d_max - 1e-3)
+        first = miss[-1] + 1 if miss.size and miss[-1] + 1 < front.size else None
+        rec = {
+            "episode": int(ep),
+            "arc_length": float(trace["arc_length"][end]),
+            "speed_before_crash": float(trace["speed"][acted[-1]]) if acted.size else math.nan,
+            "sighted_range": float(front[first]) if first is not None else math.nan,
+            "sighted_speed": float(trace["speed"][acted[first]]) if first is not None else math.nan,
+            "steps_sighted_to_crash": int(front.size - first) if first is not None else -1,
+            "label": "",
+        }
+        if labels is not None:
+            s = trace["arc_length"][end] % track.length
+            rec["label"] = labels[min(int(s // bin_m), len(labels) - 1)]
+        out.append(rec)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m mjdrive.train.trace TRACE.csv [--track NAME]``: the crash approaches."""
+    import argparse
+    import sys
+
+    p = argparse.ArgumentParser(description="How the car came to the wall, per crash, from an "
+                                "mjdrive-eval --trace file, with medians per turn label.")
+    p.add_argument("trace", help="CSV written by mjdrive-eval --trace")
+    p.add_argument("--track", default="paper", help="track the trace was driven on (labels)")
+    a = p.parse_args(argv)
+    try:
+        from mjdrive.track import load_track
+
+        rows = crash_approaches(read_trace(a.trace), load_track(a.track))
+    except (OSError, ValueError) as exc:
+        print(f"trace: error: {exc}", file=sys.stderr)
+        return 2
+    print("label      crashes  median: speed when the wall ahead first showed, its range, "
+          "steps to the crash, speed a step before the crash")
+    for label in sorted({r["label"] for r in rows}):
+        sel = [r for r in rows if r["label"] == label and r["steps_sighted_to_crash"] >= 0]
+        if not sel:
+            continue
+        med = {k: float(np.median([r[k] for r in sel])) for k in
+               ("sighted_speed", "sighted_range", "steps_sighted_to_crash", "speed_before_crash")}
+        print(f"{label or '-':<10} {len(sel):>7}  {med['sighted_speed']:.1f} m/s, "
+              f"{med['sighted_range']:.1f} m, {med['steps_sighted_to_crash']:.0f} steps, "
+              f"{med['speed_before_crash']:.1f} m/s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
