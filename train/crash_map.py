@@ -92,6 +92,12 @@ class CrashMap:
         return out
 
 
+def bin_edges(track: Track, bin_m: float) -> np.ndarray:
+    """Edges of the ``bin_m`` bins along the whole loop (the last bin may be shorter)."""
+    n_bins = max(1, int(math.ceil(track.length / bin_m)))
+    return np.minimum(np.arange(n_bins + 1) * bin_m, track.length)
+
+
 def feature_labels(track: Track, edges: np.ndarray) -> tuple[list[str], np.ndarray]:
     """Label each bin [edges[i], edges[i+1]) by the turn of the centerline around it."""
     labels, turns = [], []
@@ -123,8 +129,8 @@ def crash_map(episodes: list[dict[str, str]], track: Track, bin_m: float = 25.0)
     if not bin_m > 0:
         raise ValueError(f"bin_m must be > 0 m, got {bin_m!r}")
     length = track.length
-    n_bins = max(1, int(math.ceil(length / bin_m)))
-    edges = np.minimum(np.arange(n_bins + 1) * bin_m, length)
+    edges = bin_edges(track, bin_m)
+    n_bins = len(edges) - 1
     labels, turns = feature_labels(track, edges)
     entries = np.zeros(n_bins, dtype=np.int64)
     crashes = np.zeros(n_bins, dtype=np.int64)

@@ -86,16 +86,17 @@ class GreedyPolicy:
         self.q_net = q_net.to(self.device).eval()
         self.meta = meta or {}
 
-    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+    def _q(self, obs: np.ndarray) -> torch.Tensor:
         x = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
         with torch.inference_mode():
-            return self.q_net(x.reshape(-1, self.q_net.obs_dim)).argmax(dim=1).cpu().numpy()
+            return self.q_net(x.reshape(-1, self.q_net.obs_dim))
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        return self._q(obs).argmax(dim=1).cpu().numpy()
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """Q(obs, a) for every action of one observation, as float64 (traces)."""
-        x = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
-        with torch.inference_mode():
-            return self.q_net(x.reshape(1, self.q_net.obs_dim))[0].double().cpu().numpy()
+        return self._q(obs)[0].double().cpu().numpy()
 
     def __call__(self, obs: np.ndarray) -> int:
         return int(self.act_batch(obs)[0])

@@ -19,6 +19,9 @@ from typing import Any
 
 import numpy as np
 
+from mjdrive.suite.track import _DEFAULT_D_MAX as DEFAULT_D_MAX
+from mjdrive.suite.track import ACTION_NAMES
+
 __all__ = ["TRACE_COLUMNS", "TracingPolicy", "read_trace", "crash_approaches", "main"]
 
 #: Range columns in ray order: 0 straight ahead, then every 45 degrees counter-clockwise
@@ -27,17 +30,11 @@ RANGE_COLUMNS = [f"range_{i}" for i in range(8)]
 REWARD_COLUMNS = ["r_goal", "r_col", "r_cp", "r_rev", "r_time"]
 
 
-def _action_names() -> tuple[str, ...]:
-    from mjdrive.suite.track import ACTION_NAMES
-
-    return tuple(ACTION_NAMES)
-
-
 TRACE_COLUMNS = (
     ["episode", "step", "sim_time", "arc_length", "distance", "speed", "x", "y", "yaw",
      "heading_error", *RANGE_COLUMNS, "collision", "stalled", "goal", *REWARD_COLUMNS,
      "action", "action_name"]
-    + [f"q_{name}" for name in _action_names()]
+    + [f"q_{name}" for name in ACTION_NAMES]
 )
 
 
@@ -54,7 +51,7 @@ class TracingPolicy:
         self.d_max = math.nan
         self.rows: list[dict] = []
         self._episode = 0
-        self._names = _action_names()
+        self._names = tuple(ACTION_NAMES)
 
     def reset(self) -> None:
         self._episode += 1
@@ -78,15 +75,15 @@ class TracingPolicy:
         self.rows.append(row)
 
     def __call__(self, obs: np.ndarray) -> int:
-        action = int(self.policy(obs))
+        q = self.policy.q_values(obs) if hasattr(self.policy, "q_values") else None
+        action = int(np.argmax(q)) if q is not None else int(self.policy(obs))
         if self.rows:
             row = self.rows[-1]
             state = np.asarray(obs, dtype=np.float64).reshape(-1)
             row["heading_error"] = float(state[9])
             row.update(zip(RANGE_COLUMNS, (state[:8] * self.d_max).tolist(), strict=True))
             row["action"], row["action_name"] = action, self._names[action]
-            if hasattr(self.policy, "q_values"):
-                q = self.policy.q_values(obs)
+            if q is not None:
                 row.update({f"q_{n}": float(v) for n, v in zip(self._names, q, strict=True)})
         return action
 
@@ -119,21 +116,21 @@ def read_trace(path: str | os.PathLike) -> dict[str, np.ndarray]:
     return out
 
 
-def crash_approaches(trace: dict[str, np.ndarray], track=None, bin_m: float = 25.0) -> list[dict]:
+def crash_approaches(trace: dict[str, np.ndarray], track=None, bin_m: float = 25.0,
+                     d_max: float = DEFAULT_D_MAX) -> list[dict]:
     """For every episode that ended in a collision: how the car came to the wall.
 
     ``sighted_*`` describe the step at which the forward ray (``range_0``) last went from a
-    miss (``d_max``) to a hit before the crash: how far ahead the wall first showed and how
-    fast the car was then. ``label`` is the crash site's turn label (``crash_map``'s
-    hairpin / corner / straight for its ``bin_m`` bin) when ``track`` is given.
+    miss (it reads ``d_max``, the task's ray cutoff) to a hit before the crash: how far ahead
+    the wall first showed and how fast the car was then. ``label`` is the crash site's turn
+    label (``crash_map``'s hairpin / corner / straight for its ``bin_m`` bin) when ``track``
+    is given.
     """
     labels = None
     if track is not None:
-        from .crash_map import feature_labels
+        from .crash_map import bin_edges, feature_labels
 
-        n_bins = max(1, int(math.ceil(track.length / bin_m)))
-        edges = np.minimum(np.arange(n_bins + 1) * bin_m, track.length)
-        labels, _ = feature_labels(track, edges)  # the bins of crash_map
+        labels, _ = feature_labels(track, bin_edges(track, bin_m))  # the bins of crash_map
     out = []
     for ep in np.unique(trace["episode"]):
         rows = np.flatnonzero(trace["episode"] == ep)
@@ -142,7 +139,6 @@ def crash_approaches(trace: dict[str, np.ndarray], track=None, bin_m: float = 25
             continue
         acted = rows[:-1]
         front = trace["range_0"][acted]
-        d_max = np.nanmax(front) if front.size else math.nan
         miss = np.flatnonzero(front >= d_max - 1e-3)
         first = miss[-1] + 1 if miss.size and miss[-1] + 1 < front.size else None
         rec = {
@@ -170,11 +166,13 @@ def main(argv: list[str] | None = None) -> int:
                                 "mjdrive-eval --trace file, with medians per turn label.")
     p.add_argument("trace", help="CSV written by mjdrive-eval --trace")
     p.add_argument("--track", default="paper", help="track the trace was driven on (labels)")
+    p.add_argument("--d-max", type=float, default=DEFAULT_D_MAX,
+                   help=f"the task's ray cutoff, m (default {DEFAULT_D_MAX:g})")
     a = p.parse_args(argv)
     try:
         from mjdrive.track import load_track
 
-        rows = crash_approaches(read_trace(a.trace), load_track(a.track))
+        rows = crash_approaches(read_trace(a.trace), load_track(a.track), d_max=a.d_max)
     except (OSError, ValueError) as exc:
         print(f"trace: error: {exc}", file=sys.stderr)
         return 2
