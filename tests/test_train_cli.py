@@ -159,3 +159,4 @@ def test_crash_approaches_reads_where_the_wall_first_showed(tmp_path):
     assert rec["steps_sighted_to_crash"] == 3 and rec["speed_before_crash"] == 8.0
     assert main([str(path), "--track", "oval"]) == 0
     assert main([str(tmp_path / "missing.csv")]) == 2
+    assert main([str(path), "--d-max", "0"]) == 2

@@ -169,6 +169,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--d-max", type=float, default=DEFAULT_D_MAX,
                    help=f"the task's ray cutoff, m (default {DEFAULT_D_MAX:g})")
     a = p.parse_args(argv)
+    if not a.d_max > 0:
+        print(f"trace: error: --d-max must be > 0 m (the task's ray cutoff), got {a.d_max}",
+              file=sys.stderr)
+        return 2
     try:
         from mjdrive.track import load_track
 
