@@ -9,7 +9,8 @@ these episodes begin all along the track, so this is the less noisy learning sig
 
 Windows of env steps compare runs fairly when they ran at different speeds (wall time also
 depends on what else the machine was doing). The third line per run counts the greedy
-evaluations of at least 1 000 m in each window.
+evaluations of at least 1 000 m in each window; the last line sums up the whole run,
+its greedy evaluations included (how many, their median, how many completed the track).
 """
 
 from __future__ import annotations
@@ -61,7 +62,9 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{'':>20}  best greedy distance (m):   {' '.join(best)}")
         print(f"{'':>20}  greedy evals >= 1000 m:     {' '.join(long)}")
         last = int(m["episode"][-1]), int(m["env_steps"][-1]), float(m["wall_time"][-1])
-        print(f"{'':>20}  {last[0]} episodes, {last[1]} env steps, {last[2]:.0f} s")
+        evals = (f", {len(e['distance'])} greedy evals (median {np.median(e['distance']):.0f} m,"
+                 f" {int(e['completed'].sum())} completed)" if e else ", no greedy evals")
+        print(f"{'':>20}  {last[0]} episodes, {last[1]} env steps, {last[2]:.0f} s{evals}")
 
 
 if __name__ == "__main__":
