@@ -36,6 +36,7 @@ TINY = dict(num_envs=2, hidden=(16,), buffer_size=2000, learning_starts=64, batc
     ("max_wall_time", -5.0, "'max_wall_time'"),
     ("lr_decay_steps", -1, "'lr_decay_steps'.*>= 0"),
     ("lr_decay_start", -10, "'lr_decay_start'.*>= 0"),
+    ("loss", "l1", "'loss'.*huber.*mse"),
 ])
 def test_bad_values_raise_clear_error(field, value, match):
     cfg = TrainConfig(buffer_size=1000)
@@ -48,6 +49,20 @@ def test_lr_final_above_lr_rejected_only_with_a_decay():
     TrainConfig(lr=1e-4, lr_final=1.0).validate()  # no decay: lr_final unused
     with pytest.raises(ValueError, match="'lr_final'.*--lr-final"):
         TrainConfig(lr=1e-4, lr_final=1e-3, lr_decay_steps=1000).validate()
+
+
+def test_loss_option_is_the_loss_the_learner_uses(tmp_path):
+    """Same seed, same data: only the TD loss differs, so the learned weights must too."""
+    weights = {}
+    for loss in ("huber", "mse", "huber"):
+        name = f"{loss}-{len(weights)}"
+        cfg = TrainConfig(name=name, runs_dir=str(tmp_path), loss=loss, **TINY)
+        dqn.train(cfg, env_fn=make_standin)
+        weights[name] = load_checkpoint(tmp_path / name / "checkpoint.pt")["q_net"]
+    a, b, c = weights.values()
+    assert all(torch.equal(a[k], c[k]) for k in a)        # huber twice: identical
+    assert not all(torch.equal(a[k], b[k]) for k in a)    # mse: a different update
+    assert json.loads((tmp_path / "mse-1" / "config.json").read_text())["loss"] == "mse"
 
 
 def test_never_ending_run_rejected():

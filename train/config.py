@@ -21,6 +21,7 @@ from typing import Any
 __all__ = ["TrainConfig", "field_docs", "build_parser", "parse_args"]
 
 START_CHOICES = ("fixed", "dynamic")
+LOSS_CHOICES = ("huber", "mse")
 DEVICE_CHOICES_HINT = "'auto', 'cpu', 'cuda' or 'cuda:N'"
 
 
@@ -87,6 +88,10 @@ class TrainConfig:
     """Double DQN target (online argmax, target evaluation); --no-double-dqn = plain DQN."""
     max_grad_norm: float = 10.0
     """Clip the gradient to this global L2 norm (0 disables)."""
+    loss: str = "huber"
+    """TD loss: 'huber' (smooth L1, delta 1, as in DQN and SB3) or 'mse'. With the paper's
+    +-100 rewards a crash's TD error is ~100, where Huber's gradient is capped at 1 and mse's
+    is not."""
     n_step: int = 1
     """Bootstrap after this many env steps (n-step return, Rainbow); 1 = the paper's eq. 1."""
     reward_scale: float = 1.0
@@ -178,6 +183,8 @@ class TrainConfig:
 
         if self.start not in START_CHOICES:
             bad("start", f"is unknown; use one of {list(START_CHOICES)} (--start fixed|dynamic)")
+        if self.loss not in LOSS_CHOICES:
+            bad("loss", f"is unknown; use one of {list(LOSS_CHOICES)} (--loss huber|mse)")
         if self.eps_unit not in ("episode", "step"):
             bad("eps_unit", "is unknown; use 'episode' or 'step'")
         if not (self.device == "auto" or self.device == "cpu" or self.device.startswith("cuda")

@@ -1,7 +1,7 @@
 """DQN on the mjdrive track: the training loop and the ``mjdrive-train`` CLI.
 
 Reads top to bottom like CleanRL's ``dqn.py``: seed, envs, epsilon-greedy (eq. 9), replay add
-(1- or n-step), update (Huber loss on the eq. 1 target, plain or Double DQN), target sync,
+(1- or n-step), update (Huber or MSE loss on the eq. 1 target, plain or Double DQN), target sync,
 greedy evaluation from the fixed start, save. Several in-process envs are stepped in lockstep
 so that one batched forward pass picks all greedy actions; gradient steps are counted per env
 step.
@@ -264,7 +264,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
         y = td_target(q_net, q_net_target, rew_t, nobs_t, done_t, cfg.gamma**cfg.n_step,
                       cfg.double_dqn)
         q = q_net(obs_t).gather(1, act_t.unsqueeze(1)).squeeze(1)
-        loss = F.smooth_l1_loss(q, y)
+        loss = F.smooth_l1_loss(q, y) if cfg.loss == "huber" else F.mse_loss(q, y)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if cfg.max_grad_norm > 0:
