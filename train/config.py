@@ -22,6 +22,7 @@ __all__ = ["TrainConfig", "field_docs", "build_parser", "parse_args"]
 
 START_CHOICES = ("fixed", "dynamic")
 LOSS_CHOICES = ("huber", "mse")
+BEST_BY_CHOICES = ("fixed", "starts")
 DEVICE_CHOICES_HINT = "'auto', 'cpu', 'cuda' or 'cuda:N'"
 
 
@@ -127,6 +128,14 @@ class TrainConfig:
     """Greedy evaluation from the fixed start every this many episodes (0: never)."""
     eval_episodes: int = 1
     """Greedy episodes per evaluation (the fixed start is deterministic)."""
+    eval_starts: int = 0
+    """At each evaluation also drive greedily from this many start points drawn along the
+    track, the same points every time (one fixed-start drive is a lottery over nearby
+    weights); eval.csv gains starts_distance (mean, m) and starts_completed. 0: off."""
+    best_by: str = "fixed"
+    """What best.pt keeps: 'fixed' (completed, then distance or lap time of the fixed-start
+    drive; the paper's) or 'starts' (fixed-start completion first, then completions and mean
+    distance over the fixed start and the --eval-starts points)."""
     video_every: int = 0
     """Render one greedy fixed-start episode to <run>/videos/ every this many evaluations
     (0: off). Needs an OpenGL backend (MUJOCO_GL=egl or osmesa)."""
@@ -185,6 +194,10 @@ class TrainConfig:
             bad("start", f"is unknown; use one of {list(START_CHOICES)} (--start fixed|dynamic)")
         if self.loss not in LOSS_CHOICES:
             bad("loss", f"is unknown; use one of {list(LOSS_CHOICES)} (--loss huber|mse)")
+        if self.best_by not in BEST_BY_CHOICES:
+            bad("best_by", f"is unknown; use one of {list(BEST_BY_CHOICES)}")
+        if self.best_by == "starts" and not (self.eval_starts > 0 and self.eval_every > 0):
+            bad("best_by", "'starts' needs --eval-starts N > 0 and --eval-every > 0")
         if self.eps_unit not in ("episode", "step"):
             bad("eps_unit", "is unknown; use 'episode' or 'step'")
         if not (self.device == "auto" or self.device == "cpu" or self.device.startswith("cuda")
@@ -204,7 +217,7 @@ class TrainConfig:
                 bad(name, "must be a positive integer")
         nonneg = ["exploration_episodes", "learning_starts", "max_episodes", "max_env_steps",
                   "eval_every", "seed", "torch_threads", "video_every", "lr_decay_steps",
-                  "lr_decay_start"]
+                  "lr_decay_start", "eval_starts"]
         for name in nonneg:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 0:

@@ -54,6 +54,11 @@ METRICS_COLUMNS = ["episode", "env_steps", "start_arc_length", "distance", "chec
                    "sim_time", "epsilon", "wall_time"]
 EVAL_COLUMNS = ["episode", "env_steps", "distance", "completed", "completion_time_min",
                 "return", "wall_time"]
+#: eval.csv columns added by --eval-starts N > 0.
+EVAL_STARTS_COLUMNS = ["starts_distance", "starts_completed"]
+#: Seed offset of the --eval-starts env; clear of the training envs (seed + i), the
+#: fixed-start eval (seed + 1_000_003) and mjdrive.generalization's cells (2_000_003 and up).
+EVAL_STARTS_SEED_OFFSET = 1_500_007
 REWARD_TERMS = ("r_goal", "r_col", "r_cp", "r_rev", "r_time")
 
 EnvFn = Callable[[str, int], Any]
@@ -69,6 +74,13 @@ class _Csv:
     def __init__(self, path: Path, columns: list[str]) -> None:
         self.path, self.columns = path, columns
         new = not path.exists() or path.stat().st_size == 0
+        if not new:
+            with open(path, newline="", encoding="utf-8") as f:
+                header = next(csv.reader(f), [])
+            if header != columns:
+                raise ValueError(
+                    f"{path} has the columns {header}, but this run writes {columns}; an "
+                    "option that changes them (--eval-starts) cannot change on --resume")
         self.f = open(path, "a", newline="", encoding="utf-8")  # noqa: SIM115
         self.w = csv.writer(self.f)
         if new:
@@ -179,6 +191,11 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
     n_envs = cfg.num_envs
     envs = [env_fn(cfg.start, cfg.seed + i) for i in range(n_envs)]
     eval_env = env_fn("fixed", cfg.seed + 1_000_003) if cfg.eval_every > 0 else None
+    # --eval-starts: dynamic-start draws, rewound before every evaluation to the same points
+    starts_env = (env_fn("dynamic", cfg.seed + EVAL_STARTS_SEED_OFFSET)
+                  if cfg.eval_every > 0 and cfg.eval_starts > 0 else None)
+    starts_rng0 = (starts_env.get_rng_state()
+                   if starts_env is not None and hasattr(starts_env, "get_rng_state") else None)
     obs_dim = int(np.prod(envs[0].observation_space.shape))
     n_actions = int(envs[0].action_space.n)
 
@@ -234,7 +251,8 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
     write_json(run_dir / "config.json", cfg.to_dict())
 
     metrics_csv = _Csv(run_dir / "metrics.csv", METRICS_COLUMNS)
-    eval_csv = _Csv(run_dir / "eval.csv", EVAL_COLUMNS)
+    eval_csv = _Csv(run_dir / "eval.csv",
+                    EVAL_COLUMNS + (EVAL_STARTS_COLUMNS if starts_env is not None else []))
     tb = None
     if cfg.tensorboard:
         from torch.utils.tensorboard import SummaryWriter
@@ -308,9 +326,21 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
     def run_eval() -> None:
         nonlocal best, n_evals
         n_evals += 1
-        results = evaluate_policy(lambda o: int(greedy(o[None])[0]), env=eval_env,
-                                  episodes=cfg.eval_episodes, trajectory=True)
+        policy = lambda o: int(greedy(o[None])[0])  # noqa: E731
+        results = evaluate_policy(policy, env=eval_env, episodes=cfg.eval_episodes,
+                                  trajectory=True)
         s = summarize(results)
+        if starts_env is not None:
+            if starts_rng0 is not None:
+                starts_env.set_rng_state(starts_rng0)
+            drives = evaluate_policy(policy, env=starts_env, episodes=cfg.eval_starts,
+                                     trajectory=False)
+            s["starts_distance"] = float(np.mean([d["distance"] for d in drives]))
+            s["starts_completed"] = int(sum(d["completed"] for d in drives))
+            if tb is not None:
+                tb.add_scalar("eval/starts_distance", s["starts_distance"], counters["env_steps"])
+                tb.add_scalar("eval/starts_completed", s["starts_completed"],
+                              counters["env_steps"])
         ep, steps = counters["episodes"], counters["env_steps"]
         eval_csv.write({"episode": ep, "env_steps": steps, **s, "wall_time": wall()})
         if tb is not None:
@@ -319,7 +349,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
             tb.add_scalar("eval/return", s["return"], steps)
             if s["completed"]:
                 tb.add_scalar("eval/completion_time_min", s["completion_time_min"], steps)
-        if best is None or _eval_key(s) > _eval_key(best):
+        if best is None or _eval_key(s, cfg) > _eval_key(best, cfg):
             best = {**s, "episode": ep, "env_steps": steps}
             top = max(results, key=lambda r: r["distance"])
             save_checkpoint(run_dir / "best.pt", {
@@ -479,7 +509,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
     if tb is not None:
         tb.flush()
         tb.close()
-    for env in envs + [eval_env]:
+    for env in envs + [eval_env, starts_env]:
         if env is not None and hasattr(env, "close"):
             env.close()
     return {
@@ -505,10 +535,17 @@ def _load_weights(q_net: torch.nn.Module, path: str, **dims) -> None:
                               f"({exc}); use the --hidden it was trained with") from exc
 
 
-def _eval_key(s: dict) -> tuple:
-    """Best-model order: completed first; then distance (not completed) or lower time."""
+def _eval_key(s: dict, cfg: TrainConfig) -> tuple:
+    """Best-model order (--best-by). 'fixed': completed first, then distance (not completed)
+    or lower lap time. 'starts': fixed-start completion first, then completions and mean
+    distance over all the evaluation's drives, then lap time."""
+    time_key = -s["completion_time_min"] if s["completed"] else 0.0
+    if cfg.best_by == "starts":
+        n = cfg.eval_starts
+        mean = (s["distance"] + n * s.get("starts_distance", 0.0)) / (n + 1)
+        return (int(s["completed"]), s.get("starts_completed", 0), mean, time_key)
     if s["completed"]:
-        return (1, 0.0, -s["completion_time_min"])
+        return (1, 0.0, time_key)
     return (0, s["distance"], 0.0)
 
 
