@@ -7,6 +7,7 @@ import pytest
 from mjdrive.train import dqn
 from mjdrive.train.checkpoint import load_checkpoint
 from mjdrive.train.config import TrainConfig
+from mjdrive.train.reproduce import summarize_run
 from test_train_standin import StandInTrack
 
 TINY = dict(num_envs=2, hidden=(16,), buffer_size=3000, learning_starts=64, batch_size=32,
@@ -48,6 +49,10 @@ def test_eval_starts_are_the_same_points_every_evaluation(tmp_path):
     for r in rows:
         assert 0.0 <= float(r["starts_distance"]) <= 60.0
         assert 0 <= int(r["starts_completed"]) <= 3
+    # the study's aggregation reads the wider eval.csv as before
+    s = summarize_run(tmp_path / "r")
+    assert s["evals"] == 4
+    assert s["max_distance"] == pytest.approx(max(float(r["distance"]) for r in rows), rel=1e-5)
 
 
 def test_eval_starts_off_keeps_the_old_eval_csv(tmp_path):
