@@ -179,6 +179,7 @@ def test_plan_jobs_fresh_resume_skip(tmp_path):
     assert c[c.index("--lr-decay-start") + 1] == "650000"
     assert c[c.index("--lr-decay-steps") + 1] == "650000"
     assert c[c.index("--lr-final") + 1] == "3e-05"
+    assert c[c.index("--loss") + 1] == "huber"
     assert c[c.index("--name") + 1] == "dynamic-s0"
     assert c[c.index("--runs-dir") + 1] == str(runs)
     assert c[c.index("--max-wall-time") + 1] == "120"
@@ -191,6 +192,15 @@ def test_plan_jobs_fresh_resume_skip(tmp_path):
     assert resumed.cmd[resumed.cmd.index("--resume") + 1] == str(runs / "dynamic-s1")
     assert "--max-wall-time" in resumed.cmd
     assert done.skipped and not done.cmd
+
+
+def test_loss_reaches_the_trainer_and_a_bad_one_is_named(tmp_path, capsys):
+    args = rp.resolve_args(["--out", str(tmp_path), "--seeds", "1", "--loss", "mse"])
+    c = rp.plan_jobs(args, tmp_path)[0].cmd
+    assert c[c.index("--loss") + 1] == "mse"
+    with pytest.raises(SystemExit) as exc:
+        rp.resolve_args(["--loss", "l1"])
+    assert exc.value.code == 2 and "--loss" in capsys.readouterr().err
 
 
 def test_first_seed_shifts_the_seed_range(tmp_path):

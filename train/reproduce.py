@@ -55,7 +55,7 @@ DEFAULTS: dict[str, Any] = {
     "exploration_episodes": 100, "eps_power": 2.0, "fine_tune_episodes": 300,
     "eval_every": 50, "generalization_seconds": 600.0,
     "n_step": 3, "lr": 3e-4, "target_update_interval": 1000,
-    "lr_decay_start": 650_000, "lr_decay_steps": 650_000, "lr_final": 3e-5,
+    "lr_decay_start": 650_000, "lr_decay_steps": 650_000, "lr_final": 3e-5, "loss": "huber",
 }
 #: ``--quick``: a few minutes on the oval; explicit options still override these.
 QUICK: dict[str, Any] = {
@@ -63,7 +63,7 @@ QUICK: dict[str, Any] = {
     "exploration_episodes": 20, "eps_power": 2.0, "fine_tune_episodes": 50,
     "eval_every": 10, "generalization_seconds": 30.0,
     "n_step": 3, "lr": 3e-4, "target_update_interval": 1000,
-    "lr_decay_start": 0, "lr_decay_steps": 0, "lr_final": 3e-5,
+    "lr_decay_start": 0, "lr_decay_steps": 0, "lr_final": 3e-5, "loss": "huber",
 }
 #: Episodes of the generalisation cells (full, quick).
 GEN_CAPS = {"full": {"n_starts": 10, "n_randomized": 3}, "quick": {"n_starts": 2,
@@ -132,6 +132,9 @@ def build_parser() -> argparse.ArgumentParser:
                         f"{d['lr_decay_steps']}; 0 = constant lr; quick 0)")
     p.add_argument("--lr-final", type=float, default=None,
                    help=f"learning rate after the decay (default {d['lr_final']:g})")
+    p.add_argument("--loss", choices=("huber", "mse"), default=None,
+                   help=f"TD loss of the learner (default {d['loss']}; mse drove the first "
+                        "paper-track traversal, see docs/RESULTS.md)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                    help="trainers run at once (default: os.cpu_count())")
     p.add_argument("--quick", action="store_true",
@@ -237,7 +240,7 @@ def trainer_flags(args: argparse.Namespace, protocol: str, seed: int) -> list[st
         "--n-step", str(args.n_step), "--lr", f"{args.lr:g}",
         "--target-update-interval", str(args.target_update_interval),
         "--lr-decay-start", str(args.lr_decay_start), "--lr-decay-steps",
-        str(args.lr_decay_steps), "--lr-final", f"{args.lr_final:g}",
+        str(args.lr_decay_steps), "--lr-final", f"{args.lr_final:g}", "--loss", args.loss,
         *args.extra,
     ]
 
@@ -766,6 +769,7 @@ def write_results_md(summary: dict, path: Path) -> None:
           + (f", lr decayed linearly to {a['lr_final']:g} over env steps "
              f"{a['lr_decay_start']}-{a['lr_decay_start'] + a['lr_decay_steps']}"
              if a.get("lr_decay_steps") else "")
+          + (f", TD loss {a['loss']}" if a.get("loss") else "")
           + (f", extra trainer options `{a['extra_args']}`" if a.get("extra_args") else ""),
           ""]
     L += ["## The paper's results beside ours", "",
@@ -970,7 +974,7 @@ def _settings(args: argparse.Namespace) -> dict:
         "track", "protocols", "seeds", "first_seed", "budget_minutes", "k_max",
         "exploration_episodes", "eps_power", "fine_tune_episodes", "eval_every", "jobs", "quick",
         "generalization_seconds", "n_step", "lr", "target_update_interval", "lr_decay_start",
-        "lr_decay_steps", "lr_final", "extra_args")}
+        "lr_decay_steps", "lr_final", "loss", "extra_args")}
 
 
 def _read_history(out: Path) -> list[dict]:
