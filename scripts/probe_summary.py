@@ -9,7 +9,9 @@ these episodes begin all along the track, so this is the less noisy learning sig
 
 Windows of env steps compare runs fairly when they ran at different speeds (wall time also
 depends on what else the machine was doing). The third line per run counts the greedy
-evaluations of at least 1 000 m in each window; the last line sums up the whole run,
+evaluations of at least 1 000 m in each window, the fourth the mean speed of the training
+episodes (their distance over their sim time: how fast the car drives, crashes included),
+the fifth how many greedy evaluations completed the track; the last line sums up the run,
 its greedy evaluations included (how many, their median, how many completed the track).
 """
 
@@ -48,7 +50,7 @@ def main(argv: list[str] | None = None) -> None:
         if not m:
             print(f"{run.name}: no episodes yet")
             continue
-        means, best, long = [], [], []
+        means, best, long, speed, full = [], [], [], [], []
         for t in ends:
             sel = (m[a.by] > t - a.window) & (m[a.by] <= t)
             means.append(f"{m['distance'][sel].mean():6.0f}" if sel.any() else "     -")
@@ -57,10 +59,15 @@ def main(argv: list[str] | None = None) -> None:
             win = (e[a.by] > t - a.window) & done if e else np.zeros(0, bool)
             long.append(f"{int((e['distance'][win] >= 1000).sum()):6d}" if win.any()
                         else "     -")
+            full.append(f"{int(e['completed'][win].sum()):6d}" if win.any() else "     -")
+            sim = m["sim_time"][sel].sum() if sel.any() else 0.0
+            speed.append(f"{m['distance'][sel].sum() / sim:6.2f}" if sim > 0 else "     -")
         label = str(run) if [r.name for r in a.runs].count(run.name) > 1 else run.name
         print(f"{label}\n{'':>20}  mean training distance (m): {' '.join(means)}")
         print(f"{'':>20}  best greedy distance (m):   {' '.join(best)}")
         print(f"{'':>20}  greedy evals >= 1000 m:     {' '.join(long)}")
+        print(f"{'':>20}  mean training speed (m/s):  {' '.join(speed)}")
+        print(f"{'':>20}  greedy evals completed:     {' '.join(full)}")
         last = int(m["episode"][-1]), int(m["env_steps"][-1]), float(m["wall_time"][-1])
         evals = (f", {len(e['distance'])} greedy evals (median {np.median(e['distance']):.0f} m,"
                  f" {int(e['completed'].sum())} completed)" if e else ", no greedy evals")
