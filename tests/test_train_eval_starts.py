@@ -1,6 +1,7 @@
 """--eval-starts and --best-by: the same start points every evaluation, best.pt chosen by them."""
 
 import csv
+import json
 
 import numpy as np
 import pytest
@@ -83,6 +84,8 @@ def test_changing_eval_starts_on_resume_is_a_clear_error(tmp_path):
     cfg.max_episodes, cfg.eval_starts = 12, 2
     with pytest.raises(ValueError, match="eval.csv.*--eval-starts.*--resume"):
         dqn.train(cfg, resume=True, env_fn=_recording_env_fn([]))
+    saved = json.loads((tmp_path / "r" / "config.json").read_text())
+    assert saved["eval_starts"] == 0          # the refused resume left the run as it was
 
 
 @pytest.mark.parametrize("kw,match", [

@@ -248,11 +248,11 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
         truncate_csv(run_dir / "metrics.csv", counters["episodes"])
         truncate_csv(run_dir / "eval.csv", counters["episodes"])
     run_dir.mkdir(parents=True, exist_ok=True)
-    write_json(run_dir / "config.json", cfg.to_dict())
-
+    # the CSVs first: a resume they refuse (changed columns) must not rewrite config.json
     metrics_csv = _Csv(run_dir / "metrics.csv", METRICS_COLUMNS)
     eval_csv = _Csv(run_dir / "eval.csv",
                     EVAL_COLUMNS + (EVAL_STARTS_COLUMNS if starts_env is not None else []))
+    write_json(run_dir / "config.json", cfg.to_dict())
     tb = None
     if cfg.tensorboard:
         from torch.utils.tensorboard import SummaryWriter
