@@ -1,7 +1,9 @@
 """A short, seeded training run learns: its greedy distance beats a random policy.
 
-On the real ``oval`` track (174 m loop, 4 m corridor): 24 000 env steps (~300 episodes,
-about 30 s on an idle 2-core machine). A uniformly random policy averages ~5 m before hitting a
+On the real ``oval`` track (174 m loop, 4 m corridor): 40 000 env steps (~600 episodes,
+about 50 s on an idle 2-core machine). Training runs repeat exactly on one CPU model but not
+across models (torch's CPU kernels differ), so the budget leaves margin: 24 000 steps were
+enough on an Intel VM and not on an AMD one. A uniformly random policy averages ~5 m before hitting a
 wall; the kept best model must drive at least 2x that and at least 25 m (driving straight to
 the first bend is ~47 m; it has to learn to accelerate and stay between the walls). Reward
 magnitudes are scaled for the short budget (collision -10, checkpoint +5) through
@@ -34,7 +36,7 @@ def test_short_run_on_oval_beats_random(tmp_path):
     pytest.importorskip("mjdrive.suite")
     task_kwargs = {"collision_penalty": -10.0, "checkpoint_reward": 5.0}
     cfg = TrainConfig(name="oval", runs_dir=str(tmp_path), track="oval", seed=0,
-                      task_kwargs=task_kwargs, max_env_steps=24_000, **FAST)
+                      task_kwargs=task_kwargs, max_env_steps=40_000, **FAST)
     result = dqn.train(cfg)
     rand = evaluate_policy(_Random(0), track="oval", episodes=20, task_kwargs=task_kwargs,
                            trajectory=False)
