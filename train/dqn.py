@@ -266,6 +266,8 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
     q_sum = torch.zeros((), device=device)
     n_logged = 0
 
+    td_loss = F.smooth_l1_loss if cfg.loss == "huber" else F.mse_loss  # chosen once
+
     def update() -> None:
         nonlocal loss_sum, q_sum, n_logged
         if cfg.lr_decay_steps:
@@ -282,7 +284,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
         y = td_target(q_net, q_net_target, rew_t, nobs_t, done_t, cfg.gamma**cfg.n_step,
                       cfg.double_dqn)
         q = q_net(obs_t).gather(1, act_t.unsqueeze(1)).squeeze(1)
-        loss = F.smooth_l1_loss(q, y) if cfg.loss == "huber" else F.mse_loss(q, y)
+        loss = td_loss(q, y)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if cfg.max_grad_norm > 0:

@@ -48,6 +48,8 @@ from typing import Any
 
 import numpy as np
 
+from .config import LOSS_CHOICES
+
 PROTOCOLS = ("fixed", "dynamic")
 #: Full-study defaults (the brief's budget: 20 min per run on a small CPU machine).
 DEFAULTS: dict[str, Any] = {
@@ -132,7 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
                         f"{d['lr_decay_steps']}; 0 = constant lr; quick 0)")
     p.add_argument("--lr-final", type=float, default=None,
                    help=f"learning rate after the decay (default {d['lr_final']:g})")
-    p.add_argument("--loss", choices=("huber", "mse"), default=None,
+    p.add_argument("--loss", choices=LOSS_CHOICES, default=None,
                    help=f"TD loss of the learner (default {d['loss']}; mse drove the first "
                         "paper-track traversal, see docs/RESULTS.md)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
