@@ -1,11 +1,11 @@
 """A short, seeded training run learns: its greedy distance beats a random policy.
 
-On the real ``oval`` track (174 m loop, 4 m corridor): 40 000 env steps (~600 episodes,
-about 50 s on an idle 2-core machine). Training runs repeat exactly on one CPU model but not
-across models (torch's CPU kernels differ), so the budget leaves margin: 24 000 steps were
-enough on an Intel VM and not on an AMD one. A uniformly random policy averages ~5 m before
-hitting a wall; the kept best model must drive at least 2x that and at least 25 m (driving
-straight to the first bend is ~47 m; it has to learn to accelerate and stay between the walls). Reward
+On the real ``oval`` track (174 m loop, 4 m corridor): 40 000 env steps (~600 episodes, about
+50 s on an idle 2-core machine). Training runs repeat exactly on one CPU model but not across
+models (torch's CPU kernels differ), so the budget leaves margin: 24 000 steps were enough on
+an Intel VM and not on an AMD one. A uniformly random policy averages ~5 m before hitting a
+wall; the kept best model must drive at least 2x that and at least 25 m (driving straight to
+the first bend is ~47 m; it has to learn to accelerate and stay between the walls). Reward
 magnitudes are scaled for the short budget (collision -10, checkpoint +5) through
 ``task_kwargs``, as a user would. On the stand-in corridor the agent must reach the goal.
 """
