@@ -12,7 +12,10 @@ depends on what else the machine was doing). The third line per run counts the g
 evaluations of at least 1 000 m in each window, the fourth the mean speed of the training
 episodes (their distance over their sim time: how fast the car drives, crashes included),
 the fifth how many greedy evaluations completed the track; the last line sums up the run,
-its greedy evaluations included (how many, their median, how many completed the track).
+its greedy evaluations included (how many, their median, how many completed the track),
+then how many training episodes began near the fixed start (``--near-start`` m) and, after
+the first greedy traversal, how many episodes ran, how far and at what wall-time cost each
+(the fine-tuning phase).
 """
 
 from __future__ import annotations
@@ -40,6 +43,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--until", type=float, default=900.0, help="last window end, s")
     p.add_argument("--by", choices=("wall_time", "env_steps"), default="wall_time",
                    help="what the windows measure: wall time (s, default) or env steps")
+    p.add_argument("--near-start", type=float, default=25.0,
+                   help="arc length (m) counted as 'near the fixed start' (default 25)")
     a = p.parse_args(argv)
     ends = np.arange(a.window, a.until + 1e-9, a.window)
     head = " ".join(f"{e:>6.0f}" for e in ends)
@@ -72,6 +77,20 @@ def main(argv: list[str] | None = None) -> None:
         evals = (f", {len(e['distance'])} greedy evals (median {np.median(e['distance']):.0f} m,"
                  f" {int(e['completed'].sum())} completed)" if e else ", no greedy evals")
         print(f"{'':>20}  {last[0]} episodes, {last[1]} env steps, {last[2]:.0f} s{evals}")
+        if "start_arc_length" in m:
+            near = int((m["start_arc_length"] < a.near_start).sum())
+            print(f"{'':>20}  training episodes that began within {a.near_start:g} m of the "
+                  f"fixed start: {near} ({near / len(m['episode']):.2%})")
+        if e and (e["completed"] > 0.5).any():
+            first = e["episode"][np.argmax(e["completed"] > 0.5)]
+            ft = m["episode"] > first
+            if ft.any():
+                i0 = int(np.argmax(ft))
+                wall = m["wall_time"][-1] - (m["wall_time"][i0 - 1] if i0 else 0.0)
+                print(f"{'':>20}  after the first traversal (episode {first:.0f}): "
+                      f"{int(ft.sum())} episodes, mean distance "
+                      f"{m['distance'][ft].mean():.0f} m, {wall / ft.sum():.1f} s of wall "
+                      f"time each")
 
 
 if __name__ == "__main__":

@@ -126,6 +126,26 @@ def test_aggregate_only_writes_reports(out, capsys):
         assert text in md, text
     assert (out / "figs" / "distance.png").is_file()
     assert not (out / "generalization.csv").exists()
+    assert "not all trained with the same settings" not in md
+
+
+def test_a_folder_of_runs_with_different_settings_says_which(out):
+    """Runs gathered from two studies: the report names the settings that differ, per run;
+    a config.json from before --loss existed counts as the Huber run it was."""
+    cfg_path = out / "runs" / "dynamic-s1" / "config.json"
+    cfg = json.loads(cfg_path.read_text())
+    cfg.update(loss="mse", max_wall_time=3600.0)
+    cfg_path.write_text(json.dumps(cfg))
+    assert rp.main(["--out", str(out), "--aggregate-only", "--no-generalization",
+                    "--track", "oval"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert rp.differing_settings(summary["runs"]) == ["loss", "max_wall_time"]
+    assert summary["runs"][0]["train_settings"]["loss"] == "huber"  # no "loss" key
+    md = (out / "RESULTS.md").read_text()
+    assert "not all trained with the same settings" in md
+    assert "| run | loss | max_wall_time |" in md
+    assert "| fixed-s0 | huber | 0 |" in md and "| dynamic-s1 | mse | 3600 |" in md
+    assert "protocols fixed, dynamic, seeds 2, budget" in md  # the runs found, not defaults
 
 
 def test_extra_args_may_be_a_single_option(tmp_path):
@@ -179,7 +199,7 @@ def test_plan_jobs_fresh_resume_skip(tmp_path):
     assert c[c.index("--lr-decay-start") + 1] == "650000"
     assert c[c.index("--lr-decay-steps") + 1] == "650000"
     assert c[c.index("--lr-final") + 1] == "3e-05"
-    assert c[c.index("--loss") + 1] == "huber"
+    assert c[c.index("--loss") + 1] == "mse"
     assert c[c.index("--name") + 1] == "dynamic-s0"
     assert c[c.index("--runs-dir") + 1] == str(runs)
     assert c[c.index("--max-wall-time") + 1] == "120"

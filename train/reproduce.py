@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import datetime as _dt
 import json
 import math
@@ -57,7 +58,7 @@ DEFAULTS: dict[str, Any] = {
     "exploration_episodes": 100, "eps_power": 2.0, "fine_tune_episodes": 300,
     "eval_every": 50, "generalization_seconds": 600.0,
     "n_step": 3, "lr": 3e-4, "target_update_interval": 1000,
-    "lr_decay_start": 650_000, "lr_decay_steps": 650_000, "lr_final": 3e-5, "loss": "huber",
+    "lr_decay_start": 650_000, "lr_decay_steps": 650_000, "lr_final": 3e-5, "loss": "mse",
 }
 #: ``--quick``: a few minutes on the oval; explicit options still override these.
 QUICK: dict[str, Any] = {
@@ -65,7 +66,7 @@ QUICK: dict[str, Any] = {
     "exploration_episodes": 20, "eps_power": 2.0, "fine_tune_episodes": 50,
     "eval_every": 10, "generalization_seconds": 30.0,
     "n_step": 3, "lr": 3e-4, "target_update_interval": 1000,
-    "lr_decay_start": 0, "lr_decay_steps": 0, "lr_final": 3e-5, "loss": "huber",
+    "lr_decay_start": 0, "lr_decay_steps": 0, "lr_final": 3e-5, "loss": "mse",
 }
 #: Episodes of the generalisation cells (full, quick).
 GEN_CAPS = {"full": {"n_starts": 10, "n_randomized": 3}, "quick": {"n_starts": 2,
@@ -135,8 +136,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lr-final", type=float, default=None,
                    help=f"learning rate after the decay (default {d['lr_final']:g})")
     p.add_argument("--loss", choices=LOSS_CHOICES, default=None,
-                   help=f"TD loss of the learner (default {d['loss']}; mse drove the first "
-                        "paper-track traversal, see docs/RESULTS.md)")
+                   help=f"TD loss of the learner (default {d['loss']}: it drove the first "
+                        "paper-track traversals, huber never did; the studies in "
+                        "docs/RESULTS.md before 2026-12-16 ran with huber)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                    help="trainers run at once (default: os.cpu_count())")
     p.add_argument("--quick", action="store_true",
@@ -418,6 +420,38 @@ def stall_episode(episodes: np.ndarray, distances: np.ndarray,
     return int(ep[int(np.argmax(best >= fraction * best[-1]))])
 
 
+# trainer settings a report compares across runs: a folder aggregated from several studies
+# (--aggregate-only) may mix them, and its table must say so
+RUN_SETTINGS = ("loss", "max_wall_time", "max_env_steps", "n_step", "lr", "lr_decay_start",
+                "lr_decay_steps", "lr_final", "target_update_interval", "eps_k_max",
+                "exploration_episodes", "eps_power", "fine_tune_episodes", "eval_every",
+                "eval_starts", "reward_scale", "double_dqn", "hidden", "num_envs")
+
+
+# what a config.json written before an option existed was trained with
+SETTINGS_BEFORE_OPTION = {"loss": "huber", "eval_starts": 0}
+
+
+def run_settings(cfg: dict) -> dict:
+    """RUN_SETTINGS of one config.json; a key it lacks takes the value the trainer used
+    before that option existed (else the current default)."""
+    from .config import TrainConfig
+
+    defaults = json.loads(json.dumps(dataclasses.asdict(TrainConfig())))
+    return {k: cfg[k] if k in cfg else SETTINGS_BEFORE_OPTION.get(k, defaults.get(k))
+            for k in RUN_SETTINGS}
+
+
+def differing_settings(runs: list[dict]) -> list[str]:
+    """The RUN_SETTINGS keys whose value is not the same in every run (config.json)."""
+    out = []
+    for k in RUN_SETTINGS:
+        values = {json.dumps(r.get("train_settings", {}).get(k)) for r in runs}
+        if len(values) > 1:
+            out.append(k)
+    return out
+
+
 def summarize_run(run_dir: Path) -> dict:
     """Every per-run number of the study, from config.json, metrics.csv and eval.csv."""
     run_dir = Path(run_dir)
@@ -431,6 +465,7 @@ def summarize_run(run_dir: Path) -> dict:
         "run": run_dir.name, "path": str(run_dir), "protocol": start,
         "seed": cfg.get("seed"), "track": cfg.get("track"), "done": (run_dir / DONE).is_file(),
         "has_best": (run_dir / "best.pt").is_file(),
+        "train_settings": run_settings(cfg),
     }
     m_ep = m.get("episode", np.zeros(0))
     n_ep = len(m_ep)
@@ -774,6 +809,18 @@ def write_results_md(summary: dict, path: Path) -> None:
           + (f", TD loss {a['loss']}" if a.get("loss") else "")
           + (f", extra trainer options `{a['extra_args']}`" if a.get("extra_args") else ""),
           ""]
+    differ = differing_settings(summary["runs"])
+    if differ:
+        L += ["**The runs were not all trained with the same settings** (the settings above "
+              "are the last training command's). Those that differ, from each run's "
+              "config.json (`max_wall_time`: the budget in s; 0 or empty: none):", "",
+              "| run | " + " | ".join(differ) + " |", "|" + " --- |" * (1 + len(differ))]
+        for r in summary["runs"]:
+            ts = r.get("train_settings", {})
+            L.append(f"| {r['run']} | " + " | ".join(
+                "-" if ts.get(k) is None else f"{ts[k]:g}" if isinstance(ts[k], float)
+                else str(ts[k]) for k in differ) + " |")
+        L.append("")
     L += ["## The paper's results beside ours", "",
           "Ours: medians over seeds. The paper ran one seed for 40 000-90 000 episodes on a "
           f"{PAPER_TRACK_M:.0f} m track; we run a fixed wall-time budget per seed, so episode "
@@ -912,6 +959,12 @@ def aggregate_out(args: argparse.Namespace, out: Path, run_dirs: list[Path],
     settings = _settings(args)
     if args.aggregate_only and history and history[-1].get("settings"):
         settings = history[-1]["settings"]  # what the runs were trained with
+        settings.setdefault("loss", SETTINGS_BEFORE_OPTION["loss"])  # before --loss existed
+    if args.aggregate_only:  # the report covers the runs found, not one command's plan
+        settings = {**settings, "protocols": protos}
+        seeds = sorted({int(r["seed"]) for r in runs if r["seed"] is not None})
+        if seeds and seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+            settings.update(first_seed=seeds[0], seeds=len(seeds))
     summary: dict[str, Any] = {
         "generated": _now(), "command": command, "machine": machine_info(),
         "train_commands": history, "track_length_m": track_len,
