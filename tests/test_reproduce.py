@@ -145,7 +145,10 @@ def test_a_folder_of_runs_with_different_settings_says_which(out):
     assert "not all trained with the same settings" in md
     assert "| run | loss | max_wall_time |" in md
     assert "| fixed-s0 | huber | 0 |" in md and "| dynamic-s1 | mse | 3600 |" in md
-    assert "protocols fixed, dynamic, seeds 2, budget" in md  # the runs found, not defaults
+    # the settings line describes the runs found, not the command's defaults
+    assert "protocols fixed, dynamic, seeds 2, budget (varies: see the table below) min" in md
+    assert "TD loss (varies: see the table below)" in md
+    assert "fine-tune -1 episodes" in md  # shared by all three (TrainConfig's default)
 
 
 def test_extra_args_may_be_a_single_option(tmp_path):

@@ -780,6 +780,37 @@ PER_SEED_HEAD = (
     "first traversal: episode / env steps / wall (s)", "lap first -> best (min)", "reduction")
 
 
+VARIES = "(varies: see the table below)"
+# report setting <- the trainer's config.json key it was passed as, and the conversion
+SETTING_FROM_RUN = {
+    "budget_minutes": ("max_wall_time", lambda v: v / 60.0), "k_max": ("eps_k_max", None),
+    "exploration_episodes": ("exploration_episodes", None), "eps_power": ("eps_power", None),
+    "fine_tune_episodes": ("fine_tune_episodes", None), "eval_every": ("eval_every", None),
+    "n_step": ("n_step", None), "lr": ("lr", None),
+    "target_update_interval": ("target_update_interval", None),
+    "lr_decay_start": ("lr_decay_start", None), "lr_decay_steps": ("lr_decay_steps", None),
+    "lr_final": ("lr_final", None), "loss": ("loss", None)}
+
+
+def settings_from_runs(settings: dict, runs: list[dict]) -> dict:
+    """The report's settings as the runs were trained (their config.json): a value all runs
+    share replaces the command's, one they do not share reads VARIES."""
+    out = dict(settings)
+    for key, (cfg_key, conv) in SETTING_FROM_RUN.items():
+        values = [r.get("train_settings", {}).get(cfg_key) for r in runs]
+        if not values or any(v is None for v in values):
+            continue
+        if len({json.dumps(v) for v in values}) > 1:
+            out[key] = VARIES
+        else:
+            out[key] = conv(values[0]) if conv else values[0]
+    return out
+
+
+def _g(v) -> str:
+    return v if isinstance(v, str) else f"{v:g}"
+
+
 def write_results_md(summary: dict, path: Path) -> None:
     L: list[str] = []
     a = summary["settings"]
@@ -797,23 +828,23 @@ def write_results_md(summary: dict, path: Path) -> None:
           + (f" ({summary['track_length_m']:.0f} m start to goal)"
              if summary.get("track_length_m") else "")
           + f", protocols {', '.join(a['protocols'])}, seeds {_seed_range(a)}, budget "
-          f"{a['budget_minutes']:g} min per run and process, eq. 9 with k_max {a['k_max']}, "
-          f"{a['exploration_episodes']} exploration episodes, p = {a['eps_power']:g}, "
+          f"{_g(a['budget_minutes'])} min per run and process, eq. 9 with k_max {a['k_max']}, "
+          f"{a['exploration_episodes']} exploration episodes, p = {_g(a['eps_power'])}, "
           f"fine-tune {a['fine_tune_episodes']} episodes after the first traversal, greedy "
           f"eval every {a['eval_every']} episodes"
-          + (f", learner n-step {a['n_step']}, lr {a['lr']:g}, target sync every "
+          + (f", learner n-step {a['n_step']}, lr {_g(a['lr'])}, target sync every "
              f"{a['target_update_interval']} updates" if a.get("n_step") else "")
-          + (f", lr decayed linearly to {a['lr_final']:g} over env steps "
-             f"{a['lr_decay_start']}-{a['lr_decay_start'] + a['lr_decay_steps']}"
+          + (f", lr decayed linearly to {_g(a['lr_final'])} over env steps "
+             + (f"{a['lr_decay_start']}-{a['lr_decay_start'] + a['lr_decay_steps']}"
+                if VARIES not in (a["lr_decay_start"], a["lr_decay_steps"]) else VARIES)
              if a.get("lr_decay_steps") else "")
           + (f", TD loss {a['loss']}" if a.get("loss") else "")
           + (f", extra trainer options `{a['extra_args']}`" if a.get("extra_args") else ""),
           ""]
     differ = differing_settings(summary["runs"])
     if differ:
-        L += ["**The runs were not all trained with the same settings** (the settings above "
-              "are the last training command's). Those that differ, from each run's "
-              "config.json (`max_wall_time`: the budget in s; 0 or empty: none):", "",
+        L += ["**The runs were not all trained with the same settings.** Those that differ, "
+              "from each run's config.json (`max_wall_time`: the budget in s; 0: none):", "",
               "| run | " + " | ".join(differ) + " |", "|" + " --- |" * (1 + len(differ))]
         for r in summary["runs"]:
             ts = r.get("train_settings", {})
@@ -961,7 +992,7 @@ def aggregate_out(args: argparse.Namespace, out: Path, run_dirs: list[Path],
         settings = history[-1]["settings"]  # what the runs were trained with
         settings.setdefault("loss", SETTINGS_BEFORE_OPTION["loss"])  # before --loss existed
     if args.aggregate_only:  # the report covers the runs found, not one command's plan
-        settings = {**settings, "protocols": protos}
+        settings = {**settings_from_runs(settings, runs), "protocols": protos}
         seeds = sorted({int(r["seed"]) for r in runs if r["seed"] is not None})
         if seeds and seeds == list(range(seeds[0], seeds[0] + len(seeds))):
             settings.update(first_seed=seeds[0], seeds=len(seeds))
