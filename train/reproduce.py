@@ -32,6 +32,7 @@ import argparse
 import csv
 import dataclasses
 import datetime as _dt
+import functools
 import json
 import math
 import os
@@ -432,24 +433,29 @@ RUN_SETTINGS = ("loss", "max_wall_time", "max_env_steps", "n_step", "lr", "lr_de
 SETTINGS_BEFORE_OPTION = {"loss": "huber", "eval_starts": 0}
 
 
+@functools.cache
+def _trainer_defaults() -> dict:
+    from .config import TrainConfig
+
+    return json.loads(json.dumps(dataclasses.asdict(TrainConfig())))  # tuples as lists
+
+
 def run_settings(cfg: dict) -> dict:
     """RUN_SETTINGS of one config.json; a key it lacks takes the value the trainer used
     before that option existed (else the current default)."""
-    from .config import TrainConfig
-
-    defaults = json.loads(json.dumps(dataclasses.asdict(TrainConfig())))
+    defaults = _trainer_defaults()
     return {k: cfg[k] if k in cfg else SETTINGS_BEFORE_OPTION.get(k, defaults.get(k))
             for k in RUN_SETTINGS}
 
 
+def _shared(runs: list[dict], key: str) -> bool:
+    """Whether every run was trained with the same value of the config.json ``key``."""
+    return len({json.dumps(r.get("train_settings", {}).get(key)) for r in runs}) <= 1
+
+
 def differing_settings(runs: list[dict]) -> list[str]:
     """The RUN_SETTINGS keys whose value is not the same in every run (config.json)."""
-    out = []
-    for k in RUN_SETTINGS:
-        values = {json.dumps(r.get("train_settings", {}).get(k)) for r in runs}
-        if len(values) > 1:
-            out.append(k)
-    return out
+    return [k for k in RUN_SETTINGS if not _shared(runs, k)]
 
 
 def summarize_run(run_dir: Path) -> dict:
@@ -781,29 +787,26 @@ PER_SEED_HEAD = (
 
 
 VARIES = "(varies: see the table below)"
-# report setting <- the trainer's config.json key it was passed as, and the conversion
-SETTING_FROM_RUN = {
-    "budget_minutes": ("max_wall_time", lambda v: v / 60.0), "k_max": ("eps_k_max", None),
-    "exploration_episodes": ("exploration_episodes", None), "eps_power": ("eps_power", None),
-    "fine_tune_episodes": ("fine_tune_episodes", None), "eval_every": ("eval_every", None),
-    "n_step": ("n_step", None), "lr": ("lr", None),
-    "target_update_interval": ("target_update_interval", None),
-    "lr_decay_start": ("lr_decay_start", None), "lr_decay_steps": ("lr_decay_steps", None),
-    "lr_final": ("lr_final", None), "loss": ("loss", None)}
+# report setting -> the trainer's config.json key it was passed as (the same name unless
+# listed; budget_minutes is max_wall_time / 60)
+SETTING_FROM_RUN = {"budget_minutes": "max_wall_time", "k_max": "eps_k_max",
+                    **{k: k for k in ("exploration_episodes", "eps_power", "fine_tune_episodes",
+                                      "eval_every", "n_step", "lr", "target_update_interval",
+                                      "lr_decay_start", "lr_decay_steps", "lr_final", "loss")}}
 
 
 def settings_from_runs(settings: dict, runs: list[dict]) -> dict:
     """The report's settings as the runs were trained (their config.json): a value all runs
     share replaces the command's, one they do not share reads VARIES."""
     out = dict(settings)
-    for key, (cfg_key, conv) in SETTING_FROM_RUN.items():
-        values = [r.get("train_settings", {}).get(cfg_key) for r in runs]
-        if not values or any(v is None for v in values):
+    for key, cfg_key in SETTING_FROM_RUN.items():
+        if not runs or runs[0].get("train_settings", {}).get(cfg_key) is None:
             continue
-        if len({json.dumps(v) for v in values}) > 1:
+        if not _shared(runs, cfg_key):
             out[key] = VARIES
-        else:
-            out[key] = conv(values[0]) if conv else values[0]
+            continue
+        value = runs[0]["train_settings"][cfg_key]
+        out[key] = value / 60.0 if key == "budget_minutes" else value
     return out
 
 
