@@ -14,7 +14,7 @@ Variants:
   minimal    ``benchmarks.minimal_env.MinimalTrackEnv``: raw mujoco + the same 10-float state,
              progress reward and wall termination, hand-written.
   dm_control ``mjdrive.suite.load("track", "fixed_start")``, ``env.step``.
-  gym        ``gymnasium.make("mjdrive/Track-v0")`` (the main figure) and its ``.unwrapped``.
+  gym        ``gymnasium.make("mjdrive/Track-v1")`` (the main figure) and its ``.unwrapped``.
   shimmy     ``DmControlCompatibilityV0`` over the same dm_control env.
   sync2/async2  2-env ``SyncVectorEnv`` / ``AsyncVectorEnv`` of the Gymnasium id, counted in
              env-steps (2 per vector step).
@@ -41,10 +41,10 @@ import numpy as np  # noqa: E402
 import mjdrive  # noqa: E402, F401  (registers the Gymnasium ids)
 from benchmarks.minimal_env import MinimalTrackEnv, control_step, load_model, wall_mask  # noqa: E402
 from mjdrive import scene, suite  # noqa: E402
-from mjdrive.suite.track import ACTION_TABLE, wheel_targets  # noqa: E402
+from mjdrive.car import ACTION_TABLE, wheel_targets  # noqa: E402
 from mjdrive.track import load_track  # noqa: E402
 
-ENV_ID = "mjdrive/Track-v0"
+ENV_ID = "mjdrive/Track-v1"
 CONTROL_TIMESTEP = 0.1
 RAW_EPISODE_STEPS = 200  # the default stall limit (20 s) in control steps
 
@@ -192,7 +192,7 @@ VARIANTS = collections.OrderedDict(
     raw=("raw physics (mujoco, same substeps + sensor trick)", make_raw),
     minimal=("hand-written minimal gymnasium.Env", make_minimal),
     dm_control=("dm_control env (mjdrive.suite.load)", make_dm_control),
-    gym=("Gymnasium gymnasium.make('mjdrive/Track-v0')  [main]", make_gym),
+    gym=("Gymnasium gymnasium.make('mjdrive/Track-v1')  [main]", make_gym),
     gym_unwrapped=("Gymnasium env.unwrapped (TrackEnv, no wrappers)",
                    lambda track, seed=0: make_gym(track, seed, unwrapped=True)),
     shimmy=("Shimmy DmControlCompatibilityV0", make_shimmy),
@@ -292,7 +292,7 @@ def profile_dm_step(track: str, steps: int = 2000, seed: int = 0) -> dict[str, f
 
 def micro_costs(track: str, number: int = 2000, seed: int = 0) -> dict[str, float]:
     """Microseconds per call of the task/physics pieces on a mid-episode state (best of 5)."""
-    from mjdrive.suite.track import _validate_action
+    from mjdrive.car import validate_action
     from mjdrive.track import wrap_angle
 
     env = suite.load("track", "fixed_start", task_kwargs={"track": track, "random": seed})
@@ -335,7 +335,7 @@ def micro_costs(track: str, number: int = 2000, seed: int = 0) -> dict[str, floa
         ("physics.wall_contact()", physics.wall_contact),
         ("physics.apply_action(ACTION_TABLE[0], 0.1)",
          lambda: physics.apply_action(ACTION_TABLE[0], 0.1)),
-        ("_validate_action(np.int64)", lambda: _validate_action(np.int64(3))),
+        ("validate_action(np.int64)", lambda: validate_action(np.int64(3))),
         ("wrap_angle(float)", lambda: wrap_angle(0.3)),
         ("task._update_diagnostics", lambda: task._update_diagnostics(physics)),
         ("task.state (observation)", lambda: task.state(physics)),

@@ -1,4 +1,4 @@
-"""A hand-written, minimal Gymnasium env over the same MJCF as ``mjdrive/Track-v0``.
+"""A hand-written, minimal Gymnasium env over the same MJCF as ``mjdrive/Track-v1``.
 
 It is the yardstick for ``benchmarks/env_speed.py``: raw ``mujoco`` bindings, the same
 sub-steps per control step and the same sensor trick as ``mjdrive.suite.track.Physics.step``
@@ -20,7 +20,7 @@ import numpy as np
 from gymnasium import spaces
 
 from mjdrive import scene
-from mjdrive.suite.track import ACTION_TABLE, wheel_targets
+from mjdrive.car import ACTION_TABLE, wheel_targets
 from mjdrive.track import load_track
 
 CONTROL_TIMESTEP = 0.1
@@ -72,7 +72,7 @@ def _touches(data, walls: np.ndarray) -> bool:
 
 
 class MinimalTrackEnv(gymnasium.Env):
-    """``mjdrive/Track-v0`` (fixed start) written directly against ``mujoco``."""
+    """``mjdrive/Track-v1`` (fixed start) written directly against ``mujoco``."""
 
     metadata = {"render_modes": [], "render_fps": 10}
 

@@ -117,7 +117,7 @@ def sb3(track: str, steps: int, hp: dict, threads: int) -> tuple[float, float]:
 
     import mjdrive  # noqa: F401  (registers the ids)
 
-    env = gym.make("mjdrive/Track-v0", task="fixed_start", track=track)
+    env = gym.make("mjdrive/Track-v1", task="fixed_start", track=track)
     env = gym.wrappers.FlattenObservation(env) if isinstance(
         env.observation_space, gym.spaces.Dict) else env
     model = DQN(

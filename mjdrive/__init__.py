@@ -1,7 +1,7 @@
 """mjdrive: learn to drive a walled MuJoCo track from eight range sensors.
 
 Load tasks dm_control-style with ``mjdrive.suite.load("track", "dynamic_start")`` or from
-Gymnasium with ``gymnasium.make("mjdrive/Track-v0", task="dynamic_start")``.
+Gymnasium with ``gymnasium.make("mjdrive/Track-v1", task="dynamic_start")``.
 """
 
 # The GL backend must be settled before anything imports mujoco (see mjdrive/gl.py).
@@ -10,10 +10,10 @@ from mjdrive import gl as _gl
 _gl.settle_backend()
 
 from mjdrive import suite  # noqa: E402
+from mjdrive._version import __version__  # noqa: E402
 from mjdrive.gym import register_envs  # noqa: E402
 from mjdrive.track import Track, load_track  # noqa: E402
 
-__version__ = "0.1.0"
-__all__ = ["Track", "load_track", "suite", "register_envs"]
+__all__ = ["Track", "load_track", "suite", "register_envs", "__version__"]
 
 register_envs()

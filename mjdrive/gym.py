@@ -18,9 +18,9 @@ from mjdrive import suite
 
 #: Registered ids -> default task.
 ENV_IDS = {
-    "mjdrive/Track-v0": "fixed_start",
-    "mjdrive/TrackFixedStart-v0": "fixed_start",
-    "mjdrive/TrackDynamicStart-v0": "dynamic_start",
+    "mjdrive/Track-v1": "fixed_start",
+    "mjdrive/TrackFixedStart-v1": "fixed_start",
+    "mjdrive/TrackDynamicStart-v1": "dynamic_start",
 }
 
 
@@ -37,8 +37,19 @@ class TrackEnv(gymnasium.Env):
         width: Frame width (pixels).
         height: Frame height (pixels).
 
-    Termination: collision, goal or physics divergence (dm_env discount 0). Truncation: the
-    time limit or a stall (no new checkpoint for ``stall_time`` seconds).
+    Termination (dm_env discount 0): collision, goal, a stall (no new metre of forward
+    progress for ``stall_time`` sim seconds, paid as ``stall_penalty`` in r_col) or physics
+    divergence. Truncation: the time limit only. The full task (actions, state, reward terms,
+    diagnostics in ``info``) is in docs/TASK.md.
+
+    Version history:
+        * v1: the current task. A wall contact is checked after every physics sub-step (a
+          car could bounce off a wall within one control step unnoticed), and the car's
+          skids sit 2 mm off the ground so the rangefinders stay level (rays flew over
+          walls beyond 15 m when the car pitched). Results under -v0 are not comparable
+          with v1, nor always with each other: -v0 changed twice under the same id.
+        * v0: the first release (up to mjdrive 0.1.0); no longer registered, and
+          ``gymnasium.make`` of a -v0 id raises ``DeprecatedEnv`` naming the -v1 id.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}

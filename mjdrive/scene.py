@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> None:
         path.write_text(track_mjcf(track), encoding="utf-8")
         print(f"wrote {path} ({track.length:.1f} m loop, {track.goal_s:.1f} m start to goal)")
         if args.maps is not None:
-            from mjdrive.train.plots import plot_track_map
+            from mjdrive.analysis.plots import plot_track_map
 
             args.maps.mkdir(parents=True, exist_ok=True)
             print(f"wrote {plot_track_map(track, args.maps / f'track_{track.name}.png')}")

@@ -2,8 +2,8 @@
 
 import pytest
 
-from mjdrive import car_limits, lap_bound
-from mjdrive.suite.track import ACCELERATION, DECELERATION, LATERAL_ACCELERATION
+from mjdrive.analysis import car_limits, lap_bound
+from mjdrive.car import ACCELERATION, DECELERATION, LATERAL_ACCELERATION
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +29,7 @@ def test_the_chassis_stays_level_so_the_rays_do(limits):
 def test_measured_lap_bound_is_slower_than_the_controller_bound(capsys):
     assert lap_bound.main(["oval", "--measured"]) == 0
     out = capsys.readouterr().out
-    assert "measured by mjdrive.car_limits" in out
+    assert "measured by mjdrive.analysis.car_limits" in out
     measured = float(out.strip().splitlines()[-1].split()[2])
     assert measured * 60 > lap_bound.min_lap_time("oval")
 

@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 import pytest
-from mjdrive.train import crash_map as cmap
 
+from mjdrive.analysis import crash_map as cmap
 from mjdrive.track import load_track
 
 
@@ -117,7 +117,7 @@ def test_crash_side_is_inner_or_outer_wall_of_the_turn():
 
 
 def test_greedy_episodes_are_crash_map_rows():
-    from mjdrive.generalization import range_heuristic_policy
+    from mjdrive.analysis.generalization import range_heuristic_policy
 
     rows = cmap.greedy_episodes(range_heuristic_policy, "oval", 3, seed=1)
     assert len(rows) == 3

@@ -1,18 +1,18 @@
-"""Generalisation table (mjdrive.generalization) and robust statistics (mjdrive.stats)."""
+"""Generalisation table (mjdrive.analysis.generalization) and robust statistics."""
 
 import math
 
 import numpy as np
 import pytest
 
-from mjdrive.generalization import (
+from mjdrive.analysis.generalization import (
     DEFAULT_RANDOMIZATION,
     ROW_KEYS,
     evaluate_generalization,
     format_table,
     range_heuristic_policy,
 )
-from mjdrive.stats import aggregate, iqm
+from mjdrive.analysis.stats import aggregate, iqm
 
 # ---------------------------------------------------------------------- evaluate_generalization
 

@@ -21,7 +21,7 @@ def test_check_env(env_id):
 
 
 def test_task_kwarg_and_info_diagnostics():
-    env = gymnasium.make("mjdrive/Track-v0", task="dynamic_start", track="oval")
+    env = gymnasium.make("mjdrive/Track-v1", task="dynamic_start", track="oval")
     obs, info = env.reset(seed=5)
     for key in (
         "arc_length",
@@ -44,7 +44,7 @@ def test_task_kwarg_and_info_diagnostics():
 
 
 def test_collision_and_stall_are_terminated():
-    env = gymnasium.make("mjdrive/TrackFixedStart-v0", track="oval")
+    env = gymnasium.make("mjdrive/TrackFixedStart-v1", track="oval")
     env.reset(seed=0)
     terminated = truncated = False
     for _ in range(300):
@@ -53,7 +53,7 @@ def test_collision_and_stall_are_terminated():
             break
     assert terminated and not truncated and info["collision"]
     env = gymnasium.make(
-        "mjdrive/TrackFixedStart-v0", track="oval", task_kwargs={"stall_time": 3.0}
+        "mjdrive/TrackFixedStart-v1", track="oval", task_kwargs={"stall_time": 3.0}
     )
     env.reset(seed=0)
     for _ in range(100):
@@ -65,7 +65,7 @@ def test_collision_and_stall_are_terminated():
 
 
 def test_time_limit_truncates():
-    env = gymnasium.make("mjdrive/Track-v0", track="oval", task_kwargs={"time_limit": 2.0})
+    env = gymnasium.make("mjdrive/Track-v1", track="oval", task_kwargs={"time_limit": 2.0})
     env.reset(seed=0)
     steps = 0
     for _ in range(100):
@@ -78,7 +78,7 @@ def test_time_limit_truncates():
 
 def test_vector_env():
     envs = gymnasium.vector.SyncVectorEnv(
-        [lambda: gymnasium.make("mjdrive/TrackDynamicStart-v0", track="oval")] * 2
+        [lambda: gymnasium.make("mjdrive/TrackDynamicStart-v1", track="oval")] * 2
     )
     obs, _ = envs.reset(seed=[1, 2])
     assert obs.shape == (2, 10)
@@ -95,14 +95,21 @@ def test_register_is_idempotent():
 
 def test_render_rgb_array():
     env = gymnasium.make(
-        "mjdrive/Track-v0", track="oval", render_mode="rgb_array", camera="top", width=96, height=72
+        "mjdrive/Track-v1", track="oval", render_mode="rgb_array", camera="top", width=96, height=72
     )
     env.reset(seed=0)
     frame = env.render()
     assert frame.shape == (72, 96, 3) and frame.dtype == np.uint8
     assert frame.std() > 1.0  # not a blank image
     env.close()
-    plain = gymnasium.make("mjdrive/Track-v0", track="oval")
+    plain = gymnasium.make("mjdrive/Track-v1", track="oval")
     plain.reset(seed=0)
     with pytest.raises(RuntimeError, match="render_mode='rgb_array'"):
         plain.unwrapped.render()
+
+
+@pytest.mark.parametrize("old", ["mjdrive/Track-v0", "mjdrive/TrackDynamicStart-v0"])
+def test_v0_ids_are_gone_and_name_v1(old):
+    """-v0 changed dynamics twice under one id; asking for it names the comparable -v1 id."""
+    with pytest.raises(gymnasium.error.DeprecatedEnv, match=old.replace("-v0", "-v1")):
+        gymnasium.make(old)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mjdrive import lap_bound
+from mjdrive.analysis import lap_bound
 
 
 def test_straight_from_rest_accelerates_then_cruises():

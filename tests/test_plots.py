@@ -9,7 +9,7 @@ import math
 import imageio.v3 as iio
 import numpy as np
 import pytest
-from mjdrive.train import plots
+from mjdrive.analysis import plots
 
 from mjdrive.track import Track
 

@@ -1,24 +1,13 @@
-"""scripts/probe_summary.py: the per-run lines the docs quote, from a fabricated run folder."""
-
-import importlib.util
-from pathlib import Path
+"""mjdrive.analysis.probe_summary: the lines the docs quote, from a fabricated run folder."""
 
 from test_reproduce import TRAVERSE, make_run
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _probe_summary():
-    spec = importlib.util.spec_from_file_location("probe_summary",
-                                                  ROOT / "scripts" / "probe_summary.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from mjdrive.analysis import probe_summary
 
 
 def test_near_start_and_fine_tuning_lines(tmp_path, capsys):
     run = make_run(tmp_path / "runs", "dynamic-s0", "dynamic", 0, TRAVERSE)
-    _probe_summary().main([str(run), "--by", "env_steps", "--window", "500", "--until", "1000"])
+    probe_summary.main([str(run), "--by", "env_steps", "--window", "500", "--until", "1000"])
     out = capsys.readouterr().out
     # make_run: every episode starts at arc length 0; the first traversal is the eval of
     # episode 60, after which 40 episodes of 10 m ran at 1 s each

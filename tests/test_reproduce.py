@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mjdrive.train import reproduce as rp
-from mjdrive.train.dqn import EVAL_COLUMNS, METRICS_COLUMNS
+
+from mjdrive.run_folder import EVAL_COLUMNS, METRICS_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 

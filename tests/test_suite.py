@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from mjdrive import car as domain
 from mjdrive import suite
-from mjdrive.suite import track as domain
 from mjdrive.track import wrap_angle
 
 

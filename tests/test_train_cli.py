@@ -37,7 +37,7 @@ def test_cli_run_writes_every_file_of_the_run_folder(tmp_path):
     with open(run / "metrics.csv", newline="") as f:
         reader = csv.DictReader(f)
         rows = list(reader)
-    from mjdrive.train.dqn import EVAL_COLUMNS, METRICS_COLUMNS
+    from mjdrive.run_folder import EVAL_COLUMNS, METRICS_COLUMNS
 
     assert reader.fieldnames == METRICS_COLUMNS
     assert [int(r["episode"]) for r in rows] == [1, 2, 3, 4, 5, 6]
@@ -62,7 +62,7 @@ def test_cli_run_writes_every_file_of_the_run_folder(tmp_path):
     assert ev.returncode == 0, ev.stderr
     assert "distance" in ev.stdout and "traversal" in ev.stdout and "completion time" in ev.stdout
     # the trace: one row per state, the greedy action is the argmax of the recorded Q-values
-    from mjdrive.train.trace import read_trace
+    from mjdrive.analysis.trace import read_trace
 
     t = read_trace(trace)
     assert set(t["episode"]) == {1.0, 2.0}
@@ -121,7 +121,7 @@ def test_eval_cli_trace_of_the_scripted_driver(tmp_path):
                         "oval", "--trace", str(out)], capture_output=True, text=True, timeout=180)
     assert r.returncode == 0, r.stderr
     assert "traversal yes" in r.stdout and "trace:" in r.stdout
-    from mjdrive.train.trace import TRACE_COLUMNS, read_trace
+    from mjdrive.analysis.trace import TRACE_COLUMNS, read_trace
 
     t = read_trace(out)
     assert t["goal"][-1] == 1.0 and not t["collision"].any()
@@ -140,7 +140,7 @@ def test_eval_cli_trace_of_the_scripted_driver(tmp_path):
 
 
 def test_crash_approaches_reads_where_the_wall_first_showed(tmp_path):
-    from mjdrive.train.trace import TRACE_COLUMNS, crash_approaches, main, read_trace
+    from mjdrive.analysis.trace import TRACE_COLUMNS, crash_approaches, main, read_trace
 
     # one episode: the wall ahead is out of sight (20 m), shows at 14 m, the car crashes
     fronts = [20.0, 20.0, 14.0, 9.0, 4.0, ""]

@@ -11,6 +11,8 @@ from mjdrive.train.config import TrainConfig
 from mjdrive.train.reproduce import summarize_run
 from test_train_standin import StandInTrack
 
+from mjdrive import run_folder, seeds
+
 TINY = dict(num_envs=2, hidden=(16,), buffer_size=3000, learning_starts=64, batch_size=32,
             exploration_episodes=2, eps_k_max=12, max_episodes=16, eval_every=4,
             checkpoint_every=4, progress=False, tensorboard=False, seed=5)
@@ -25,7 +27,7 @@ def _recording_env_fn(starts_log: list):
     """The stand-in, where the --eval-starts env logs the start of every episode."""
     def env_fn(start, seed):
         env = StandInTrack(start, seed)
-        if seed == TINY["seed"] + dqn.EVAL_STARTS_SEED_OFFSET:
+        if seed == TINY["seed"] + seeds.EVAL_STARTS:
             assert start == "dynamic"
             reset = env.reset
 
@@ -60,7 +62,7 @@ def test_eval_starts_off_keeps_the_old_eval_csv(tmp_path):
     dqn.train(TrainConfig(name="r", runs_dir=str(tmp_path), **TINY),
               env_fn=_recording_env_fn([]))
     with open(tmp_path / "r" / "eval.csv") as f:
-        assert next(csv.reader(f)) == dqn.EVAL_COLUMNS
+        assert next(csv.reader(f)) == run_folder.EVAL_COLUMNS
 
 
 def test_best_by_starts_keeps_the_eval_with_the_best_drives(tmp_path):

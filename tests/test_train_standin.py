@@ -27,7 +27,7 @@ ACTIONS = [(2.0, 0.0), (0.0, 0.0), (2.0, 0.6), (2.0, -0.6), (0.0, 1.2), (0.0, -1
 
 
 class StandInTrack(gym.Env):
-    """Kinematic stand-in for ``mjdrive/Track-v0`` (see module docstring)."""
+    """Kinematic stand-in for ``mjdrive/Track-v1`` (see module docstring)."""
 
     metadata = {"render_modes": []}
 

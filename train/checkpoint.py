@@ -10,15 +10,15 @@ fsync'ed and then ``os.replace``'d over the target, so a crash never leaves a ha
 from __future__ import annotations
 
 import io
-import json
 import os
 import random
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+
+from mjdrive.run_folder import atomic_write_bytes, atomic_write_text
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -35,37 +35,8 @@ __all__ = [
 #: bumped when the checkpoint layout changes incompatibly.
 CHECKPOINT_FORMAT = 1
 
-_UMASK = os.umask(0)
-os.umask(_UMASK)
-
-
 class CheckpointError(ValueError):
     """A checkpoint file is missing, unreadable, or does not match this run."""
-
-
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (temp file in the same folder + ``os.replace``)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual file mode
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Text version of :func:`atomic_write_bytes` (UTF-8)."""
-    atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def _to_storable(obj: Any) -> Any:
@@ -196,8 +167,3 @@ def _tuplify(x):
     if isinstance(x, (list, tuple)):
         return tuple(_tuplify(v) for v in x)
     return x
-
-
-def write_json(path: str | os.PathLike, obj: Any) -> None:
-    """Atomically write ``obj`` as indented JSON."""
-    atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")

@@ -13,7 +13,6 @@ configuration or unusable checkpoint.
 
 from __future__ import annotations
 
-import csv
 import io
 import math
 import random
@@ -29,16 +28,25 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from mjdrive import seeds
+from mjdrive.run_folder import (
+    EVAL_COLUMNS,
+    EVAL_STARTS_COLUMNS,
+    METRICS_COLUMNS,
+    REWARD_TERMS,
+    CsvWriter,
+    atomic_write_bytes,
+    truncate_csv,
+    write_json,
+)
+
 from .checkpoint import (
     CheckpointError,
-    atomic_write_bytes,
-    atomic_write_text,
     check_compatible,
     load_checkpoint,
     rng_state,
     save_checkpoint,
     set_rng_state,
-    write_json,
 )
 from .config import TrainConfig, parse_args
 from .evaluate import evaluate_policy, make_env, resolve_device, summarize
@@ -47,80 +55,13 @@ from .q_network import QNetwork, sync_target, td_target
 from .replay_buffer import ReplayBuffer
 from .schedules import EpsilonSchedule, linear_lr
 
-__all__ = ["train", "main", "METRICS_COLUMNS", "EVAL_COLUMNS"]
+__all__ = ["train", "main"]
 
-METRICS_COLUMNS = ["episode", "env_steps", "start_arc_length", "distance", "checkpoints",
-                   "collision", "goal", "return", "r_goal", "r_col", "r_cp", "r_rev", "r_time",
-                   "sim_time", "epsilon", "wall_time"]
-EVAL_COLUMNS = ["episode", "env_steps", "distance", "completed", "completion_time_min",
-                "return", "wall_time"]
-#: eval.csv columns added by --eval-starts N > 0.
-EVAL_STARTS_COLUMNS = ["starts_distance", "starts_completed"]
-#: Seed offset of the --eval-starts env; clear of the training envs (seed + i), the
-#: fixed-start eval (seed + 1_000_003) and mjdrive.generalization's cells (2_000_003 and up).
-EVAL_STARTS_SEED_OFFSET = 1_500_007
-REWARD_TERMS = ("r_goal", "r_col", "r_cp", "r_rev", "r_time")
 
 EnvFn = Callable[[str, int], Any]
 """``env_fn(start, seed) -> env`` with ``reset() -> (obs, info)`` and
 ``step(a) -> (obs, reward, terminated, truncated, info)``, ``observation_space``,
 ``action_space`` and optionally ``get_rng_state`` / ``set_rng_state`` / ``close``."""
-
-
-# --- run-folder helpers -----------------------------------------------------------------------
-class _Csv:
-    """Append-only CSV with a fixed header; rows are flushed as they are written."""
-
-    def __init__(self, path: Path, columns: list[str]) -> None:
-        self.path, self.columns = path, columns
-        new = not path.exists() or path.stat().st_size == 0
-        if not new:
-            with open(path, newline="", encoding="utf-8") as f:
-                header = next(csv.reader(f), [])
-            if header != columns:
-                raise ValueError(
-                    f"{path} has the columns {header}, but this run writes {columns}; an "
-                    "option that changes them (--eval-starts) cannot change on --resume")
-        self.f = open(path, "a", newline="", encoding="utf-8")  # noqa: SIM115
-        self.w = csv.writer(self.f)
-        if new:
-            self.w.writerow(columns)
-            self.f.flush()
-
-    def write(self, row: dict) -> None:
-        self.w.writerow([_fmt(row[c]) for c in self.columns])
-        self.f.flush()
-
-    def close(self) -> None:
-        self.f.close()
-
-
-def _fmt(v: Any) -> Any:
-    if isinstance(v, (bool, np.bool_)):
-        return int(v)
-    if isinstance(v, float):
-        return f"{v:.6g}" if math.isfinite(v) else ""
-    return v
-
-
-def truncate_csv(path: Path, max_episode: int) -> int:
-    """Keep only rows with ``episode <= max_episode`` (atomic rewrite); returns rows kept."""
-    if not path.exists():
-        return 0
-    with open(path, newline="", encoding="utf-8") as f:
-        rows = list(csv.reader(f))
-    if not rows:
-        return 0
-    header, body = rows[0], rows[1:]
-    col = header.index("episode")
-    kept = [r for r in body if r and r[col].strip() and int(r[col]) <= max_episode]
-    if len(kept) != len(body):
-        buf = io.StringIO()
-        w = csv.writer(buf)
-        w.writerow(header)
-        w.writerows(kept)
-        atomic_write_text(path, buf.getvalue())
-    return len(kept)
 
 
 class _Stop:
@@ -190,9 +131,9 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
             return make_env(cfg.track, start, cfg.task_kwargs, cfg.environment_kwargs, seed)
     n_envs = cfg.num_envs
     envs = [env_fn(cfg.start, cfg.seed + i) for i in range(n_envs)]
-    eval_env = env_fn("fixed", cfg.seed + 1_000_003) if cfg.eval_every > 0 else None
+    eval_env = env_fn("fixed", cfg.seed + seeds.FIXED_EVAL) if cfg.eval_every > 0 else None
     # --eval-starts: dynamic-start draws, rewound before every evaluation to the same points
-    starts_env = (env_fn("dynamic", cfg.seed + EVAL_STARTS_SEED_OFFSET)
+    starts_env = (env_fn("dynamic", cfg.seed + seeds.EVAL_STARTS)
                   if cfg.eval_every > 0 and cfg.eval_starts > 0 else None)
     starts_rng0 = (starts_env.get_rng_state()
                    if starts_env is not None and hasattr(starts_env, "get_rng_state") else None)
@@ -249,8 +190,8 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
         truncate_csv(run_dir / "eval.csv", counters["episodes"])
     run_dir.mkdir(parents=True, exist_ok=True)
     # the CSVs first: a resume they refuse (changed columns) must not rewrite config.json
-    metrics_csv = _Csv(run_dir / "metrics.csv", METRICS_COLUMNS)
-    eval_csv = _Csv(run_dir / "eval.csv",
+    metrics_csv = CsvWriter(run_dir / "metrics.csv", METRICS_COLUMNS)
+    eval_csv = CsvWriter(run_dir / "eval.csv",
                     EVAL_COLUMNS + (EVAL_STARTS_COLUMNS if starts_env is not None else []))
     write_json(run_dir / "config.json", cfg.to_dict())
     tb = None

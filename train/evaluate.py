@@ -279,7 +279,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--rays", action="store_true", help="draw the range-sensor rays in the video")
     p.add_argument("--trace", default=None, metavar="OUT.csv",
                    help="write one row per control step: state, observation, action and "
-                   "Q-values (columns: mjdrive.train.trace.TRACE_COLUMNS)")
+                   "Q-values (columns: mjdrive.analysis.trace.TRACE_COLUMNS)")
     p.add_argument("--json", action="store_true", help="print the results as JSON lines")
     return p
 
@@ -329,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
 
     tracer = None
     if args.trace:
-        from .trace import TracingPolicy
+        from mjdrive.analysis.trace import TracingPolicy
 
         try:
             os.makedirs(os.path.dirname(os.path.abspath(args.trace)), exist_ok=True)

@@ -5,7 +5,7 @@ For every (protocol, seed) it trains one DQN run in a subprocess
 into ``OUT/summary.json`` and ``OUT/RESULTS.md`` (the paper's reference table beside ours,
 per-seed and aggregated tables, total compute), draws the figures into ``OUT/figs`` and, unless
 ``--no-generalization``, evaluates every run's ``best.pt`` in the generalisation cells of
-:mod:`mjdrive.generalization` (``OUT/generalization.csv``).
+:mod:`mjdrive.analysis.generalization` (``OUT/generalization.csv``).
 
 Layout of ``OUT``::
 
@@ -49,6 +49,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from mjdrive.run_folder import read_columns
 
 from .config import LOSS_CHOICES
 
@@ -389,9 +391,7 @@ def run_jobs(jobs: list[Job], n_parallel: int) -> bool:
 # ---------------------------------------------------------------------- reading runs
 def read_csv(path: Path) -> dict[str, np.ndarray]:
     """Columns of a trainer CSV as float arrays (blank cells NaN, true/false 1/0)."""
-    from .plots import _read_csv
-
-    return _read_csv(Path(path))
+    return read_columns(path)
 
 
 def _num(x) -> float | None:
@@ -545,12 +545,11 @@ FAILURE_EPISODES = 2000
 
 
 def failure_summary(run_dir: Path, cfg: dict) -> dict | None:
-    """Where the run's last training episodes ended (`mjdrive.train.crash_map`), or None.
+    """Where the run's last training episodes ended (`mjdrive.analysis.crash_map`), or None.
 
     None when the run has no metrics rows or its track cannot be loaded here.
     """
-    from mjdrive.train import crash_map
-
+    from mjdrive.analysis import crash_map
     from mjdrive.track import TrackError, load_track
 
     path = run_dir / "metrics.csv"
@@ -596,8 +595,8 @@ AGG_METRICS = (
 
 
 def aggregate_protocol(runs: list[dict]) -> dict:
-    """``mjdrive.stats.aggregate`` of every per-run metric over the seeds that have it."""
-    from mjdrive.stats import aggregate
+    """``mjdrive.analysis.stats.aggregate`` of every per-run metric over the seeds that have it."""
+    from mjdrive.analysis.stats import aggregate
 
     res: dict[str, Any] = {"n_runs": len(runs),
                            "traversed": sum(r["first_traversal_episode"] is not None
@@ -629,7 +628,7 @@ def _generalize_one(task: dict) -> list[dict]:
     import torch
 
     torch.set_num_threads(1)
-    from mjdrive.generalization import evaluate_generalization
+    from mjdrive.analysis.generalization import evaluate_generalization
 
     from .evaluate import load_policy
 
@@ -881,7 +880,7 @@ def write_results_md(summary: dict, path: Path) -> None:
             + (" % |" if r["lap_time_reduction_pct"] is not None else " |"))
     L += ["", "## Aggregated over seeds", "",
           "median [q25, q75]; IQM (bootstrap 95 % CI), n = seeds with a value "
-          "(`mjdrive.stats.aggregate`). First-traversal and lap-time rows count only the "
+          "(`mjdrive.analysis.stats.aggregate`). First-traversal and lap-time rows count only the "
           "seeds that reached a traversal.", "",
           "| metric | " + " | ".join(summary["aggregate"]) + " |",
           "|" + " --- |" * (1 + len(summary["aggregate"]))]
@@ -904,7 +903,7 @@ def write_results_md(summary: dict, path: Path) -> None:
         L += ["", "## Where the runs fail", "",
               f"The last {FAILURE_EPISODES} training episodes of each run (with their eps), "
               "binned by where they ended along the track (`python -m "
-              "mjdrive.train.crash_map RUN`). P(traversal): the product over the 25 m bins "
+              "mjdrive.analysis.crash_map RUN`). P(traversal): the product over the 25 m bins "
               "from start to goal of (1 - failures / entries), the chance that one such "
               "episode from the fixed start gets through. Share: of all collisions and stalls, "
               "those in bins labelled hairpin (>= 150 deg of turn within the bin +/- 10 m), "
@@ -1028,7 +1027,7 @@ def aggregate_out(args: argparse.Namespace, out: Path, run_dirs: list[Path],
     figs = out / "figs"
     if run_dirs:
         try:
-            from . import plots
+            from mjdrive.analysis import plots
 
             plots.main([str(d) for d in run_dirs] + ["-o", str(figs)])
             summary["figures"] = sorted(str(p.relative_to(out)) for p in figs.glob("*.png"))

@@ -20,6 +20,14 @@ from dm_control.utils import containers
 from dm_env import specs
 
 from mjdrive import scene
+from mjdrive.car import (
+    ACTION_TABLE,
+    D_MAX,
+    N_RAYS,
+    V_MAX,
+    validate_action,
+    wheel_targets,
+)
 from mjdrive.track import Track, load_track
 
 SUITE = containers.TaggedTasks()
@@ -30,11 +38,6 @@ _DEFAULT_CONTROL_TIMESTEP = 0.1
 #: counts as stuck.
 _DEFAULT_STALL_TIME = 5.0
 _STALL_DISTANCE = 1.0
-#: Rangefinder cutoff d_max (m); a miss reads d_max.
-_DEFAULT_D_MAX = 20.0
-#: Speed used to normalise v (m/s): the car's top speed (wheel 100 rad/s x 0.2 m).
-_DEFAULT_V_MAX = 20.0
-
 # Reward magnitudes (eq. 2). |r_col| ~ r_goal >> r_cp >> |r_time|, the paper's hierarchy.
 _DEFAULT_GOAL_REWARD = 100.0
 _DEFAULT_COLLISION_PENALTY = -100.0
@@ -48,37 +51,6 @@ _DEFAULT_START_PERIOD = 1
 _DEFAULT_LATERAL_JITTER = 0.5
 _DEFAULT_YAW_JITTER = 0.15
 
-#: Per action (eq. 3), what the car's drive controller is asked for: ``(forward speed m/s,
-#: path curvature 1/m, yaw rate rad/s)``, counter-clockwise positive. Turning while driving is
-#: a curvature (like a steering angle); turning on the spot a yaw rate.
-ACTION_TABLE = np.array(
-    [
-        [20.0, 0.0, 0.0],  # a1 straight: speed up toward top speed
-        [0.0, 0.0, 0.0],  # a2 slow down / brake
-        [20.0, 1 / 3, 0.0],  # a3 straight + left (3 m radius)
-        [20.0, -1 / 3, 0.0],  # a4 straight + right
-        [0.0, 0.0, 1.5],  # a5 turn left in place
-        [0.0, 0.0, -1.5],  # a6 turn right in place
-        [-3.0, 0.0, 0.0],  # a7 reverse
-    ]
-)
-#: The drive controller ramps its forward-speed command from the measured forward speed at
-#: these rates (m/s^2) and caps the lateral acceleration a curvature asks for (m/s^2); the
-#: wheel motors (force-limited velocity servos) then track
-#: ``(v -/+ yaw_rate * track_width / 2) / wheel_radius``. The 40 N m motor torque and tyre
-#: friction limit what the car really does.
-ACCELERATION = 5.0
-DECELERATION = 8.0
-LATERAL_ACCELERATION = 6.0
-ACTION_NAMES = (
-    "straight",
-    "brake",
-    "straight_left",
-    "straight_right",
-    "turn_left",
-    "turn_right",
-    "reverse",
-)
 #: Backward motion (m of arc length per step) below which r_rev's backward term is not paid.
 _BACKWARD_TOLERANCE = 0.02
 
@@ -170,7 +142,7 @@ class Physics(dm_mujoco.Physics):
             name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or ""
             self._wall_mask[i] = name.startswith("wall_")
         self._range_adr = np.array(
-            [model.sensor_adr[model.sensor(f"range_{i}").id] for i in range(8)]
+            [model.sensor_adr[model.sensor(f"range_{i}").id] for i in range(N_RAYS)]
         )
         self._car_body = model.body("car").id
         self._wheel_geoms = np.array([model.geom("wheel_left").id, model.geom("wheel_right").id])
@@ -324,8 +296,8 @@ class TrackTask(base.Task):
         range_noise: float = 0.0,
         friction_range: tuple[float, float] | None = None,
         motor_gain_range: tuple[float, float] | None = None,
-        d_max: float = _DEFAULT_D_MAX,
-        v_max: float = _DEFAULT_V_MAX,
+        d_max: float = D_MAX,
+        v_max: float = V_MAX,
         goal_reward: float = _DEFAULT_GOAL_REWARD,
         collision_penalty: float = _DEFAULT_COLLISION_PENALTY,
         checkpoint_reward: float = _DEFAULT_CHECKPOINT_REWARD,
@@ -444,7 +416,7 @@ class TrackTask(base.Task):
 
     # ------------------------------------------------------------------ stepping
     def before_step(self, action, physics: Physics) -> None:
-        a = _validate_action(action)
+        a = validate_action(action)
         physics.apply_action(ACTION_TABLE[a], self.control_timestep)
 
     def after_step(self, physics: Physics) -> None:
@@ -571,50 +543,6 @@ class TrackTask(base.Task):
             "yaw": yaw,
             **self._terms,
         }
-
-
-def wheel_targets(command, v, dt, half_track, wheel_radius, top_wheel_speed):
-    """The drive controller: wheel speed targets (rad/s) for ``(speed, curvature, yaw rate)``.
-
-    The forward-speed command is ramped from the measured forward speed ``v`` by at most
-    ``ACCELERATION * dt`` up or ``DECELERATION * dt`` down, so the servos never saturate on a
-    speed change and keep their authority over the yaw rate; a curvature becomes a yaw rate
-    ``curvature * v``, capped at ``LATERAL_ACCELERATION / v``.
-    """
-    v_cmd = min(max(float(command[0]), v - DECELERATION * dt), v + ACCELERATION * dt)
-    rate = float(command[2])
-    if command[1]:
-        speed = abs(v_cmd)
-        turn = min(abs(float(command[1])) * speed, LATERAL_ACCELERATION / max(speed, 1e-6))
-        rate += math.copysign(turn, float(command[1]))
-    half = rate * half_track
-    left = min(max((v_cmd - half) / wheel_radius, -top_wheel_speed), top_wheel_speed)
-    right = min(max((v_cmd + half) / wheel_radius, -top_wheel_speed), top_wheel_speed)
-    return left, right
-
-
-def _validate_action(action) -> int:
-    """Accepts an integer-valued scalar in 0..6; anything else raises a clear error."""
-    n = len(ACTION_TABLE)
-    if (type(action) is int or isinstance(action, np.integer)) and 0 <= action < n:
-        return int(action)  # the common case, fast
-    arr = np.asarray(action)
-    if arr.shape not in ((), (1,)):
-        raise ValueError(
-            f"action must be a single integer in 0..{n - 1}, got an array of shape {arr.shape}"
-        )
-    if not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
-        raise ValueError(f"action must be an integer in 0..{n - 1}, got {action!r}")
-    value = arr.reshape(()).item()
-    if isinstance(value, float) and not float(value).is_integer():
-        raise ValueError(f"action must be an integer in 0..{n - 1}, got {action!r}")
-    value = int(value)
-    if not 0 <= value < n:
-        raise ValueError(
-            f"action {value} is out of range: the {n} actions are 0..{n - 1} "
-            f"({', '.join(ACTION_NAMES)})"
-        )
-    return value
 
 
 def _check_range(name, value):

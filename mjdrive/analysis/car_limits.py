@@ -3,10 +3,10 @@
 The drive controller *asks* for at most 5 m/s^2 up, 8 m/s^2 down and 6 m/s^2 sideways
 (``mjdrive.suite.track``); the 40 N m motors and the tyres' grip decide what the car
 *achieves*. Those figures say how early a policy must brake for a hairpin it can see 20 m
-ahead, and how fast a lap can really be (``python -m mjdrive.lap_bound --measured``).
+ahead, and how fast a lap can really be (``python -m mjdrive.analysis.lap_bound --measured``).
 Measured on an open floor: the track's walls are made non-colliding for the test drives.
 
-    python -m mjdrive.car_limits
+    python -m mjdrive.analysis.car_limits
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from mjdrive import suite
-from mjdrive.suite.track import ACCELERATION, DECELERATION, LATERAL_ACCELERATION
+from mjdrive.car import ACCELERATION, DECELERATION, LATERAL_ACCELERATION
 
 __all__ = ["CarLimits", "straight_run", "cornering_run", "measure", "main"]
 

@@ -19,7 +19,6 @@ no display needed. Nothing here imports torch or MuJoCo.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -30,6 +29,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from mjdrive.run_folder import read_columns
 
 __all__ = ["Run", "load_run", "main", "moving_average", "plot_runs", "plot_track_map"]
 
@@ -74,31 +75,6 @@ class Run:
         return f"{self.protocol} start"
 
 
-def _read_csv(path: Path) -> dict[str, np.ndarray]:
-    """Columns of a CSV as float arrays (empty cells are NaN); {} if the file is missing."""
-    if not path.exists():
-        return {}
-    with open(path, newline="", encoding="utf-8") as f:
-        rows = list(csv.reader(f))
-    if not rows:
-        return {}
-    header, body = rows[0], [r for r in rows[1:] if r]
-    cols: dict[str, np.ndarray] = {}
-    for j, name in enumerate(header):
-        values = []
-        for r in body:
-            cell = r[j].strip() if j < len(r) else ""
-            if cell.lower() in ("true", "false"):
-                values.append(float(cell.lower() == "true"))
-                continue
-            try:
-                values.append(float(cell) if cell else math.nan)
-            except ValueError:
-                values.append(math.nan)
-        cols[name] = np.asarray(values, dtype=float)
-    return cols
-
-
 def load_run(path: str | os.PathLike) -> Run:
     """Read one run folder.
 
@@ -126,8 +102,8 @@ def load_run(path: str | os.PathLike) -> Run:
     return Run(
         path=path,
         config=config,
-        metrics=_read_csv(path / "metrics.csv"),
-        eval=_read_csv(path / "eval.csv"),
+        metrics=read_columns(path / "metrics.csv"),
+        eval=read_columns(path / "eval.csv"),
         trajectory=trajectory,
     )
 

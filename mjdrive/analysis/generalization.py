@@ -19,7 +19,7 @@ Each row reports the completion rate (goal reached without a collision), the mea
 
 Example (a trained DQN)::
 
-    python -m mjdrive.generalization runs/paper-dynamic-s0/best.pt
+    python -m mjdrive.analysis.generalization runs/paper-dynamic-s0/best.pt
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from mjdrive import suite
+from mjdrive import seeds, suite
 from mjdrive.track import load_track
 
 #: Domain randomisation of the ``train_randomized`` cell (task kwargs of the track domain).
@@ -43,10 +43,6 @@ DEFAULT_RANDOMIZATION = {
 }
 #: Default held-out tracks.
 DEFAULT_HELD_OUT = ("paper_mirror", "spiral", "technical")
-#: Seed offsets of the evaluation cells. Training uses ``seed + i`` for env ``i`` and its
-#: periodic evaluation ``seed + 1_000_003`` (train/dqn.py); these stay clear of both.
-UNSEEN_START_SEED_OFFSET = 2_000_003
-RANDOMIZED_SEED_OFFSET = 3_000_017
 
 ROW_KEYS = (
     "cell", "track", "task", "episodes", "completed", "completion_rate", "mean_distance",
@@ -102,7 +98,7 @@ def evaluate_generalization(
     if n_starts:
         cells.append((
             "train_unseen_starts", train_track, "dynamic_start", int(n_starts),
-            {"random": int(seed) + UNSEEN_START_SEED_OFFSET, "start_period": 1},
+            {"random": int(seed) + seeds.UNSEEN_STARTS, "start_period": 1},
         ))
     for name in held_out:
         cells.append((f"held_out:{_track_label(name)}", name, "fixed_start", 1,
@@ -110,7 +106,7 @@ def evaluate_generalization(
     if randomization and n_randomized:
         cells.append((
             "train_randomized", train_track, "fixed_start", int(n_randomized),
-            {"random": int(seed) + RANDOMIZED_SEED_OFFSET, **randomization},
+            {"random": int(seed) + seeds.RANDOMIZED, **randomization},
         ))
 
     rows = []

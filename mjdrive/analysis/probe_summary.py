@@ -4,8 +4,9 @@ For each run: the best greedy fixed-start distance reached by a given wall time,
 mean training-episode distance in consecutive wall-time windows (with the dynamic start
 these episodes begin all along the track, so this is the less noisy learning signal).
 
-    python scripts/probe_summary.py runs/a runs/b --window 150 --until 900
-    python scripts/probe_summary.py runs/a runs/b --by env_steps --window 250000 --until 1500000
+    python -m mjdrive.analysis.probe_summary runs/a runs/b --window 150 --until 900
+    python -m mjdrive.analysis.probe_summary runs/a runs/b --by env_steps --window 250000 \
+        --until 1500000
 
 Windows of env steps compare runs fairly when they ran at different speeds (wall time also
 depends on what else the machine was doing). The third line per run counts the greedy
@@ -21,19 +22,11 @@ the first greedy traversal, how many episodes ran, how far and at what wall-time
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 
 import numpy as np
 
-
-def _read(path: Path) -> dict[str, np.ndarray]:
-    with open(path, newline="", encoding="utf-8") as f:
-        rows = list(csv.DictReader(f))
-    if not rows:
-        return {}
-    return {k: np.array([float(r[k]) if r[k] != "" else np.nan for r in rows])
-            for k in rows[0]}
+from mjdrive.run_folder import read_columns
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -51,7 +44,7 @@ def main(argv: list[str] | None = None) -> None:
     unit = "wall time (s)" if a.by == "wall_time" else "env steps"
     print(f"{unit + ' at window end:':<45}{head}")
     for run in a.runs:
-        m, e = _read(run / "metrics.csv"), _read(run / "eval.csv")
+        m, e = read_columns(run / "metrics.csv"), read_columns(run / "eval.csv")
         if not m:
             print(f"{run.name}: no episodes yet")
             continue

@@ -19,14 +19,14 @@ from typing import Any
 
 import numpy as np
 
-from mjdrive.suite.track import _DEFAULT_D_MAX as DEFAULT_D_MAX
-from mjdrive.suite.track import ACTION_NAMES
+from mjdrive.car import ACTION_NAMES, N_RAYS
+from mjdrive.car import D_MAX as DEFAULT_D_MAX
 
 __all__ = ["TRACE_COLUMNS", "TracingPolicy", "read_trace", "crash_approaches", "main"]
 
 #: Range columns in ray order: 0 straight ahead, then every 45 degrees counter-clockwise
 #: (2 left, 4 behind, 6 right), as the ``range_0..7`` sites of models/car.xml.
-RANGE_COLUMNS = [f"range_{i}" for i in range(8)]
+RANGE_COLUMNS = [f"range_{i}" for i in range(N_RAYS)]
 REWARD_COLUMNS = ["r_goal", "r_col", "r_cp", "r_rev", "r_time"]
 
 
@@ -81,7 +81,7 @@ class TracingPolicy:
             row = self.rows[-1]
             state = np.asarray(obs, dtype=np.float64).reshape(-1)
             row["heading_error"] = float(state[9])
-            row.update(zip(RANGE_COLUMNS, (state[:8] * self.d_max).tolist(), strict=True))
+            row.update(zip(RANGE_COLUMNS, (state[:N_RAYS] * self.d_max).tolist(), strict=True))
             row["action"], row["action_name"] = action, self._names[action]
             if q is not None:
                 row.update({f"q_{n}": float(v) for n, v in zip(self._names, q, strict=True)})
@@ -103,7 +103,7 @@ def read_trace(path: str | os.PathLike) -> dict[str, np.ndarray]:
         reader = csv.DictReader(f)
         if reader.fieldnames != TRACE_COLUMNS:
             raise ValueError(f"{path} is not an mjdrive-eval --trace file (its header differs "
-                             "from mjdrive.train.trace.TRACE_COLUMNS); write it again with "
+                             "from mjdrive.analysis.trace.TRACE_COLUMNS); write it again with "
                              "mjdrive-eval --trace")
         rows = list(reader)
     out: dict[str, np.ndarray] = {}
@@ -158,7 +158,7 @@ def crash_approaches(trace: dict[str, np.ndarray], track=None, bin_m: float = 25
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m mjdrive.train.trace TRACE.csv [--track NAME]``: the crash approaches."""
+    """``python -m mjdrive.analysis.trace TRACE.csv [--track NAME]``: the crash approaches."""
     import argparse
     import sys
 

@@ -5,11 +5,11 @@ not its track's corners, so "is our track as hard as theirs?" needs a number tha
 on geometry and the car's limits. This is it: the classic forward-backward speed profile
 (start from rest; never faster than the top speed or than ``sqrt(a_lat / curvature)``;
 accelerate and brake at the drive controller's rates, or with ``--measured`` at the rates the
-car achieves, ``mjdrive.car_limits``), integrated along the centerline from the start to the
+car achieves, ``mjdrive.analysis.car_limits``), integrated along the centerline from the start to
 goal. A policy following the centerline cannot be faster; cutting corners
 inside a 4 m corridor gains little.
 
-    python -m mjdrive.lap_bound --all
+    python -m mjdrive.analysis.lap_bound --all
 """
 
 from __future__ import annotations
@@ -20,14 +20,14 @@ import sys
 import numpy as np
 
 from mjdrive.assets import track_names
-from mjdrive.suite.track import ACCELERATION, ACTION_TABLE, DECELERATION, LATERAL_ACCELERATION
+from mjdrive.car import ACCELERATION, DECELERATION, LATERAL_ACCELERATION, TOP_SPEED
 from mjdrive.track import Track, load_track
 
 __all__ = ["speed_profile", "centerline_curvature", "min_lap_time", "main"]
 
 #: The car's limits are the drive controller's (mjdrive.suite.track); the top speed is what
 #: the fastest action asks for (the wheels' 100 rad/s x 0.2 m).
-TOP_SPEED = float(ACTION_TABLE[:, 0].max())
+
 
 
 def speed_profile(curvature: np.ndarray, ds: float, top_speed: float = TOP_SPEED,
@@ -85,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("tracks", nargs="*", help="track names or centerline CSVs")
     p.add_argument("--all", action="store_true", help="every shipped track")
     p.add_argument("--measured", action="store_true",
-                   help="use the limits the car achieves (python -m mjdrive.car_limits) "
+                   help="use the limits the car achieves (python -m mjdrive.analysis.car_limits) "
                    "instead of those the drive controller asks for")
     a = p.parse_args(argv)
     names = list(track_names()) if a.all else a.tracks
@@ -95,12 +95,12 @@ def main(argv: list[str] | None = None) -> int:
               "lateral_acceleration": LATERAL_ACCELERATION}
     source = "the drive controller's limits"
     if a.measured:
-        from mjdrive.car_limits import measure
+        from mjdrive.analysis.car_limits import measure
 
         lim = measure()
         limits = {"acceleration": lim.acceleration, "deceleration": lim.deceleration,
                   "lateral_acceleration": lim.lateral_acceleration}
-        source = "limits measured by mjdrive.car_limits"
+        source = "limits measured by mjdrive.analysis.car_limits"
     print(f"car, {source}: top speed {TOP_SPEED:g} m/s, acceleration "
           f"{limits['acceleration']:.3g}, braking {limits['deceleration']:.3g}, lateral "
           f"{limits['lateral_acceleration']:.3g} m/s^2")

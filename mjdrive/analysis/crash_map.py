@@ -14,14 +14,13 @@ With ``--greedy N`` the map is of the run's ``best.pt`` driving greedily (no eps
 starts of the dynamic-start distribution instead: the hazard of the policy one would deploy,
 and for each crash at a turn whether the car hit the turn's inner or outer wall, and how fast.
 
-    python -m mjdrive.train.crash_map runs/paper-dynamic-s0 --last-episodes 3000
-    python -m mjdrive.train.crash_map runs/paper-dynamic-s0 --greedy 300
+    python -m mjdrive.analysis.crash_map runs/paper-dynamic-s0 --last-episodes 3000
+    python -m mjdrive.analysis.crash_map runs/paper-dynamic-s0 --greedy 300
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import sys
@@ -31,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjdrive.run_folder import read_rows
 from mjdrive.track import Track, TrackError, load_track
 
 __all__ = ["FEATURES", "CrashMap", "feature_labels", "crash_map", "greedy_episodes",
@@ -108,15 +108,6 @@ def feature_labels(track: Track, edges: np.ndarray) -> tuple[list[str], np.ndarr
         turns.append(turn)
         labels.append(next(name for name, lo in FEATURES if turn >= lo))
     return labels, np.array(turns)
-
-
-def _read_csv(path: Path) -> list[dict[str, str]]:
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            return list(csv.DictReader(f))
-    except FileNotFoundError:
-        raise FileNotFoundError(f"{path} not found: give a run folder written by "
-                                "mjdrive-train (it holds metrics.csv)") from None
 
 
 def crash_map(episodes: list[dict[str, str]], track: Track, bin_m: float = 25.0) -> CrashMap:
@@ -266,7 +257,7 @@ def _report_greedy(run: Path, n: int, seed: int, bin_m: float, top: int) -> dict
 def _report(run: Path, last: int, bin_m: float, top: int,
             episodes: tuple[int, int] | None = None) -> dict:
     _, track = _run_config(run)
-    rows = _read_csv(run / "metrics.csv")
+    rows = read_rows(run / "metrics.csv")
     if not rows:
         raise ValueError(f"{run / 'metrics.csv'} has no episodes yet")
     if episodes is not None:
@@ -296,7 +287,7 @@ def _report(run: Path, last: int, bin_m: float, top: int,
     for i in order:
         print(f"    {cm.edges[i]:7.0f}-{cm.edges[i + 1]:<7.0f} {cm.labels[i]:<9} "
               f"{cm.turn_deg[i]:5.0f}  {cm.entries[i]:6d}  {cm.hazard[i]:.3f}")
-    ev = _read_csv(run / "eval.csv") if (run / "eval.csv").is_file() else []
+    ev = read_rows(run / "eval.csv") if (run / "eval.csv").is_file() else []
     # the evaluations made during the same training episodes
     lo, hi = float(rows[0].get("episode") or 0), float(rows[-1].get("episode") or math.inf)
     ends = [float(r["distance"]) for r in ev

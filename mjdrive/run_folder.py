@@ -1,0 +1,205 @@
+"""The run folder: what a training run writes, how it is written, and how it is read back.
+
+One schema for the trainer (which writes), the plots and analysis tools (which read) and the
+study (which aggregates). A run lives in ``runs/<name>/``::
+
+    config.json        the TrainConfig of the run (plus the env id and versions)
+    metrics.csv        one row per training episode (METRICS_COLUMNS)
+    eval.csv           one row per greedy evaluation (EVAL_COLUMNS [+ EVAL_STARTS_COLUMNS])
+    checkpoint.pt      the latest resumable state; best.pt the best greedy policy
+    tb/                TensorBoard events
+
+Every write goes through :func:`atomic_write_bytes` (a temporary file in the same folder,
+fsync'ed, then ``os.replace``'d), so a crash never leaves a half-written file behind. Pure
+Python and numpy: reading a run needs neither torch nor MuJoCo.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+CONFIG = "config.json"
+METRICS = "metrics.csv"
+EVAL = "eval.csv"
+CHECKPOINT = "checkpoint.pt"
+BEST = "best.pt"
+TENSORBOARD = "tb"
+
+#: The five reward terms of eq. 2, as the task reports them.
+REWARD_TERMS = ("r_goal", "r_col", "r_cp", "r_rev", "r_time")
+#: metrics.csv: one row per training episode.
+METRICS_COLUMNS = ["episode", "env_steps", "start_arc_length", "distance", "checkpoints",
+                   "collision", "goal", "return", *REWARD_TERMS,
+                   "sim_time", "epsilon", "wall_time"]
+#: eval.csv: one row per greedy evaluation from the fixed start.
+EVAL_COLUMNS = ["episode", "env_steps", "distance", "completed", "completion_time_min",
+                "return", "wall_time"]
+#: eval.csv columns added by ``--eval-starts N`` > 0.
+EVAL_STARTS_COLUMNS = ["starts_distance", "starts_completed"]
+
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
+# ----------------------------------------------------------------------------- writing
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (temp file in the same folder + ``os.replace``).
+
+    On any failure (disk full, read-only folder) the temporary file is removed and the
+    previous ``path``, if any, is left as it was.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual file mode
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    """Text version of :func:`atomic_write_bytes` (UTF-8)."""
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def write_json(path: str | os.PathLike, obj: Any) -> None:
+    """Atomically write ``obj`` as indented JSON."""
+    atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
+
+
+def format_cell(v: Any) -> Any:
+    """A CSV cell: bools as 0/1, floats to 6 significant digits, non-finite floats blank."""
+    if isinstance(v, (bool, np.bool_)):
+        return int(v)
+    if isinstance(v, float):
+        return f"{v:.6g}" if math.isfinite(v) else ""
+    return v
+
+
+class CsvWriter:
+    """Append-only CSV with a fixed header; each row is flushed as it is written.
+
+    Raises:
+        ValueError: the file exists with other columns (e.g. ``--eval-starts`` changed on a
+            resume).
+    """
+
+    def __init__(self, path: Path, columns: list[str]) -> None:
+        self.path, self.columns = Path(path), list(columns)
+        new = not self.path.exists() or self.path.stat().st_size == 0
+        if not new:
+            with open(self.path, newline="", encoding="utf-8") as f:
+                header = next(csv.reader(f), [])
+            if header != self.columns:
+                raise ValueError(
+                    f"{self.path} has the columns {header}, but this run writes {self.columns}; "
+                    "an option that changes them (--eval-starts) cannot change on --resume")
+        self.f = open(self.path, "a", newline="", encoding="utf-8")  # noqa: SIM115
+        self.w = csv.writer(self.f)
+        if new:
+            self.w.writerow(self.columns)
+            self.f.flush()
+
+    def write(self, row: dict) -> None:
+        self.w.writerow([format_cell(row[c]) for c in self.columns])
+        self.f.flush()
+
+    def close(self) -> None:
+        self.f.close()
+
+
+def truncate_csv(path: Path, max_episode: int) -> int:
+    """Keep only rows with ``episode <= max_episode`` (atomic rewrite); returns rows kept.
+
+    Used on resume, so that rows written after the checkpoint are dropped, not duplicated.
+    """
+    path = Path(path)
+    if not path.exists():
+        return 0
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.reader(f))
+    if not rows:
+        return 0
+    header, body = rows[0], rows[1:]
+    col = header.index("episode")
+    kept = [r for r in body if r and r[col].strip() and int(r[col]) <= max_episode]
+    if len(kept) != len(body):
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(header)
+        w.writerows(kept)
+        atomic_write_text(path, buf.getvalue())
+    return len(kept)
+
+
+# ----------------------------------------------------------------------------- reading
+def read_columns(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Columns of a run CSV as float arrays (blank cells NaN, true/false 1/0); {} if missing."""
+    path = Path(path)
+    if not path.exists():
+        return {}
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.reader(f))
+    if not rows:
+        return {}
+    header, body = rows[0], [r for r in rows[1:] if r]
+    cols: dict[str, np.ndarray] = {}
+    for j, name in enumerate(header):
+        values = []
+        for r in body:
+            cell = r[j].strip() if j < len(r) else ""
+            if cell.lower() in ("true", "false"):
+                values.append(float(cell.lower() == "true"))
+                continue
+            try:
+                values.append(float(cell) if cell else math.nan)
+            except ValueError:
+                values.append(math.nan)
+        cols[name] = np.asarray(values, dtype=float)
+    return cols
+
+
+def read_rows(path: str | os.PathLike) -> list[dict[str, str]]:
+    """Rows of a run CSV as dicts of strings.
+
+    Raises:
+        FileNotFoundError: naming the file and what writes it.
+    """
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            return list(csv.DictReader(f))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path} not found: give a run folder written by "
+                                "mjdrive-train (it holds metrics.csv)") from None
+
+
+def read_config(run_dir: str | os.PathLike) -> dict:
+    """The run's ``config.json`` as a dict ({} if the run has none)."""
+    path = Path(run_dir) / CONFIG
+    if not path.exists():
+        return {}
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+def is_run_dir(path: str | os.PathLike) -> bool:
+    """Whether ``path`` looks like a run folder (it holds a config.json or metrics.csv)."""
+    path = Path(path)
+    return path.is_dir() and ((path / CONFIG).exists() or (path / METRICS).exists())

@@ -1,0 +1,14 @@
+"""Seed offsets of the envs a run and its evaluation use, in one place so they never collide.
+
+A run with seed ``s`` trains on envs ``s + i`` (i = 0 .. num_envs - 1); every other env it or
+the analysis makes is seeded ``s + OFFSET``, far clear of those and of each other.
+"""
+
+#: The periodic greedy evaluation from the fixed start.
+FIXED_EVAL = 1_000_003
+#: The ``--eval-starts`` evaluation from fixed points along the track.
+EVAL_STARTS = 1_500_007
+#: The generalisation cell of unseen start points.
+UNSEEN_STARTS = 2_000_003
+#: The generalisation cell of randomised episodes (friction, motor strength, range noise).
+RANDOMIZED = 3_000_017
