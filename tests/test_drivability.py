@@ -5,7 +5,7 @@ import pytest
 from mjdrive.controllers import drive
 
 
-@pytest.mark.parametrize("track", ["oval", "paper"])
+@pytest.mark.parametrize("track", ["oval", pytest.param("paper", marks=pytest.mark.slow)])
 def test_scripted_controller_reaches_the_goal_without_collision(track):
     result = drive(track)
     assert result["goal"] and not result["collision"], result

@@ -289,6 +289,7 @@ def test_quick_smoke_run(tmp_path):
     assert again.stdout.count("already finished") == 2
 
 
+@pytest.mark.slow
 def test_trainer_bootstrap_ignores_a_shadowing_checkout(tmp_path):
     """A job started from a checkout root must not import the checkout's bare mjdrive/."""
     (tmp_path / "mjdrive").mkdir()

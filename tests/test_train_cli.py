@@ -22,6 +22,7 @@ def _episodes(path):
         return [int(r["episode"]) for r in csv.DictReader(f)]
 
 
+@pytest.mark.slow
 def test_cli_run_writes_every_file_of_the_run_folder(tmp_path):
     cmd = [sys.executable, "-m", "mjdrive.train.dqn", *TINY, "--runs-dir", str(tmp_path),
            "--name", "cli", "--max-episodes", "6", "--seed", "1", "--video-every", "2"]
@@ -76,6 +77,7 @@ def test_cli_run_writes_every_file_of_the_run_folder(tmp_path):
     assert ((t["range_0"][acted] > 0) & (t["range_0"][acted] <= 20.0)).all()
 
 
+@pytest.mark.slow
 def test_cli_sigterm_checkpoints_and_resume_appends(tmp_path):
     cmd = [sys.executable, "-m", "mjdrive.train.dqn", *TINY, "--runs-dir", str(tmp_path),
            "--name", "sig", "--max-episodes", "100000", "--checkpoint-every", "100000",
@@ -102,6 +104,7 @@ def test_cli_sigterm_checkpoints_and_resume_appends(tmp_path):
     assert saved["max_episodes"] == k + 3 and saved["hidden"] == [32, 32]
 
 
+@pytest.mark.slow
 def test_eval_cli_scripted_video(tmp_path):
     pytest.importorskip("mjdrive.render")
     out = tmp_path / "pp.mp4"
@@ -115,6 +118,7 @@ def test_eval_cli_scripted_video(tmp_path):
     assert out.stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_eval_cli_trace_of_the_scripted_driver(tmp_path):
     out = tmp_path / "pp.csv"
     r = subprocess.run([sys.executable, "-m", "mjdrive.train.evaluate", "--scripted", "--track",

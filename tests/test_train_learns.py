@@ -50,6 +50,7 @@ def test_short_run_on_oval_beats_random(tmp_path):
     assert greedy["distance"] >= max(2.0 * random_mean, 25.0)
 
 
+@pytest.mark.slow
 def test_short_run_on_standin_reaches_goal(tmp_path):
     cfg = TrainConfig(name="standin", runs_dir=str(tmp_path), track="standin", seed=0,
                       max_env_steps=12_000, **FAST)

@@ -47,6 +47,7 @@ def test_one_step_is_identity():
     assert t[1:3] == (3, 2.5) and not t[4]
 
 
+@pytest.mark.slow
 def test_trainer_with_n_step_and_reward_scale_reaches_goal(tmp_path):
     cfg = TrainConfig(name="ns", runs_dir=str(tmp_path), track="standin", seed=0, n_step=3,
                       reward_scale=0.1, num_envs=4, hidden=(64, 64), lr=1e-3, gamma=0.95,

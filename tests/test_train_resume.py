@@ -1,5 +1,6 @@
 """Kill-and-resume: counters and CSVs continue with no gaps or duplicates; determinism."""
 
+import pytest
 import csv
 import os
 import signal
@@ -80,6 +81,7 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_sigint_writes_final_checkpoint_then_resumes(tmp_path):
     script = tmp_path / "run.py"
     base = {**BASE, "checkpoint_every": 100000, "tensorboard": False}
