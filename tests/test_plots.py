@@ -9,8 +9,8 @@ import math
 import imageio.v3 as iio
 import numpy as np
 import pytest
-from mjdrive.analysis import plots
 
+from mjdrive.analysis import plots
 from mjdrive.track import Track
 
 METRICS = [

@@ -1,6 +1,6 @@
 """mjdrive.analysis.probe_summary: the lines the docs quote, from a fabricated run folder."""
 
-from test_reproduce import TRAVERSE, make_run
+from helpers import TRAVERSE, make_run
 
 from mjdrive.analysis import probe_summary
 

@@ -9,52 +9,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import PLATEAU, TRAVERSE, make_run, write_csv
 from mjdrive.train import reproduce as rp
 
-from mjdrive.run_folder import EVAL_COLUMNS, METRICS_COLUMNS
+from mjdrive.run_folder import METRICS_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _write_csv(path: Path, columns, rows) -> None:
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(columns)
-        for r in rows:
-            w.writerow(["" if r.get(c) is None else r.get(c) for c in columns])
-
-
-def make_run(runs: Path, name: str, start: str, seed: int, evals: list[tuple]) -> Path:
-    """A run folder with 100 episodes (10 steps each, 1 s each) and evals every 10 episodes.
-
-    ``evals``: (distance, completed, completion_time_min) for episodes 10, 20, ..., 100.
-    """
-    d = runs / name
-    d.mkdir(parents=True)
-    (d / "config.json").write_text(json.dumps({
-        "name": name, "start": start, "seed": seed, "track": "oval",
-        "exploration_episodes": 20}), encoding="utf-8")
-    metrics = []
-    for ep in range(1, 101):
-        row = dict.fromkeys(METRICS_COLUMNS, 0)
-        row.update(episode=ep, env_steps=10 * ep, distance=2.0 if ep <= 20 else 10.0,
-                   epsilon=1.0, wall_time=float(ep))
-        metrics.append(row)
-    _write_csv(d / "metrics.csv", METRICS_COLUMNS, metrics)
-    rows = []
-    for i, (dist, done, t) in enumerate(evals):
-        ep = 10 * (i + 1)
-        rows.append({"episode": ep, "env_steps": 10 * ep, "distance": dist,
-                     "completed": int(done), "completion_time_min": t if done else None,
-                     "return": 0.0, "wall_time": float(ep) + 0.5})
-    _write_csv(d / "eval.csv", EVAL_COLUMNS, rows)
-    return d
-
-
-PLATEAU = [(5, 0, None), (20, 0, None), (50, 0, None), (80, 0, None), (96, 0, None),
-           (97, 0, None), (99, 0, None), (100, 0, None), (100, 0, None), (90, 0, None)]
-TRAVERSE = [(10, 0, None), (30, 0, None), (80, 0, None), (150, 0, None), (170, 0, None),
-            (174, 1, 2.0), (174, 1, 1.8), (50, 0, None), (174, 1, 1.5), (174, 1, 1.6)]
 
 
 @pytest.fixture()
@@ -167,7 +127,7 @@ def test_failure_map_of_a_run(tmp_path):
         row.update(start_arc_length=(7 * i) % 174, distance=60.0)
         if i % 4 == 0:  # every 4th crashes
             row.update(collision=1, r_col=-100)
-    _write_csv(d / "metrics.csv", METRICS_COLUMNS, rows)
+    write_csv(d / "metrics.csv", METRICS_COLUMNS, rows)
     f = rp.summarize_run(d)["failures"]
     assert f["episodes"] == 100 and f["from_episode"] == 1
     assert sum(v["failures"] for v in f["features"].values()) == 25
@@ -178,7 +138,7 @@ def test_failure_map_of_a_run(tmp_path):
     # A run folder from before start_arc_length was logged has no map (and no error).
     old = make_run(tmp_path / "old", "fixed-s0", "fixed_start", 0, PLATEAU)
     cols = [c for c in METRICS_COLUMNS if c != "start_arc_length"]
-    _write_csv(old / "metrics.csv", cols, [dict.fromkeys(cols, 0)])
+    write_csv(old / "metrics.csv", cols, [dict.fromkeys(cols, 0)])
     assert rp.summarize_run(old)["failures"] is None
 
 
