@@ -45,7 +45,7 @@ class PurePursuitController:
         with np.errstate(divide="ignore"):
             v_corner = np.sqrt(self.lateral_accel / curvature)
         self._v_corner = np.minimum(v_corner, self.max_speed)
-        self._s = None
+        self._s: float | None = None
 
     def reset(self) -> None:
         self._s = None
@@ -59,13 +59,14 @@ class PurePursuitController:
         """
         x, y, yaw = physics.pose()
         v = physics.speed()
-        self._s, _ = self.track.project(x, y, s_hint=self._s)
+        s, _ = self.track.project(x, y, s_hint=self._s)
+        self._s = s
         lookahead = float(np.clip(2.0 + 0.3 * v, 2.0, 6.0))
-        tx, ty = self.track.point_at(self._s + lookahead)
+        tx, ty = self.track.point_at(s + lookahead)
         alpha = wrap_angle(np.arctan2(ty - y, tx - x) - yaw)
         # Fastest speed from which the corners ahead can still be reached by braking.
         horizon = np.arange(0, int(v * v / (2 * self.brake_decel)) + 8)
-        idx = (np.floor(self._s).astype(int) + horizon) % len(self._v_corner)
+        idx = (np.floor(s).astype(int) + horizon) % len(self._v_corner)
         v_target = float(np.min(np.sqrt(self._v_corner[idx] ** 2 + 2 * self.brake_decel * horizon)))
         desired_rate = 2.0 * max(v, 1.0) * np.sin(alpha) / lookahead
         if abs(alpha) > 1.0 or (v < 3.0 and abs(desired_rate) > 0.8):

@@ -289,9 +289,10 @@ def _report(run: Path, last: int, bin_m: float, top: int,
               f"{cm.turn_deg[i]:5.0f}  {cm.entries[i]:6d}  {cm.hazard[i]:.3f}")
     ev = read_rows(run / "eval.csv") if (run / "eval.csv").is_file() else []
     # the evaluations made during the same training episodes
-    lo, hi = float(rows[0].get("episode") or 0), float(rows[-1].get("episode") or math.inf)
+    first = float(rows[0].get("episode") or 0)
+    final = float(rows[-1].get("episode") or math.inf)
     ends = [float(r["distance"]) for r in ev
-            if r.get("completed") in ("0", "False") and lo <= float(r["episode"]) <= hi + 1]
+            if r.get("completed") in ("0", "False") and first <= float(r["episode"]) <= final + 1]
     greedy = {}
     if ends:
         labs = [cm.labels[min(int(x // bin_m), len(cm.labels) - 1)] for x in ends]

@@ -62,7 +62,7 @@ class TracingPolicy:
         """Records the state after the reset (t = 0) or after step t."""
         d = env.task.diagnostics
         self.d_max = float(env.task.d_max)
-        row = {"episode": self._episode, "step": t}
+        row: dict[str, Any] = {"episode": self._episode, "step": t}
         for key in ("sim_time", "arc_length", "distance", "speed", "x", "y", "yaw"):
             row[key] = float(d.get(key, math.nan))
         row.update(dict.fromkeys(["heading_error", *RANGE_COLUMNS], ""))

@@ -1,0 +1,22 @@
+# `pre-commit install` once; then ruff formats and lints, and mypy type-checks, every commit.
+# Local hooks run the tools of the dev extra (`pip install -e ".[dev]"`): nothing is
+# downloaded by pre-commit itself.
+repos:
+  - repo: local
+    hooks:
+      - id: ruff-format
+        name: ruff format
+        entry: ruff format
+        language: system
+        types: [python]
+      - id: ruff-check
+        name: ruff check
+        entry: ruff check --fix
+        language: system
+        types: [python]
+      - id: mypy
+        name: mypy (mjdrive/)
+        entry: mypy
+        language: system
+        pass_filenames: false
+        files: ^mjdrive/
