@@ -12,7 +12,7 @@ fi
 . .venv/bin/activate
 python -m pip install -q --upgrade pip
 python -m pip install -q torch==2.13.0   # CPU build; GPU users: see README
-python -m pip install -q .
+python -m pip install -q ".[train]"   # the env, the trainer, plots (TensorBoard, tqdm, matplotlib)
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 minutes="${QUICK_MINUTES:-5}"
 run=runs/quickstart
