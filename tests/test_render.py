@@ -23,6 +23,8 @@ import numpy as np
 import pytest
 
 from mjdrive import gl, render
+from mjdrive.render import context
+from mjdrive.render.text import text_lines
 
 REPO = Path(__file__).resolve().parents[1]
 CUTOFF = 20.0
@@ -192,13 +194,13 @@ def test_fast_culling_is_lossless(physics):
 
     model, data = physics.model.ptr, physics.data.ptr
     _set_car_xy(physics, 0.0, 0.0, yaw=0.3)
-    renderer = render._renderer(model, 160, 120, True)
+    renderer = context.get_renderer(model, 160, 120, True)
     cam = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "chase")
-    culled = render._offscreen_geoms(model, data, cam, 160 / 120)
+    culled = context.offscreen_geoms(model, data, cam, 160 / 120)
     assert culled.size > 0  # the walls behind the car
-    render._update_scene(renderer, model, data, "chase", fast=True)
+    context.update_scene(renderer, model, data, "chase", fast=True)
     with_cull = renderer.render()
-    renderer.update_scene(data, cam, render._OPTION)
+    renderer.update_scene(data, cam, context.SCENE_OPTION)
     without = renderer.render()
     _set_car_xy(physics, 0.0, 0.0)
     assert np.abs(with_cull.astype(int) - without).max() <= 2
@@ -260,7 +262,7 @@ def test_text_is_burnt_top_left(physics):
     rows, cols = np.nonzero(diff)
     assert rows.size > 100
     assert rows.max() < 60 and cols.max() < 200  # stays in a small top-left box
-    assert render._text_lines({"distance": 123.456, "goal": False}) == [
+    assert text_lines({"distance": 123.456, "goal": False}) == [
         "distance: 123.5",
         "goal: False",
     ]
@@ -429,8 +431,8 @@ def test_real_env_frames_with_overlay(oval_env):
             320,
             240,
             rays=True,
-            text=render._hud(task.diagnostics),
-            checkpoint=render._next_checkpoint_xy(oval_env, task.diagnostics),
+            text=render.hud_text(task.diagnostics),
+            checkpoint=render.next_checkpoint_xy(oval_env, task.diagnostics),
             d_max=task.d_max,
         )
         assert frame.shape == (240, 320, 3) and frame.std() > 5
