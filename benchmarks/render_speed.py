@@ -4,8 +4,11 @@
 
 Renders the given track with the car at the fixed start: 320x240 and 640x480, MuJoCo's
 default visual settings and ``fast=True``, cameras ``top`` and ``chase``; also dm_control's
-``physics.render`` for comparison, and a full-lap video estimate (environment steps plus
-frames at the given frame skips). One run; prints the machine and the GL renderer.
+``physics.render`` for comparison, a full-lap video estimate (environment steps plus
+frames at the given frame skips), and the cost of smooth videos: ``record_rollout`` of the
+pure-pursuit driver at the control rate (10 fps) and at the physics sub-steps (50 fps),
+in frames per wall second and wall seconds per simulated second. One run; prints the machine
+and the GL renderer.
 """
 
 from __future__ import annotations
@@ -14,7 +17,9 @@ import argparse
 import os
 import platform
 import statistics
+import tempfile
 import time
+from pathlib import Path
 
 import mjdrive
 from mjdrive import gl, render
@@ -65,6 +70,20 @@ def main() -> None:
         help="lap times (sim minutes) for the video estimate (paper: 11.0, 6.2)",
     )
     parser.add_argument("--frame-skip", type=int, nargs="+", default=[1, 2, 5])
+    parser.add_argument(
+        "--rollout-steps",
+        type=int,
+        default=100,
+        help="control steps of each recorded rollout for the fps comparison (default 100)",
+    )
+    parser.add_argument(
+        "--rollout-size",
+        type=int,
+        nargs=2,
+        default=[640, 480],
+        metavar=("W", "H"),
+        help="frame size of the recorded rollouts (default 640 480)",
+    )
     args = parser.parse_args()
 
     env = mjdrive.suite.load("track", "fixed_start", task_kwargs={"track": args.track})
@@ -124,6 +143,41 @@ def main() -> None:
             print(
                 f"  lap {minutes:4.1f} min, frame skip {skip}: {frames:6.0f} frames at "
                 f"{1 / (dt * skip):4.1f} fps -> {wall:5.0f} s wall"
+            )
+    _smooth_cost(env, args.rollout_steps, *args.rollout_size)
+
+
+def _smooth_cost(env, steps: int, width: int, height: int) -> None:
+    """Record the same rollout at each valid fps: what smooth videos cost."""
+    rates = render.valid_fps(env.control_timestep(), env.physics.timestep())
+    print(
+        f"\nrecord_rollout, {steps} control steps, {width}x{height} chase, fast, rays + HUD "
+        "(wall time = steps + frames + encoding):"
+    )
+    print(
+        "{:>6} {:>7} {:>8} {:>9} {:>14}".format(
+            "fps", "frames", "wall s", "frames/s", "wall s/sim s"
+        )
+    )
+    env.reset()
+    render.render_frame(env.physics, "chase", width, height, rays=True, text="warm-up")
+    with tempfile.TemporaryDirectory() as tmp:
+        for fps in rates:
+            controller = PurePursuitController(env.task.track)
+            controller.reset()
+            summary = render.record_rollout(
+                env,
+                lambda ts, physics, c=controller: c.act(physics),
+                Path(tmp) / f"fps{fps:g}.mp4",
+                width=width,
+                height=height,
+                max_steps=steps,
+                fps=fps,
+            )
+            wall, sim = summary["wall_time"], summary["sim_time"]
+            print(
+                f"{fps:6g} {summary['frames']:7d} {wall:8.2f} "
+                f"{summary['frames'] / wall:9.1f} {wall / sim:14.3f}"
             )
 
 

@@ -463,3 +463,143 @@ def test_record_rollout_writes_the_episode(oval_env, tmp_path):
     assert summary["distance"] > 5 and summary["goal"] is False
     frames = np.stack(list(iio.imiter(path)))
     assert frames.shape == (summary["frames"], 120, 160, 3)
+
+
+# ---------------------------------------------------------------------- smooth (sub-step) videos
+def _oval():
+    import mjdrive
+
+    return mjdrive.suite.load("track", "fixed_start", task_kwargs={"track": "oval"})
+
+
+def _pure_pursuit(env):
+    from mjdrive.controllers import PurePursuitController
+
+    controller = PurePursuitController(env.task.track)
+    controller.reset()
+    return lambda ts, physics: controller.act(physics)
+
+
+def _straight(env):
+    return lambda ts, physics: 0  # drives into the first bend's wall
+
+
+def _end_state(env, seen) -> dict:
+    data = env.physics.data
+    return {
+        "observations": np.array(seen),
+        "qpos": data.qpos.copy(),
+        "qvel": data.qvel.copy(),
+        "time": float(data.time),
+        "diagnostics": dict(env.task.diagnostics),
+        "contact_now": env.physics.wall_contact(),
+    }
+
+
+def _run(make_policy, max_steps, record=None):
+    """The end state of one episode, stepped plainly or through record_rollout(**record)."""
+    env = _oval()
+    policy = make_policy(env)
+    seen = []
+
+    def watched(ts, physics):
+        seen.append(ts.observation["state"].copy())
+        return policy(ts, physics)
+
+    summary = None
+    if record is None:
+        ts = env.reset()
+        steps = 0
+        while not ts.last() and (max_steps is None or steps < max_steps):
+            ts = env.step(watched(ts, env.physics))
+            steps += 1
+    else:
+        summary = render.record_rollout(env, watched, max_steps=max_steps, **record)
+    return _end_state(env, seen), summary
+
+
+def _same(a: dict, b: dict) -> None:
+    np.testing.assert_array_equal(a["observations"], b["observations"])
+    np.testing.assert_array_equal(a["qpos"], b["qpos"])
+    np.testing.assert_array_equal(a["qvel"], b["qvel"])
+    assert a["time"] == b["time"] and a["diagnostics"] == b["diagnostics"]
+
+
+def test_50_fps_video_has_5x_the_frames_of_the_same_rollout(tmp_path):
+    common = {"width": 96, "height": 72}
+    plain, _ = _run(_pure_pursuit, 30)
+    slow, s10 = _run(_pure_pursuit, 30, {"path": tmp_path / "10.mp4", **common})
+    smooth, s50 = _run(_pure_pursuit, 30, {"path": tmp_path / "50.mp4", "fps": 50, **common})
+    _same(plain, slow)
+    _same(plain, smooth)  # rendering the sub-steps does not change the trajectory
+    assert s10["steps"] == s50["steps"] == 30
+    # Both start with the frame after the reset; then 1 vs 5 frames per control step.
+    assert s10["frames"] == 1 + 30 and s50["frames"] == 1 + 5 * 30
+    assert s50["frames"] - 1 == 5 * (s10["frames"] - 1)
+    assert (s10["fps"], s50["fps"]) == (10.0, 50.0)
+    for summary in (s10, s50):
+        frames = np.stack(list(iio.imiter(summary["path"])))
+        assert frames.shape == (summary["frames"], 72, 96, 3)
+    smooth_frames = np.stack(list(iio.imiter(s50["path"]))).astype(int)
+    # The car moves between control steps: the sub-step frames are not repeats.
+    assert all(np.abs(smooth_frames[i + 1] - smooth_frames[i]).mean() > 0.5 for i in range(50, 55))
+
+
+def test_smooth_recording_keeps_a_mid_step_crash_exact(tmp_path):
+    plain, _ = _run(_straight, None)
+    smooth, summary = _run(
+        _straight, None, {"path": tmp_path / "crash.mp4", "fps": 50, "width": 64, "height": 48}
+    )
+    assert plain["diagnostics"]["collision"] is True
+    # The car touched the wall on a sub-step and bounced clear before the step ended: only
+    # the per-sub-step check of every chunk sees this crash.
+    assert plain["contact_now"] is False and smooth["contact_now"] is False
+    _same(plain, smooth)
+    assert summary["collision"] is True and summary["frames"] == 1 + 5 * summary["steps"]
+
+
+def test_substep_frames_see_the_state_of_every_substep():
+    import mujoco
+
+    env = _oval()
+    env.reset()
+    physics = env.physics
+    model, data = physics.model.ptr, physics.data.ptr
+    car = physics.model.name2id("car", "body")
+    adr = physics._range_adr
+    seen = []
+
+    def on_frame(p, dt):
+        # Kinematics and rangefinders are those of this sub-step's state, as a fresh
+        # mj_forward of it computes them: what a frame (and its rays) shows.
+        fresh = mujoco.MjData(model)
+        fresh.qpos[:], fresh.qvel[:], fresh.time = data.qpos, data.qvel, data.time
+        mujoco.mj_forward(model, fresh)
+        np.testing.assert_allclose(data.xpos[car], fresh.xpos[car], atol=1e-12)
+        np.testing.assert_allclose(data.sensordata[adr], fresh.sensordata[adr], atol=1e-9)
+        seen.append((dt, float(data.xpos[car, 0])))
+
+    with render.substep_frames(physics, 5, on_frame):
+        for _ in range(3):
+            env.step(0)
+    assert "step" not in vars(physics)  # stepping restored
+    assert len(seen) == 3 * 4
+    np.testing.assert_allclose([dt for dt, _ in seen], [0.02, 0.04, 0.06, 0.08] * 3, atol=1e-9)
+    xs = [x for _, x in seen]
+    assert all(b > a for a, b in zip(xs, xs[1:], strict=False))  # driving straight ahead
+
+
+def test_fps_must_fall_on_the_substeps(tmp_path):
+    assert render.valid_fps(0.1, 0.02) == pytest.approx([10.0, 50.0])
+    assert render.valid_fps(0.1, 0.01) == pytest.approx([10.0, 20.0, 50.0, 100.0])
+    assert render.frames_per_step(50, 0.1, 0.02) == 5
+    assert render.frames_per_step(10.0, 0.1, 0.02) == 1
+    assert render.frames_per_step(np.float64(20), 0.1, 0.01) == 2
+    env = _oval()
+    path = tmp_path / "bad.mp4"
+    for bad in (25, 0, -10, float("nan"), "50", True):
+        with pytest.raises(ValueError, match=r"valid values are 10, 50"):
+            render.record_rollout(env, _straight(env), path, fps=bad)
+    with pytest.raises(ValueError, match="fps or frame_skip, not both"):
+        render.record_rollout(env, _straight(env), path, fps=50, frame_skip=2)
+    assert not path.exists()  # rejected before anything was written

@@ -160,3 +160,43 @@ def test_crash_approaches_reads_where_the_wall_first_showed(tmp_path):
     assert main([str(path), "--track", "oval"]) == 0
     assert main([str(tmp_path / "missing.csv")]) == 2
     assert main([str(path), "--d-max", "0"]) == 2
+
+
+def test_eval_cli_rejects_a_bad_fps(tmp_path, capsys):
+    from mjdrive.train.evaluate import main
+
+    out = tmp_path / "pp.mp4"
+    base = ["--scripted", "--track", "oval", "--video", str(out)]
+    assert main([*base, "--fps", "25"]) == 2
+    assert "valid values are 10, 50" in capsys.readouterr().err
+    assert main([*base, "--fps", "50", "--frame-skip", "2"]) == 2
+    assert "not both" in capsys.readouterr().err
+    assert main(["--scripted", "--track", "oval", "--fps", "50"]) == 2
+    assert "add --video" in capsys.readouterr().err
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_eval_cli_smooth_video_has_5x_the_frames(tmp_path, capsys):
+    pytest.importorskip("mjdrive.render")
+    import imageio.v3 as iio
+    from mjdrive.train.evaluate import main
+
+    from mjdrive.gl import GLBackendError
+
+    counts = {}
+    for fps in ("10", "50"):
+        out = tmp_path / f"{fps}.mp4"
+        argv = ["--scripted", "--track", "oval", "--video", str(out), "--width", "64",
+                "--height", "48", "--fps", fps, "--json"]
+        try:
+            code = main(argv)
+        except GLBackendError as exc:
+            pytest.skip(f"no offscreen GL here: {exc}")
+        assert code == 0
+        result = json.loads(capsys.readouterr().out.splitlines()[0])
+        assert result["completed"]
+        counts[fps] = (result["steps"], sum(1 for _ in iio.imiter(out)))
+    (steps10, frames10), (steps50, frames50) = counts["10"], counts["50"]
+    assert steps10 == steps50 and frames10 == 1 + steps10
+    assert frames50 - 1 == 5 * (frames10 - 1)

@@ -9,6 +9,7 @@ minutes.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -276,6 +277,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--height", type=int, default=240, help="video height (default: 240)")
     p.add_argument("--frame-skip", type=int, default=1,
                    help="record every K-th control step (default: 1)")
+    p.add_argument("--fps", type=float, default=None,
+                   help="video frames per second of sim time (default: the control rate over "
+                   "--frame-skip, one frame per step); above the control rate the extra frames "
+                   "come from the physics sub-steps: 50 (smooth, 5x the frames) with the "
+                   "default 0.1 s control step and 0.02 s physics step")
     p.add_argument("--rays", action="store_true", help="draw the range-sensor rays in the video")
     p.add_argument("--trace", default=None, metavar="OUT.csv",
                    help="write one row per control step: state, observation, action and "
@@ -310,22 +316,47 @@ def main(argv: list[str] | None = None) -> int:
 
     writer = None
     on_step = None
+    smooth: Any = contextlib.nullcontext()
+    if args.fps is not None and not args.video:
+        env.close()
+        print("mjdrive-eval: error: --fps sets the frame rate of --video; add --video OUT.mp4",
+              file=sys.stderr)
+        return 2
     if args.video:
-        from mjdrive.render import VideoWriter, render_frame
+        from mjdrive.render import VideoWriter, frames_per_step, render_frame, substep_frames
 
+        per_step = 1
         fps = max(1, round(1.0 / (env.control_timestep * args.frame_skip)))
+        if args.fps is not None:
+            try:
+                if args.frame_skip != 1:
+                    raise ValueError(f"give --fps or --frame-skip, not both (--fps {args.fps:g}, "
+                                     f"--frame-skip {args.frame_skip})")
+                per_step = frames_per_step(args.fps, env.control_timestep,
+                                           env.physics.timestep())
+            except ValueError as exc:
+                env.close()
+                print(f"mjdrive-eval: error: {exc}", file=sys.stderr)
+                return 2
+            fps = args.fps
         writer = VideoWriter(args.video, fps)
         writer.__enter__()
         label = "scripted" if args.scripted else os.path.basename(str(args.checkpoint))
 
+        def frame(e, dt: float) -> None:
+            """One frame; ``dt``: sim seconds since the last control step (sub-step frames)."""
+            d = e.task.diagnostics
+            text = (f"{label}  t={d.get('sim_time', 0.0) + dt:6.1f}s  "
+                    f"s={d.get('distance', 0.0):7.1f}m  v={d.get('speed', 0.0):4.1f}m/s")
+            writer.append(render_frame(e.physics, camera=args.camera, width=args.width,
+                                       height=args.height, fast=True, rays=args.rays,
+                                       text=text))
+
         def on_step(e, t):
             if t % args.frame_skip == 0:
-                d = e.task.diagnostics
-                text = (f"{label}  t={d.get('sim_time', 0.0):6.1f}s  "
-                        f"s={d.get('distance', 0.0):7.1f}m  v={d.get('speed', 0.0):4.1f}m/s")
-                writer.append(render_frame(e.physics, camera=args.camera, width=args.width,
-                                           height=args.height, fast=True, rays=args.rays,
-                                           text=text))
+                frame(e, 0.0)
+
+        smooth = substep_frames(env.physics, per_step, lambda _physics, dt: frame(env, dt))
 
     tracer = None
     if args.trace:
@@ -350,8 +381,9 @@ def main(argv: list[str] | None = None) -> int:
                 video_step(e, t)
 
     try:
-        results = evaluate_policy(policy, track, args.start, args.episodes, env=env,
-                                  trajectory=False, on_step=on_step)
+        with smooth:
+            results = evaluate_policy(policy, track, args.start, args.episodes, env=env,
+                                      trajectory=False, on_step=on_step)
     finally:
         if writer is not None:
             writer.__exit__(None, None, None)

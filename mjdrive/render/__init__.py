@@ -4,7 +4,8 @@
   culling, :func:`render_frame`.
 - :mod:`~mjdrive.render.overlay`: the rays, the next-checkpoint ball, the HUD fields.
 - :mod:`~mjdrive.render.text`: text rasterised into frames (:func:`burn_text`).
-- :mod:`~mjdrive.render.video`: :class:`VideoWriter`, :func:`record_rollout`.
+- :mod:`~mjdrive.render.video`: :class:`VideoWriter`, frames at physics sub-steps,
+  :func:`record_rollout`.
 
 Importing works without any OpenGL library; only the first frame then raises
 :class:`mjdrive.gl.GLBackendError` (see ``docs/RENDERING.md``). ``scripts/render_demo.py``
@@ -20,15 +21,24 @@ gl.settle_backend()  # no-op when mjdrive/__init__ already did it; must precede 
 from mjdrive.render.context import close_renderers, render_frame  # noqa: E402
 from mjdrive.render.overlay import hud_text, next_checkpoint_xy, ray_segments  # noqa: E402
 from mjdrive.render.text import burn_text  # noqa: E402
-from mjdrive.render.video import VideoWriter, record_rollout  # noqa: E402
+from mjdrive.render.video import (  # noqa: E402
+    VideoWriter,
+    frames_per_step,
+    record_rollout,
+    substep_frames,
+    valid_fps,
+)
 
 __all__ = [
     "VideoWriter",
     "burn_text",
     "close_renderers",
+    "frames_per_step",
     "hud_text",
     "next_checkpoint_xy",
     "ray_segments",
     "record_rollout",
     "render_frame",
+    "substep_frames",
+    "valid_fps",
 ]
