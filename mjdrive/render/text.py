@@ -1,7 +1,8 @@
-"""Text burnt into frames: lines rasterised by matplotlib's FreeType, cached per line.
+"""Text burnt into frames: lines rasterised by Pillow's FreeType, cached per line.
 
-A HUD line costs about 0.1 ms once its bitmap is cached. matplotlib is imported only when
-the first line is drawn, so importing :mod:`mjdrive.render` stays light.
+Pillow comes with imageio, a core dependency, so an env-only install (no matplotlib) burns
+text too. The font is Pillow's bundled default at the asked size; a HUD line costs about
+0.1 ms once its bitmap is cached.
 """
 
 from __future__ import annotations
@@ -17,29 +18,26 @@ __all__ = ["burn_text", "text_lines"]
 
 @functools.lru_cache(maxsize=4)
 def _font(px: int):
-    try:
-        from matplotlib import font_manager
-        from matplotlib.ft2font import FT2Font
-    except ImportError as err:
-        raise ImportError(
-            "text in frames (text=, hud=True) needs matplotlib: pip install matplotlib "
-            '(or "mjdrive[train]"), or render without text'
-        ) from err
+    from PIL import ImageFont
 
-    font = FT2Font(font_manager.findfont(font_manager.FontProperties(family="DejaVu Sans Mono")))
-    font.set_size(px, 72)
-    return font
+    return ImageFont.load_default(size=px)
 
 
 @functools.lru_cache(maxsize=512)
 def _line_mask(line: str, px: int) -> np.ndarray:
-    """Antialiased coverage (H, W) float32 in [0, 1] of one line of text."""
-    font = _font(px)
-    from matplotlib.ft2font import LoadFlags
+    """Antialiased coverage (H, W) float32 in [0, 1] of one line of text.
 
-    font.set_text(line, 0.0, flags=LoadFlags.FORCE_AUTOHINT)
-    font.draw_glyphs_to_bitmap(antialiased=True)
-    return np.asarray(font.get_image(), dtype=np.float32) / 255.0
+    Every line of one size has the same height (the font's ascent + descent), so lines stack
+    evenly whatever letters they hold.
+    """
+    from PIL import Image, ImageDraw
+
+    font = _font(px)
+    ascent, descent = font.getmetrics()
+    left, _, right, _ = font.getbbox(line or " ")
+    img = Image.new("L", (max(1, right - min(left, 0)), ascent + descent), 0)
+    ImageDraw.Draw(img).text((-min(left, 0), 0), line, fill=255, font=font)
+    return np.asarray(img, dtype=np.float32) / 255.0
 
 
 def text_lines(text: str | Mapping[str, Any] | Sequence[str]) -> list[str]:
