@@ -91,6 +91,47 @@ def wheel_targets(command, v, dt, half_track, wheel_radius, top_wheel_speed):
     return left, right
 
 
+def wheel_targets_batch(commands, v, dt, half_track, wheel_radius, top_wheel_speed):
+    """:func:`wheel_targets` for many cars at once, element for element bit-identical to it.
+
+    Every operation is the scalar one applied elementwise, in the same order; ``min``/``max``
+    are written as ``np.where`` so ties and NaNs resolve the way Python's built-ins do.
+
+    Args:
+        commands: ``(N, 3)`` rows of ``(forward speed m/s, curvature 1/m, yaw rate rad/s)``.
+        v: ``(N,)`` measured forward speeds (m/s).
+        dt: Control step (s).
+        half_track: Half the distance between the wheels (m).
+        wheel_radius: Wheel radius (m).
+        top_wheel_speed: The servos' control range (rad/s).
+
+    Returns:
+        ``(N, 2)`` array of ``(left, right)`` wheel speed targets (rad/s).
+    """
+    commands = np.asarray(commands, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    v_cmd = _py_min(_py_max(commands[:, 0], v - DECELERATION * dt), v + ACCELERATION * dt)
+    curvature = commands[:, 1]
+    speed = np.abs(v_cmd)
+    turn = _py_min(np.abs(curvature) * speed, LATERAL_ACCELERATION / _py_max(speed, 1e-6))
+    rate = np.where(curvature != 0, commands[:, 2] + np.copysign(turn, curvature), commands[:, 2])
+    half = rate * half_track
+    out = np.empty((len(v_cmd), 2))
+    out[:, 0] = _py_min(_py_max((v_cmd - half) / wheel_radius, -top_wheel_speed), top_wheel_speed)
+    out[:, 1] = _py_min(_py_max((v_cmd + half) / wheel_radius, -top_wheel_speed), top_wheel_speed)
+    return out
+
+
+def _py_max(a, b):
+    """Python's ``max(a, b)`` elementwise: ``a`` unless ``b > a``."""
+    return np.where(b > a, b, a)
+
+
+def _py_min(a, b):
+    """Python's ``min(a, b)`` elementwise: ``a`` unless ``b < a``."""
+    return np.where(b < a, b, a)
+
+
 def validate_action(action) -> int:
     """Returns ``action`` as an int in ``0..6``; anything else raises a ``ValueError`` that
     names the valid actions (a float such as ``2.0`` is accepted, ``2.5`` is not)."""

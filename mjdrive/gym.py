@@ -149,6 +149,9 @@ def register_envs() -> None:
         gymnasium.register(
             id=env_id,
             entry_point="mjdrive.gym:TrackEnv",
+            # gymnasium.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point",
+            # num_threads=T): N cars in one threaded, batched env (mjdrive.vector).
+            vector_entry_point="mjdrive.vector:TrackVectorEnv",
             kwargs={"task": task},
             disable_env_checker=False,
         )

@@ -270,6 +270,46 @@ class Track:
         dist2, s, cross = best
         return s % length, math.copysign(math.sqrt(dist2), cross)
 
+    def project_batch(
+        self, x: np.ndarray, y: np.ndarray, s_hint: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`project` of many points, each with its own ``s_hint``, in numpy.
+
+        Element for element bit-identical to ``project(x[i], y[i], s_hint=s_hint[i])`` for
+        finite inputs: the same segments in the same order, the same float operations, the
+        first of equal distances wins. ``mjdrive.vector`` relies on it.
+
+        Args:
+            x: ``(N,)`` point x (m), finite.
+            y: ``(N,)`` point y (m), finite.
+            s_hint: ``(N,)`` previous arc lengths of the same objects (m).
+
+        Returns:
+            ``(s, lateral)``: two ``(N,)`` arrays, as :meth:`project` returns them.
+        """
+        table, cum, n, length = _cached(self, "_near_np", self._near_arrays)
+        x, y, s_hint = (np.asarray(v, dtype=np.float64) for v in (x, y, s_hint))
+        window = 2.0 * self.width + 5.0
+        lo = np.searchsorted(cum, np.mod(s_hint - window, length), side="right") - 1
+        hi = np.searchsorted(cum, np.mod(s_hint + window, length), side="right") - 1
+        span = np.where(hi < lo, hi + n, hi) - lo  # segments lo .. lo + span, wrapping
+        k = np.arange(int(span.max()) + 1 if len(span) else 1)
+        seg = table[(lo[:, None] + k) % n]  # (N, K, 7)
+        ax, ay, dx, dy, len2, seglen, s0 = np.moveaxis(seg, 2, 0)
+        px, py = x[:, None] - ax, y[:, None] - ay
+        t = (px * dx + py * dy) / len2
+        t = np.where(t < 0.0, 0.0, np.where(t > 1.0, 1.0, t))
+        fx, fy = dx * t - px, dy * t - py
+        dist2 = np.where(k <= span[:, None], fx * fx + fy * fy, np.inf)
+        best = (np.arange(len(x)), np.argmin(dist2, axis=1))
+        s = s0[best] + t[best] * seglen[best]
+        cross = dx[best] * py[best] - dy[best] * px[best]
+        return np.mod(s, length), np.copysign(np.sqrt(dist2[best]), cross)
+
+    def _near_arrays(self):
+        segs, cum, n, length = self._near_tables()
+        return np.array(segs, dtype=np.float64), np.array(cum), n, length
+
     def _near_tables(self):
         a, d, l2 = self._segments
         cum = self.cumulative_s

@@ -34,10 +34,11 @@ SUITE = containers.TaggedTasks()
 
 #: Seconds of simulated time per agent step (the paper's "time step").
 _DEFAULT_CONTROL_TIMESTEP = 0.1
-#: Sim seconds without 1 m (``_STALL_DISTANCE``) of new forward progress after which the car
-#: counts as stuck.
+#: Sim seconds without 1 m (:data:`STALL_DISTANCE`) of new forward progress after which the
+#: car counts as stuck.
 _DEFAULT_STALL_TIME = 5.0
-_STALL_DISTANCE = 1.0
+#: New forward progress (m) that restarts the stall clock.
+STALL_DISTANCE = 1.0
 # Reward magnitudes (eq. 2). |r_col| ~ r_goal >> r_cp >> |r_time|, the paper's hierarchy.
 _DEFAULT_GOAL_REWARD = 100.0
 _DEFAULT_COLLISION_PENALTY = -100.0
@@ -52,7 +53,7 @@ _DEFAULT_LATERAL_JITTER = 0.5
 _DEFAULT_YAW_JITTER = 0.15
 
 #: Backward motion (m of arc length per step) below which r_rev's backward term is not paid.
-_BACKWARD_TOLERANCE = 0.02
+BACKWARD_TOLERANCE = 0.02
 
 
 def get_model_and_assets(track="paper"):
@@ -82,6 +83,7 @@ def _make(task_cls, track, random, time_limit, control_timestep, environment_kwa
         **environment_kwargs,
     )
     task.control_timestep = env.control_timestep()  # the drive controller's ramp step
+    task.time_limit = float(time_limit)  # read by mjdrive.vector, which counts steps itself
     return env
 
 
@@ -440,7 +442,7 @@ class TrackTask(base.Task):
         self._s = s
         before = self._progress
         self._progress += ds
-        if ds < -_BACKWARD_TOLERANCE:
+        if ds < -BACKWARD_TOLERANCE:
             terms["r_rev"] += r["backward_penalty"]
         # Re-crossing the last passed checkpoint backwards.
         if self._next > 0 and before >= self._cp_ahead[self._next - 1] > self._progress:
@@ -451,7 +453,7 @@ class TrackTask(base.Task):
                 terms["r_cp"] += r["checkpoint_reward"]
             self._next += 1
         self._max_progress = max(self._max_progress, self._progress)
-        if self._max_progress >= self._progress_mark + _STALL_DISTANCE:
+        if self._max_progress >= self._progress_mark + STALL_DISTANCE:
             self._progress_mark = self._max_progress
             self._last_progress_time = self._elapsed
         if self._progress >= self._goal_progress:

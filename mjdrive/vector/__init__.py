@@ -1,0 +1,16 @@
+"""A threaded, batched vector env: N cars of a ``track`` task as one Gymnasium ``VectorEnv``.
+
+    import gymnasium, mjdrive
+    envs = gymnasium.make_vec("mjdrive/TrackDynamicStart-v1", num_envs=8,
+                              vectorization_mode="vector_entry_point", num_threads=2)
+
+or ``mjdrive.vector.TrackVectorEnv(8, "dynamic_start", num_threads=2)``. Bit-identical to N
+single envs, autoreset mode SAME_STEP; see :class:`TrackVectorEnv` and docs/VECTOR.md.
+
+Modules: ``env`` (the Gymnasium API), ``task`` (the task logic in numpy over the cars),
+``physics`` (N ``MjData``, the per-car physics step), ``pool`` (the thread pool).
+"""
+
+from mjdrive.vector.env import TrackVectorEnv
+
+__all__ = ["TrackVectorEnv"]
