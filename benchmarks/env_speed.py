@@ -1,6 +1,7 @@
 """Steps per second of the mjdrive envs against raw MuJoCo and a hand-written env.
 
-    PYTHONPATH=. python benchmarks/env_speed.py --track paper --steps 5000 --repeats 3
+    PYTHONPATH=. python benchmarks/env_speed.py --track paper --steps 5000 --repeats 3 \
+        --json env_speed_paper.json
 
 All variants run on the same MJCF (``mjdrive.scene.get_model_and_assets``), with the same
 random action sequence (fixed seed), resetting whenever an episode ends; resets are inside
@@ -18,12 +19,20 @@ Variants:
   shimmy     ``DmControlCompatibilityV0`` over the same dm_control env.
   sync2/async2  2-env ``SyncVectorEnv`` / ``AsyncVectorEnv`` of the Gymnasium id, counted in
              env-steps (2 per vector step).
+  vector_t1/vector_t2  ``mjdrive.vector.TrackVectorEnv`` with 8 cars (``--vector-envs``) on 1
+             and 2 threads, counted in env-steps (8 per vector step; every car's episodes
+             autoreset inside ``step``).
+
+"single" in the ratios is ``gym`` (``gymnasium.make``), "hand-written" ``minimal``, "raw"
+``raw``. ``--json PATH`` writes every figure of the run (rates, ratios, targets, profile,
+per-call costs) and the machine to a JSON file.
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import json
 import math
 import os
 import platform
@@ -43,23 +52,51 @@ from benchmarks.minimal_env import MinimalTrackEnv, control_step, load_model, wa
 from mjdrive import scene, suite  # noqa: E402
 from mjdrive.car import ACTION_TABLE, wheel_targets  # noqa: E402
 from mjdrive.track import load_track  # noqa: E402
+from mjdrive.vector import TrackVectorEnv  # noqa: E402
 
 ENV_ID = "mjdrive/Track-v1"
 CONTROL_TIMESTEP = 0.1
 RAW_EPISODE_STEPS = 200  # the default stall limit (20 s) in control steps
 
-#: Targets: (numerator, denominator, minimum ratio).
-TARGETS = (("gym", "minimal", 0.8), ("gym", "raw", 0.7))
+#: Cars in the ``vector_t*`` variants.
+VECTOR_ENVS = 8
+#: Variants whose work runs on several threads or processes: their CPU-time rate says
+#: nothing about speed, so they are measured (and judged) by wall clock only.
+WALL_ONLY = ("async2", "vector_t2")
+#: ``vector_t2 / gym`` wall-clock target per track (issue 17, on a quiet 2-core machine).
+VECTOR_TARGETS = {"paper": 1.7, "oval": 1.5}
+
+
+def machine() -> dict:
+    """The machine and the versions of what is measured."""
+    from importlib.metadata import version
+
+    cpu = platform.processor()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            cpu = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")),
+                       cpu)  # fmt: skip
+    except OSError:
+        pass
+    return {
+        "platform": platform.platform(),
+        "cpu": cpu,
+        "cpus": os.cpu_count(),
+        "load_avg_1min": os.getloadavg()[0],
+        "python": platform.python_version(),
+        "mujoco": mujoco.__version__,
+        "dm_control": version("dm_control"),
+        "shimmy": version("shimmy"),
+        "gymnasium": gymnasium.__version__,
+        "numpy": np.__version__,
+    }
 
 
 def machine_info() -> str:
-    from importlib.metadata import version
-
-    return (f"machine: {platform.platform()} | cpus: {os.cpu_count()} | python "
-            f"{platform.python_version()} | mujoco {mujoco.__version__} | dm_control "
-            f"{version('dm_control')} | shimmy {version('shimmy')} |"
-            f" gymnasium {gymnasium.__version__} | "
-            f"numpy {np.__version__}")
+    m = machine()
+    return (f"machine: {m['platform']} | cpu: {m['cpu']} | cpus: {m['cpus']} | python "
+            f"{m['python']} | mujoco {m['mujoco']} | dm_control {m['dm_control']} | shimmy "
+            f"{m['shimmy']} | gymnasium {m['gymnasium']} | numpy {m['numpy']}")
 
 
 def make_actions(steps: int, seed: int = 0, n_envs: int | None = None) -> np.ndarray:
@@ -188,6 +225,31 @@ def make_async2(track: str, seed: int = 0):
     return _make_vector(track, seed, asynchronous=True)
 
 
+def _make_track_vector(track: str, seed: int, num_threads: int, num_envs: int):
+    env = TrackVectorEnv(num_envs, "fixed_start", track, num_threads=num_threads)
+
+    def run(actions):  # actions: (steps, num_envs); SAME_STEP autoreset inside step()
+        t0, c0 = time.perf_counter(), time.process_time()
+        env.reset(seed=seed)
+        episodes = num_envs
+        for a in actions:
+            _, _, terminated, truncated, _ = env.step(a)
+            episodes += int(np.sum(terminated | truncated))
+        return time.perf_counter() - t0, time.process_time() - c0, episodes
+
+    run.close = env.close
+    run.n_envs = num_envs
+    return run
+
+
+def make_vector_t1(track: str, seed: int = 0, num_envs: int = VECTOR_ENVS):
+    return _make_track_vector(track, seed, 1, num_envs)
+
+
+def make_vector_t2(track: str, seed: int = 0, num_envs: int = VECTOR_ENVS):
+    return _make_track_vector(track, seed, 2, num_envs)
+
+
 VARIANTS = collections.OrderedDict(
     raw=("raw physics (mujoco, same substeps + sensor trick)", make_raw),
     minimal=("hand-written minimal gymnasium.Env", make_minimal),
@@ -198,37 +260,51 @@ VARIANTS = collections.OrderedDict(
     shimmy=("Shimmy DmControlCompatibilityV0", make_shimmy),
     sync2=("SyncVectorEnv x2 (env-steps/s)", make_sync2),
     async2=("AsyncVectorEnv x2 (env-steps/s)", make_async2),
+    vector_t1=(f"mjdrive.vector x{VECTOR_ENVS}, 1 thread (env-steps/s)", make_vector_t1),
+    vector_t2=(f"mjdrive.vector x{VECTOR_ENVS}, 2 threads (env-steps/s)", make_vector_t2),
 )
 
 
 def measure(track: str, steps: int = 5000, repeats: int = 3, seed: int = 0,
-            variants=None) -> dict[str, dict]:
+            variants=None, vector_envs: int = VECTOR_ENVS) -> dict[str, dict]:
     """Best-of-``repeats`` env-steps/s of each variant, repetitions interleaved.
 
     Two clocks: wall time (``perf_counter``) and this process's CPU time (``process_time``).
     On a shared machine the CPU-time rate is the robust one (time spent descheduled while
-    other jobs run does not count); it is meaningless for AsyncVectorEnv, whose work is in
-    the worker processes, so that variant uses wall time for both.
+    other jobs run does not count); it is meaningless where the work runs on several
+    threads or processes (``WALL_ONLY``: AsyncVectorEnv, the 2-thread vector env), so those
+    variants use wall time for both. A variant of n envs steps ``steps // n`` times.
 
     Returns ``{name: {"steps_per_s" (wall, best), "cpu_steps_per_s" (best), "all" (wall
     rates), "episodes"}}``.
     """
     names = list(variants or VARIANTS)
-    runners = {name: VARIANTS[name][1](track, seed) for name in names}
-    single = make_actions(steps, seed)
-    vec = make_actions(max(1, steps // 2), seed, n_envs=2)
+    runners = {}
+    for name in names:
+        make = VARIANTS[name][1]
+        runners[name] = (make(track, seed, num_envs=vector_envs) if name.startswith("vector")
+                         else make(track, seed))  # fmt: skip
+    actions: dict[int, np.ndarray] = {}
+
+    def acts_for(run) -> np.ndarray:
+        n = getattr(run, "n_envs", 1)
+        if n not in actions:
+            actions[n] = (make_actions(steps, seed) if n == 1
+                          else make_actions(max(1, steps // n), seed, n_envs=n))  # fmt: skip
+        return actions[n]
+
     rates = {name: [] for name in names}
     cpu_rates = {name: [] for name in names}
     episodes = {}
     try:
         for run in runners.values():  # warm-up (JIT-free, but caches, first resets)
-            run(vec[:5] if getattr(run, "n_envs", 1) == 2 else single[:5])
+            run(acts_for(run)[:5])
         for _ in range(repeats):
             for name, run in runners.items():
-                acts = vec if getattr(run, "n_envs", 1) == 2 else single
+                acts = acts_for(run)
                 seconds, cpu, eps = run(acts)
                 rates[name].append(acts.size / seconds)
-                cpu_rates[name].append(acts.size / (seconds if name == "async2" else cpu))
+                cpu_rates[name].append(acts.size / (seconds if name in WALL_ONLY else cpu))
                 episodes[name] = eps
     finally:
         for run in runners.values():
@@ -359,34 +435,67 @@ def micro_costs(track: str, number: int = 2000, seed: int = 0) -> dict[str, floa
 
 
 # ---------------------------------------------------------------------- report
-def ratio_lines(results: dict[str, dict]) -> list[str]:
-    """Ratios by CPU-time rate (judged against the targets) and by wall-clock rate."""
+#: ``(JSON key, label, numerator, denominator, clock the key reports)`` of every ratio.
+RATIOS = (
+    ("gym_over_handwritten", "Gymnasium (make) / hand-written", "gym", "minimal", "cpu"),
+    ("gym_over_raw", "Gymnasium (make) / raw physics", "gym", "raw", "cpu"),
+    ("gym_unwrapped_over_handwritten", "Gymnasium (unwrapped) / hand-written", "gym_unwrapped",
+     "minimal", "cpu"),
+    ("gym_over_gym_unwrapped", "Gymnasium (make) / Gymnasium (unwrapped)", "gym",
+     "gym_unwrapped", "cpu"),
+    ("handwritten_over_raw", "hand-written / raw physics", "minimal", "raw", "cpu"),
+    ("dm_control_over_raw", "dm_control / raw physics", "dm_control", "raw", "cpu"),
+    ("gym_over_dm_control", "Gymnasium (make) / dm_control", "gym", "dm_control", "cpu"),
+    ("shimmy_over_gym", "Shimmy / ours (make)", "shimmy", "gym", "cpu"),
+    ("sync2_over_single", "SyncVectorEnv x2 / single (make)", "sync2", "gym", "cpu"),
+    ("async2_over_single", "AsyncVectorEnv x2 / single (make)", "async2", "gym", "wall"),
+    ("vector_t1_over_single", "mjdrive.vector, 1 thread / single (make)", "vector_t1", "gym",
+     "wall"),
+    ("vector_t2_over_single", "mjdrive.vector, 2 threads / single (make)", "vector_t2", "gym",
+     "wall"),
+    ("vector_t2_over_vector_t1", "mjdrive.vector, 2 threads / 1 thread", "vector_t2",
+     "vector_t1", "wall"),
+)  # fmt: skip
+
+
+def targets(track: str | None) -> dict[str, float]:
+    """``{ratio key: minimum}`` of the ratios with a target."""
+    out = {"gym_over_handwritten": 0.8, "gym_over_raw": 0.7}
+    if track in VECTOR_TARGETS:
+        out["vector_t2_over_single"] = VECTOR_TARGETS[track]
+    return out
+
+
+def ratios(results: dict[str, dict], track: str | None = None) -> dict[str, dict]:
+    """Every ratio of :data:`RATIOS` the results allow: ``{key: {"cpu", "wall", "value"
+    (the clock the key reports), "target", "met"}}``."""
     c = {k: v["cpu_steps_per_s"] for k, v in results.items()}
     w = {k: v["steps_per_s"] for k, v in results.items()}
+    goal = targets(track)
+    out = {}
+    for key, label, num, den, clock in RATIOS:
+        if num in c and den in c:
+            q, qw = c[num] / c[den], w[num] / w[den]
+            value = q if clock == "cpu" else qw
+            out[key] = {"label": label, "cpu": q, "wall": qw, "clock": clock, "value": value,
+                        "target": goal.get(key),
+                        "met": None if key not in goal else bool(value >= goal[key])}  # fmt: skip
+    return out
+
+
+def ratio_lines(results: dict[str, dict], track: str | None = None) -> list[str]:
+    """Ratios by CPU-time rate and by wall-clock rate; each target is judged on the clock
+    its ratio reports (CPU time, robust to other jobs; wall clock where threads work)."""
     lines = [f"  {'':<44} {'cpu':>6} {'wall':>7}"]
-
-    def add(label, num, den, target=None):
-        if num not in c or den not in c:
-            return
-        q, qw = c[num] / c[den], w[num] / w[den]
-        line = f"  {label:<44} {q:6.3f} {qw:7.3f}"
-        if target is not None:
-            verdict = "MET" if q >= target else "MISSED  <-- !!"
-            if q >= target and qw < target:
+    for r in ratios(results, track).values():
+        line = f"  {r['label']:<44} {r['cpu']:6.3f} {r['wall']:7.3f}"
+        if r["target"] is not None:
+            verdict = "MET" if r["met"] else "MISSED  <-- !!"
+            other = r["wall"] if r["clock"] == "cpu" else r["cpu"]
+            if r["met"] and r["clock"] == "cpu" and other < r["target"]:
                 verdict += " (by CPU time; wall-clock ratio misses it)"
-            line += f"   target >= {target:.2f}: {verdict}"
+            line += f"   target >= {r['target']:.2f} ({r['clock']}): {verdict}"
         lines.append(line)
-
-    add("Gymnasium (make) / hand-written", "gym", "minimal", 0.8)
-    add("Gymnasium (make) / raw physics", "gym", "raw", 0.7)
-    add("Gymnasium (unwrapped) / hand-written", "gym_unwrapped", "minimal")
-    add("Gymnasium (make) / Gymnasium (unwrapped)", "gym", "gym_unwrapped")
-    add("hand-written / raw physics", "minimal", "raw")
-    add("dm_control / raw physics", "dm_control", "raw")
-    add("Gymnasium (make) / dm_control", "gym", "dm_control")
-    add("Shimmy / ours (make)", "shimmy", "gym")
-    add("SyncVectorEnv x2 / single (make)", "sync2", "gym")
-    add("AsyncVectorEnv x2 / single (make)", "async2", "gym")
     return lines
 
 
@@ -398,8 +507,14 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--skip", nargs="*", default=[], choices=list(VARIANTS),
                    help="variants to leave out")
+    p.add_argument("--vector-envs", type=int, default=VECTOR_ENVS,
+                   help="cars in the mjdrive.vector variants")
+    p.add_argument("--json", metavar="PATH", help="write every figure of the run to PATH")
     args = p.parse_args(argv)
+    if args.vector_envs < 1:
+        p.error(f"--vector-envs must be >= 1, got {args.vector_envs}")
 
+    info = machine()
     print(machine_info())
     model, _ = load_model(args.track)
     nsub = int(round(CONTROL_TIMESTEP / model.opt.timestep))
@@ -408,18 +523,20 @@ def main(argv=None) -> int:
           f"steps {args.steps} x repeats {args.repeats} (best), seed {args.seed}, "
           f"load avg {os.getloadavg()[0]:.2f}")
     names = [n for n in VARIANTS if n not in args.skip]
-    results = measure(args.track, args.steps, args.repeats, args.seed, names)
+    results = measure(args.track, args.steps, args.repeats, args.seed, names, args.vector_envs)
 
     print("\nsteps/s, best of repeats: by this process's CPU time | by wall clock "
           "[every wall repeat] | mean episode length")
     for name, res in results.items():
-        n_steps = args.steps if name not in ("sync2", "async2") else 2 * max(1, args.steps // 2)
+        n = {"sync2": 2, "async2": 2}.get(name, args.vector_envs if "vector" in name else 1)
+        n_steps = n * max(1, args.steps // n)
         reps = ", ".join(f"{x:.0f}" for x in res["all"])
-        cpu = "   (wall)" if name == "async2" else f"{res['cpu_steps_per_s']:9.0f}"
+        cpu = "   (wall)" if name in WALL_ONLY else f"{res['cpu_steps_per_s']:9.0f}"
         print(f"  {VARIANTS[name][0]:<54} {cpu} | {res['steps_per_s']:7.0f}  [{reps}]  "
               f"ep~{n_steps / res['episodes']:.0f} steps")
-    print("\nratios (targets judged on the CPU-time ratio, robust to other jobs on the machine)")
-    lines = ratio_lines(results)
+    print("\nratios (each target judged on the clock in brackets: CPU time where one thread "
+          "works, robust to other jobs; wall clock where threads or processes work)")
+    lines = ratio_lines(results, args.track)
     print("\n".join(lines))
     missed = [ln.split(" target")[0].strip() for ln in lines if "MISSED" in ln]
 
@@ -439,8 +556,29 @@ def main(argv=None) -> int:
     print("  (reset median is per reset, not per step)")
 
     print("\nper-call costs of the pieces (timeit, best of 5, us per call)")
-    for k, v in micro_costs(args.track, seed=args.seed).items():
+    costs = micro_costs(args.track, seed=args.seed)
+    for k, v in costs.items():
         print(f"  {k:<66} {v:9.2f}")
+
+    if args.json:
+        all_ratios = ratios(results, args.track)
+        report = {
+            "command": " ".join([os.path.basename(sys.argv[0]), *sys.argv[1:]]),
+            "machine": info,
+            "settings": {**vars(args), "control_timestep": CONTROL_TIMESTEP, "substeps": nsub},
+            # The ratios issue 17 names, each by the clock it is judged on (see "ratios").
+            **{k: all_ratios[k]["value"] for k in all_ratios},
+            "ratios": all_ratios,
+            "targets_missed": [k for k, r in all_ratios.items() if r["met"] is False],
+            "variants": {k: {"label": VARIANTS[k][0], **v} for k, v in results.items()},
+            "profile_dm_step_us": {"episodes": eps, **{k: {"mean": a, "median": b}
+                                                       for k, (a, b) in prof.items()}},
+            "micro_costs_us": costs,
+        }  # fmt: skip
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(report, f, indent=2)
+            f.write("\n")
+        print(f"\nwrote {args.json}")
 
     if missed:
         print("\nTARGETS MISSED: " + "; ".join(missed))

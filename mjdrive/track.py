@@ -287,28 +287,30 @@ class Track:
         Returns:
             ``(s, lateral)``: two ``(N,)`` arrays, as :meth:`project` returns them.
         """
-        table, cum, n, length = _cached(self, "_near_np", self._near_arrays)
+        table, cum, n, length, window = _cached(self, "_near_np", self._near_arrays)
         x, y, s_hint = (np.asarray(v, dtype=np.float64) for v in (x, y, s_hint))
-        window = 2.0 * self.width + 5.0
-        lo = np.searchsorted(cum, np.mod(s_hint - window, length), side="right") - 1
-        hi = np.searchsorted(cum, np.mod(s_hint + window, length), side="right") - 1
-        span = np.where(hi < lo, hi + n, hi) - lo  # segments lo .. lo + span, wrapping
+        lo, hi = cum.searchsorted(np.mod(s_hint + window, length), "right") - 1
+        span = (hi - lo) % n  # segments lo .. lo + span; the window may wrap past the start
         k = np.arange(int(span.max()) + 1 if len(span) else 1)
-        seg = table[(lo[:, None] + k) % n]  # (N, K, 7)
-        ax, ay, dx, dy, len2, seglen, s0 = np.moveaxis(seg, 2, 0)
+        # table holds every segment twice in a row, so lo + k needs no wrap-around.
+        ax, ay, dx, dy, len2, seglen, s0 = table[:, lo[:, None] + k]  # (N, K) each
         px, py = x[:, None] - ax, y[:, None] - ay
-        t = (px * dx + py * dy) / len2
-        t = np.where(t < 0.0, 0.0, np.where(t > 1.0, 1.0, t))
+        # Clamped to [0, 1]: max/min may differ from the scalar's comparisons only in the
+        # sign of a zero t, which changes neither s0 + t * seglen nor the distance.
+        t = np.minimum(np.maximum((px * dx + py * dy) / len2, 0.0), 1.0)
         fx, fy = dx * t - px, dy * t - py
         dist2 = np.where(k <= span[:, None], fx * fx + fy * fy, np.inf)
-        best = (np.arange(len(x)), np.argmin(dist2, axis=1))
+        best = (np.arange(len(x)), dist2.argmin(axis=1))
         s = s0[best] + t[best] * seglen[best]
         cross = dx[best] * py[best] - dy[best] * px[best]
         return np.mod(s, length), np.copysign(np.sqrt(dist2[best]), cross)
 
     def _near_arrays(self):
         segs, cum, n, length = self._near_tables()
-        return np.array(segs, dtype=np.float64), np.array(cum), n, length
+        table = np.array(segs, dtype=np.float64).T
+        window = 2.0 * self.width + 5.0  # as in _project_near
+        pair = np.array([[-window], [window]])
+        return np.concatenate([table, table], axis=1), np.array(cum), n, length, pair
 
     def _near_tables(self):
         a, d, l2 = self._segments

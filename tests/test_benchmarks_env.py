@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 
 from benchmarks import env_speed
@@ -33,3 +35,18 @@ def test_minimal_env_matches_spaces():
     obs, reward, terminated, truncated, _ = env.step(0)
     assert obs.shape == (10,) and np.isfinite(reward)
     assert isinstance(terminated, bool) and isinstance(truncated, bool)
+
+
+def test_env_speed_json_has_every_figure_and_the_issue_17_keys(tmp_path):
+    path = tmp_path / "speed.json"
+    argv = ["--track", "oval", "--steps", "16", "--repeats", "1", "--vector-envs", "4"]
+    assert env_speed.main([*argv, "--skip", "async2", "shimmy", "--json", str(path)]) == 0
+    report = json.loads(path.read_text())
+    for key in ("gym_over_handwritten", "gym_over_raw", "vector_t1_over_single",
+                "vector_t2_over_single"):  # fmt: skip
+        assert np.isfinite(report[key]) and report[key] > 0, key
+    assert report["ratios"]["vector_t2_over_single"]["target"] == 1.5
+    assert report["ratios"]["vector_t2_over_single"]["clock"] == "wall"
+    assert {"vector_t1", "vector_t2", "gym", "raw", "minimal"} <= set(report["variants"])
+    assert report["machine"]["cpus"] >= 1 and report["settings"]["vector_envs"] == 4
+    assert report["micro_costs_us"] and report["profile_dm_step_us"]["episodes"] >= 0

@@ -185,6 +185,25 @@ def test_reset_takes_seed_lists_and_a_reset_mask():
             env.reset(seed=[1, 2])
     finally:
         env.close()
+    # task_kwargs["random"] seeds car i with random + i, as TrackEnv's "random" seeds one.
+    env = TrackVectorEnv(2, "dynamic_start", "oval", task_kwargs={"random": 5}, num_threads=1)
+    obs, _ = env.reset()
+    env.close()
+    for i in range(2):
+        single = TrackEnv("dynamic_start", "oval", task_kwargs={"random": 5 + i})
+        assert np.array_equal(obs[i], single.reset()[0])
+
+
+def test_an_env_dropped_without_close_stops_its_threads():
+    before = set(threading.enumerate())
+    env = TrackVectorEnv(3, track="oval", num_threads=3)
+    env.reset(seed=0)
+    workers = [t for t in threading.enumerate() if t not in before]
+    assert len(workers) == 2  # the caller is the third thread
+    del env
+    for t in workers:
+        t.join(timeout=5.0)
+        assert not t.is_alive()
 
 
 @pytest.mark.parametrize("env_id", sorted(ENV_IDS))

@@ -278,9 +278,11 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         self.physics.close()
 
     def __del__(self):
+        # The workers hold the physics, not the env: without this, an env dropped unclosed
+        # would leave its threads waiting forever.
         if not getattr(self, "closed", True) and hasattr(self, "physics"):
             try:
-                self.physics.close()
+                self.physics.close(wait=False)
             except Exception:  # noqa: BLE001 - nothing to do about it at interpreter exit
                 pass
 

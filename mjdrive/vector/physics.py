@@ -271,6 +271,6 @@ class BatchPhysics:
         """The ``(MjModel, MjData)`` pair of car ``i``, for ``mjdrive.render.render_frame``."""
         return self._model(i), self._datas[i]
 
-    def close(self) -> None:
-        """Stops the worker threads."""
-        self._pool.close()
+    def close(self, wait: bool = True) -> None:
+        """Stops the worker threads (see :meth:`StepPool.close`)."""
+        self._pool.close(wait)

@@ -74,18 +74,25 @@ class StepPool:
         if error is not None:
             raise error
 
-    def close(self) -> None:
-        """Stops the worker threads (idempotent)."""
+    def close(self, wait: bool = True) -> None:
+        """Stops the worker threads (idempotent).
+
+        Args:
+            wait: Wait until they have stopped (``False`` from ``__del__``, which may run at
+                interpreter exit, when daemon threads no longer run).
+        """
         if self.closed:
             return
         self.closed = True
         try:
-            self._wait_pending()
+            if wait:
+                self._wait_pending()
         finally:
             for go in self._go:
                 go.put(False)
-            for t in self._threads:
-                t.join(timeout=10.0)
+            if wait:
+                for t in self._threads:
+                    t.join(timeout=10.0)
 
     def _wait_pending(self) -> BaseException | None:
         error = None

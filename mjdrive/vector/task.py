@@ -35,6 +35,10 @@ class BatchTask:
             ``v_max``) are read, its state is not used.
         randoms: One ``np.random.RandomState`` per car (starts, jitter, noise, domain
             randomisation draws), used exactly where the single task uses its own.
+
+    The per-step cost is a fixed number of numpy calls whatever N is, so it is kept small:
+    the state the diagnostics report lives in one ``(6, N)`` block (one copy per step), and
+    each car's next and last checkpoint are kept at hand instead of looked up every step.
     """
 
     def __init__(self, task: TrackTask, randoms: list[np.random.RandomState]):
@@ -54,16 +58,22 @@ class BatchTask:
         self._cp_xy = self.track.checkpoints
         m = self._n_cp = len(self._cp_s)
         self._rows = np.arange(n)
-        f, b, i = np.zeros, (lambda k: np.zeros(k, dtype=bool)), (lambda k: np.zeros(k, int))
-        self.episodes = i(n)
-        self.start_s, self.s, self.progress, self.max_progress = f(n), f(n), f(n), f(n)
+        # Reported state, one block: arc_length, start_arc_length, distance, progress,
+        # sim_time, speed (the order of _REPORTED).
+        self._reported = np.zeros((len(_REPORTED), n))
+        (self.s, self.start_s, self.max_progress, self.progress, self.elapsed,
+         self.speed) = self._reported  # fmt: skip
+        self._flags = np.zeros((3, n), dtype=bool)
+        self.goal, self.collision, self.stalled = self._flags
+        f = np.zeros
         self.goal_progress, self.progress_mark, self.last_progress_time = f(n), f(n), f(n)
-        self.prev_x, self.prev_y, self.speed = f(n), f(n), f(n)
-        self.start_time, self.prev_time, self.elapsed = f(n), f(n), f(n)
-        self.goal, self.collision, self.stalled = b(n), b(n), b(n)
-        self.next = i(n)  # index into each car's checkpoint order
+        self.prev_x, self.prev_y, self.start_time, self.prev_time = f(n), f(n), f(n), f(n)
+        self.episodes = np.zeros(n, dtype=int)
+        self.next = np.zeros(n, dtype=int)  # index into each car's checkpoint order
         self.cp_order = np.zeros((n, m), dtype=int)
         self.cp_ahead = np.zeros((n, m))  # unwrapped progress at which each is passed
+        # cp_ahead at next (inf past the last) and at next - 1 (-inf before the first).
+        self._next_ahead, self._last_ahead = f(n), f(n)
         self.terms = np.zeros((len(TERMS), n))
         self._start_pose = [self.track.start_pose(0.0)] * n
 
@@ -98,18 +108,32 @@ class BatchTask:
         self.cp_order[i] = order
         self.cp_ahead[i] = ahead[order]
         self.next[i] = 0
+        self._set_next(np.array([i]))
         self.goal_progress[i] = (self.track.goal_s - s) % length or length
         self.prev_x[i], self.prev_y[i] = self._start_pose[i][:2]
         self.speed[i] = 0.0
         self.last_progress_time[i] = self.progress_mark[i] = 0.0
-        self.goal[i] = self.collision[i] = self.stalled[i] = False
+        self._flags[:, i] = False
         self.elapsed[i] = 0.0
         self.start_time[i] = self.prev_time[i] = time
         self.terms[:, i] = 0.0
 
+    def _set_next(self, cars: np.ndarray) -> None:
+        """Refreshes the checkpoint lookups of ``cars`` after their ``next`` changed."""
+        nxt, m = self.next[cars], self._n_cp
+        ahead = self.cp_ahead[cars, np.minimum(nxt, m - 1)]
+        last = self.cp_ahead[cars, np.maximum(nxt - 1, 0)]
+        self._next_ahead[cars] = np.where(nxt < m, ahead, np.inf)
+        self._last_ahead[cars] = np.where(nxt > 0, last, -np.inf)
+
     # ------------------------------------------------------------------ stepping
     def after_step(self, ph: BatchPhysics, rows=slice(None)) -> None:
-        """``TrackTask.after_step`` for the cars ``rows`` (a slice or index array)."""
+        """``TrackTask.after_step`` for the cars ``rows`` (a slice or index array).
+
+        Computed as if every car's physics were valid; the rare diverged car (the single
+        task returns early for it) is patched back to "no progress" before anything is
+        stored.
+        """
         r = self.rewards
         now = ph.time[rows]
         dt = np.maximum(now - self.prev_time[rows], 1e-9)
@@ -119,58 +143,64 @@ class BatchTask:
         x, y = ph.x[rows], ph.y[rows]
         self.speed[rows] = map_float(math.hypot, x - self.prev_x[rows], y - self.prev_y[rows]) / dt
         self.prev_x[rows], self.prev_y[rows] = x, y
-        k = len(now)
-        terms = np.zeros((len(TERMS), k))
+        terms = np.zeros((len(TERMS), len(now)))
         terms[4] = r["time_penalty"]
         with np.errstate(invalid="ignore"):
             valid = ~ph.diverged[rows] & np.isfinite(x + y)
         all_valid = bool(valid.all())
-        s_old = self.s[rows]
-        xv, yv = (x, y) if all_valid else (np.where(valid, x, 0.0), np.where(valid, y, 0.0))
-        s_new, _ = self.track.project_batch(xv, yv, s_old)
+        if not all_valid:
+            x, y = np.where(valid, x, 0.0), np.where(valid, y, 0.0)
+        s_old = self.s[rows].copy()
+        s_new = self.track.project_batch(x, y, s_old)[0]
         length = self._length
         d = np.mod(s_new - s_old, length)
         ds = np.where(d > length / 2, d - length, d)
-        before = self.progress[rows]
-        progress = np.where(valid, before + ds, before)
-        terms[3] = np.where(valid & (ds < -BACKWARD_TOLERANCE), 0.0 + r["backward_penalty"], 0.0)
+        before = self.progress[rows].copy()
+        if not all_valid:  # diverged: no progress, no reward terms but r_time
+            s_new, ds = np.where(valid, s_new, s_old), np.where(valid, ds, 0.0)
+        progress = before + ds
+        terms[3] = np.where(ds < -BACKWARD_TOLERANCE, 0.0 + r["backward_penalty"], 0.0)
         # Re-crossing the last passed checkpoint backwards.
-        nxt = self.next[rows]
-        ahead = self.cp_ahead[rows]
-        ar = np.arange(k)
-        last = ahead[ar, np.maximum(nxt - 1, 0)]
-        recross = valid & (nxt > 0) & (before >= last) & (last > progress)
-        terms[3] = np.where(recross, terms[3] + r["recross_penalty"], terms[3])
-        # New checkpoints (passed for the first time this episode): the while loop of the
-        # single task, one checkpoint per pass for every car at once.
-        max_before = self.max_progress[rows]
-        m = self._n_cp
-        while True:
-            cand = ahead[ar, np.minimum(nxt, m - 1)]
-            adv = valid & (nxt < m) & (progress >= cand)
-            if not adv.any():
-                break
-            pay = adv & (cand > max_before)
-            terms[2] = np.where(pay, terms[2] + r["checkpoint_reward"], terms[2])
-            nxt = nxt + adv
-        max_progress = np.where(valid & (progress > max_before), progress, max_before)
+        last = self._last_ahead[rows]
+        recross = (before >= last) & (last > progress)
+        if recross.any():
+            terms[3] = np.where(recross, terms[3] + r["recross_penalty"], terms[3])
+        # New checkpoints (passed for the first time this episode): the single task's while
+        # loop, one checkpoint per pass for all cars at once; rarely more than the check.
+        max_before = self.max_progress[rows].copy()
+        adv = progress >= self._next_ahead[rows]
+        if adv.any():
+            cars = self._rows[rows]
+            nxt = self.next[rows]
+            ahead, m = self.cp_ahead[rows], self._n_cp
+            ar = np.arange(len(nxt))
+            while adv.any():
+                cand = ahead[ar, np.minimum(nxt, m - 1)]
+                pay = adv & (cand > max_before)
+                terms[2] = np.where(pay, terms[2] + r["checkpoint_reward"], terms[2])
+                nxt = nxt + adv
+                adv = (nxt < m) & (progress >= ahead[ar, np.minimum(nxt, m - 1)])
+            self.next[cars] = nxt
+            self._set_next(cars)
+        max_progress = np.where(progress > max_before, progress, max_before)
         mark_old = self.progress_mark[rows]
-        mark = valid & (max_progress >= mark_old + STALL_DISTANCE)
+        mark = max_progress >= mark_old + STALL_DISTANCE
         last_time = np.where(mark, elapsed, self.last_progress_time[rows])
-        goal_now = valid & (progress >= self.goal_progress[rows])
+        goal_now = progress >= self.goal_progress[rows]
         goal = self.goal[rows] | goal_now
         terms[0] = np.where(goal_now, r["goal_reward"], 0.0)
-        hit = valid & ph.hit_wall[rows]
+        hit = ph.hit_wall[rows] & valid
         terms[1] = np.where(hit, r["collision_penalty"], 0.0)
         if self.stall_time:
-            stall = valid & ~hit & ~goal & (elapsed - last_time > self.stall_time)
+            stall = ~(hit | goal) & (elapsed - last_time > self.stall_time)
+            if not all_valid:
+                stall &= valid
             terms[1] = np.where(stall, r["stall_penalty"], terms[1])
             self.stalled[rows] |= stall
         self.collision[rows] |= hit
         self.goal[rows] = goal
-        self.s[rows] = np.where(valid, s_new, s_old)
+        self.s[rows] = s_new
         self.progress[rows] = progress
-        self.next[rows] = nxt
         self.max_progress[rows] = max_progress
         self.progress_mark[rows] = np.where(mark, max_progress, mark_old)
         self.last_progress_time[rows] = last_time
@@ -183,7 +213,7 @@ class BatchTask:
 
     def terminal(self, ph: BatchPhysics) -> np.ndarray:
         """``(N,)`` episode ends (collision, stall, divergence or goal), time limit aside."""
-        return self.collision | self.stalled | ph.diverged | self.goal
+        return self._flags.any(axis=0) | ph.diverged
 
     def _next_checkpoint(self, rows) -> np.ndarray:
         nxt = np.minimum(self.next[rows], self._n_cp - 1)
@@ -201,10 +231,10 @@ class BatchTask:
                 row[hit] = np.maximum(row[hit], 0.0)
         x, y, yaw = ph.x[rows], ph.y[rows], ph.yaw[rows]
         cx, cy = self._cp_xy[self._next_checkpoint(rows)].T
+        out = np.empty((len(x), 10), dtype=np.float32)
         with np.errstate(invalid="ignore"):
             heading = map_float(math.atan2, cy - y, cx - x)
             err = np.mod(yaw - heading + math.pi, 2 * math.pi) - math.pi  # eq. 7
-            out = np.empty((len(x), 10), dtype=np.float32)
             rays = out[:, :8]
             rays[:] = ranges
             rays[(ranges < 0) | (ranges > self.d_max)] = self.d_max  # a miss reads d_max
@@ -212,32 +242,34 @@ class BatchTask:
             v = self.speed[rows] / self.v_max
             out[:, 8] = np.where(1.0 < v, 1.0, v)
             out[:, 9] = np.where(err == -math.pi, math.pi, err)
-        bad = ~np.isfinite(out)
+            bad = ~np.isfinite(out)
         if bad.any():
             out[bad] = 0.0
         return out
 
     def diagnostics(self, ph: BatchPhysics, rows=slice(None)) -> dict[str, np.ndarray]:
-        """The single env's ``info`` keys as fresh ``(len(rows),)`` arrays."""
+        """The single env's ``info`` keys as fresh ``(len(rows),)`` arrays (views of a few
+        fresh blocks, so nothing aliases the live state)."""
+        reported = self._reported[:, rows].copy()
+        flags = self._flags[:, rows].copy()
+        terms = self.terms[:, rows].copy()
+        pose = np.array((ph.x[rows], ph.y[rows], ph.yaw[rows]))
         passed = (self.cp_ahead[rows] <= self.max_progress[rows, None]).sum(axis=1)
-        out = {
-            "arc_length": self.s[rows],
-            "start_arc_length": self.start_s[rows],
-            "distance": self.max_progress[rows],
-            "progress": self.progress[rows],
-            "checkpoint": self._next_checkpoint(rows),
-            "checkpoints_passed": passed,
-            "collision": self.collision[rows],
-            "stalled": self.stalled[rows],
-            "goal": self.goal[rows],
-            "diverged": ph.diverged[rows],
-            "sim_time": self.elapsed[rows],
-            "speed": self.speed[rows],
-            "x": ph.x[rows],
-            "y": ph.y[rows],
-            "yaw": ph.yaw[rows],
-        }
-        out = {k: np.array(v) for k, v in out.items()}  # copies: the arrays above live on
-        for name, term in zip(TERMS, self.terms[:, rows], strict=True):
-            out[name] = term.copy()
-        return out
+        out = dict(zip(_REPORTED, reported, strict=True))
+        out.update(
+            checkpoint=self._next_checkpoint(rows),
+            checkpoints_passed=passed,
+            goal=flags[0],
+            collision=flags[1],
+            stalled=flags[2],
+            diverged=ph.diverged[rows].copy(),
+            x=pose[0],
+            y=pose[1],
+            yaw=pose[2],
+        )
+        out.update(zip(TERMS, terms, strict=True))
+        return {key: out[key] for key in DIAGNOSTICS}
+
+
+#: The rows of ``BatchTask._reported``, by their diagnostics name.
+_REPORTED = ("arc_length", "start_arc_length", "distance", "progress", "sim_time", "speed")
