@@ -111,15 +111,18 @@ def wheel_targets_batch(commands, v, dt, half_track, wheel_radius, top_wheel_spe
     commands = np.asarray(commands, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
     v_cmd = _py_min(_py_max(commands[:, 0], v - DECELERATION * dt), v + ACCELERATION * dt)
-    curvature = commands[:, 1]
-    speed = np.abs(v_cmd)
-    turn = _py_min(np.abs(curvature) * speed, LATERAL_ACCELERATION / _py_max(speed, 1e-6))
-    rate = np.where(curvature != 0, commands[:, 2] + np.copysign(turn, curvature), commands[:, 2])
+    curvature, rate = commands[:, 1], commands[:, 2]
+    if curvature.any():
+        speed = np.abs(v_cmd)
+        turn = _py_min(np.abs(curvature) * speed, LATERAL_ACCELERATION / _py_max(speed, 1e-6))
+        rate = np.where(curvature != 0, rate + np.copysign(turn, curvature), rate)
     half = rate * half_track
-    out = np.empty((len(v_cmd), 2))
-    out[:, 0] = _py_min(_py_max((v_cmd - half) / wheel_radius, -top_wheel_speed), top_wheel_speed)
-    out[:, 1] = _py_min(_py_max((v_cmd + half) / wheel_radius, -top_wheel_speed), top_wheel_speed)
-    return out
+    # v - half and v + half as v + half * (-1, +1): negation is exact, so bit for bit the same.
+    wheels = (v_cmd[:, None] + half[:, None] * _SIDES) / wheel_radius
+    return _py_min(_py_max(wheels, -top_wheel_speed), top_wheel_speed)
+
+
+_SIDES = np.array([-1.0, 1.0])  # left, right
 
 
 def _py_max(a, b):

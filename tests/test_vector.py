@@ -59,7 +59,8 @@ def _run_pair(task, task_kwargs, n=4, steps=500, seed=3, num_threads=2):
         autoreset_mode=AutoresetMode.SAME_STEP,
     )
     vec = TrackVectorEnv(n, task, "oval", task_kwargs=dict(task_kwargs), num_threads=num_threads)
-    ends = {"terminated": 0, "truncated": 0, "goal": 0, "collision": 0, "stalled": 0}
+    ends = {"terminated": 0, "truncated": 0, "goal": 0, "collision": 0, "stalled": 0,
+            "diverged": 0}  # fmt: skip
     try:
         obs, info = ref.reset(seed=seed)
         _assert_same(obs, (got := vec.reset(seed=seed))[0], "reset obs")
@@ -75,7 +76,7 @@ def _run_pair(task, task_kwargs, n=4, steps=500, seed=3, num_threads=2):
             ends["terminated"] += int(expected[2].sum())
             ends["truncated"] += int(expected[3].sum())
             if "final_info" in info:
-                for key in ("goal", "collision", "stalled"):
+                for key in ("goal", "collision", "stalled", "diverged"):
                     ends[key] += int(info["final_info"][key][info["_final_info"]].sum())
     finally:
         ref.close()
@@ -106,6 +107,28 @@ def test_vector_env_is_bit_identical_to_single_envs_over_500_steps_with_autorese
     # The comparison only means something if the autoresets really happened.
     assert ends["terminated"] >= 5 and ends["collision"] >= 1 and ends["stalled"] >= 1, ends
     assert ends["truncated"] + ends["goal"] >= 1, ends
+
+
+@pytest.mark.parametrize("how", ["nan_qpos", "mujoco_warning"])
+def test_diverged_physics_ends_the_episode_exactly_as_in_the_single_env(how, monkeypatch):
+    """Each episode's physics goes bad 0.5 s in (a NaN position, or a MuJoCo warning such as
+    an unstable acceleration): both envs must end and report it identically."""
+    import mujoco
+
+    step1 = mujoco.mj_step1
+    badqacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+
+    def bad_step1(m, d):
+        step1(m, d)
+        if 0.49 < d.time < 0.51:
+            if how == "nan_qpos":
+                d.qpos[0] = np.nan
+            else:
+                d.warning.number[badqacc] += 1
+
+    monkeypatch.setattr(mujoco, "mj_step1", bad_step1)
+    ends = _run_pair("dynamic_start", TASK_KWARGS, n=3, steps=40)
+    assert ends["diverged"] >= 6 and ends["terminated"] >= ends["diverged"], ends
 
 
 def test_one_two_and_three_threads_give_identical_results():

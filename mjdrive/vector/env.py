@@ -363,15 +363,15 @@ def _discrete_actions(actions, n: int) -> np.ndarray:
             f"actions must be one integer in 0..{N_ACTIONS - 1} per car, shape ({n},), got "
             f"shape {arr.shape}"
         )
-    if np.issubdtype(arr.dtype, np.integer):
+    kind = arr.dtype.kind
+    if kind in "iu":
         ints = arr
-    elif np.issubdtype(arr.dtype, np.floating) and np.all(np.mod(arr, 1) == 0):
+    elif kind == "f" and (np.mod(arr, 1) == 0).all():  # 2.0 is fine, 2.5 and NaN are not
         ints = arr.astype(np.int64)
     else:
         raise ValueError(f"actions must be integers in 0..{N_ACTIONS - 1}, got {arr!r}")
-    bad = (ints < 0) | (ints >= N_ACTIONS)
-    if bad.any():
-        i = int(np.argmax(bad))
+    if ints.min() < 0 or ints.max() >= N_ACTIONS:
+        i = int(np.argmax((ints < 0) | (ints >= N_ACTIONS)))
         raise ValueError(
             f"action {ints[i]} of car {i} is out of range: the {N_ACTIONS} actions are "
             f"0..{N_ACTIONS - 1} ({', '.join(ACTION_NAMES)})"

@@ -72,8 +72,11 @@ class BatchTask:
         self.next = np.zeros(n, dtype=int)  # index into each car's checkpoint order
         self.cp_order = np.zeros((n, m), dtype=int)
         self.cp_ahead = np.zeros((n, m))  # unwrapped progress at which each is passed
-        # cp_ahead at next (inf past the last) and at next - 1 (-inf before the first).
+        # cp_ahead at next (inf past the last) and at next - 1 (-inf before the first), and
+        # the next checkpoint's index and position (the last one past the last).
         self._next_ahead, self._last_ahead = f(n), f(n)
+        self._next_cp = np.zeros(n, dtype=int)
+        self._next_x, self._next_y = f(n), f(n)
         self.terms = np.zeros((len(TERMS), n))
         self._start_pose = [self.track.start_pose(0.0)] * n
 
@@ -121,10 +124,14 @@ class BatchTask:
     def _set_next(self, cars: np.ndarray) -> None:
         """Refreshes the checkpoint lookups of ``cars`` after their ``next`` changed."""
         nxt, m = self.next[cars], self._n_cp
-        ahead = self.cp_ahead[cars, np.minimum(nxt, m - 1)]
+        at = np.minimum(nxt, m - 1)
+        ahead = self.cp_ahead[cars, at]
         last = self.cp_ahead[cars, np.maximum(nxt - 1, 0)]
         self._next_ahead[cars] = np.where(nxt < m, ahead, np.inf)
         self._last_ahead[cars] = np.where(nxt > 0, last, -np.inf)
+        cp = self.cp_order[cars, at]
+        self._next_cp[cars] = cp
+        self._next_x[cars], self._next_y[cars] = self._cp_xy[cp].T
 
     # ------------------------------------------------------------------ stepping
     def after_step(self, ph: BatchPhysics, rows=slice(None)) -> None:
@@ -145,9 +152,11 @@ class BatchTask:
         self.prev_x[rows], self.prev_y[rows] = x, y
         terms = np.zeros((len(TERMS), len(now)))
         terms[4] = r["time_penalty"]
-        with np.errstate(invalid="ignore"):
-            valid = ~ph.diverged[rows] & np.isfinite(x + y)
+        valid = ~ph.diverged[rows]  # not diverged: qpos is finite (BatchPhysics.step)
         all_valid = bool(valid.all())
+        if not all_valid:
+            with np.errstate(invalid="ignore"):
+                valid &= np.isfinite(x + y)
         if not all_valid:
             x, y = np.where(valid, x, 0.0), np.where(valid, y, 0.0)
         s_old = self.s[rows].copy()
@@ -215,10 +224,6 @@ class BatchTask:
         """``(N,)`` episode ends (collision, stall, divergence or goal), time limit aside."""
         return self._flags.any(axis=0) | ph.diverged
 
-    def _next_checkpoint(self, rows) -> np.ndarray:
-        nxt = np.minimum(self.next[rows], self._n_cp - 1)
-        return self.cp_order[rows][np.arange(len(nxt)), nxt]
-
     # ------------------------------------------------------------------ observation, info
     def state(self, ph: BatchPhysics, rows=slice(None)) -> np.ndarray:
         """``(len(rows), 10)`` float32 states S_t of the cars ``rows`` (``TrackTask.state``)."""
@@ -230,7 +235,7 @@ class BatchTask:
                 row[hit] += self.random[i].normal(0.0, self.range_noise, size=int(hit.sum()))
                 row[hit] = np.maximum(row[hit], 0.0)
         x, y, yaw = ph.x[rows], ph.y[rows], ph.yaw[rows]
-        cx, cy = self._cp_xy[self._next_checkpoint(rows)].T
+        cx, cy = self._next_x[rows], self._next_y[rows]
         out = np.empty((len(x), 10), dtype=np.float32)
         with np.errstate(invalid="ignore"):
             heading = map_float(math.atan2, cy - y, cx - x)
@@ -257,7 +262,7 @@ class BatchTask:
         passed = (self.cp_ahead[rows] <= self.max_progress[rows, None]).sum(axis=1)
         out = dict(zip(_REPORTED, reported, strict=True))
         out.update(
-            checkpoint=self._next_checkpoint(rows),
+            checkpoint=self._next_cp[rows].copy(),
             checkpoints_passed=passed,
             goal=flags[0],
             collision=flags[1],
