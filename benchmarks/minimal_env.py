@@ -1,7 +1,7 @@
 """A hand-written, minimal Gymnasium env over the same MJCF as ``mjdrive/Track-v1``.
 
 It is the yardstick for ``benchmarks/env_speed.py``: raw ``mujoco`` bindings, the same
-sub-steps per control step and the same sensor trick as ``mjdrive.suite.track.Physics.step``
+sub-steps per control step and the same sensor trick as ``mjdrive.suite.physics.Physics.step``
 (rangefinders disabled during the sub-steps, evaluated once by the final ``mj_step1``), the
 same 10-float state (8 ranges / d_max with misses -> 1, v / v_max from the position change,
 heading error toward the next checkpoint using ``Track.project`` with ``s_hint``), reward
@@ -50,7 +50,7 @@ def control_step(model, data, nsub: int, walls: np.ndarray) -> bool:
     """``nsub`` physics steps with sensors evaluated once, after the last one; returns
     whether any sub-step touched a wall geom (``walls``: boolean mask over geoms).
 
-    The same call sequence as ``mjdrive.suite.track.Physics.step`` (minus dm_control's
+    The same call sequence as ``mjdrive.suite.physics.Physics.step`` (minus dm_control's
     warning check): finish the pending step, ``nsub - 1`` full steps without sensors, each
     followed by a wall-contact check, then ``mj_step1`` with sensors so ``sensordata``
     matches the new state.

@@ -2,8 +2,10 @@
 
 One definition each of what the task, the vector env, the analysis tools and the benchmarks
 share: the number of rangefinders and their cutoff d_max, the speed normalisation v_max, the
-seven actions of the paper's eq. 3 as drive commands, and :func:`wheel_targets`, which turns a
-command into wheel-speed targets for the force-limited wheel servos of ``models/car.xml``.
+seven actions of the paper's eq. 3 as drive commands, :func:`continuous_command`, which maps
+the continuous action ``(speed, steer)`` in [-1, 1]^2 to a drive command of the same kind,
+and :func:`wheel_targets`, which turns a command into wheel-speed targets for the
+force-limited wheel servos of ``models/car.xml``.
 Pure numpy: importing it costs nothing and pulls in neither MuJoCo nor torch.
 """
 
@@ -158,3 +160,103 @@ def validate_action(action) -> int:
             f"({', '.join(ACTION_NAMES)})"
         )
     return value
+
+
+# --- the continuous action ---------------------------------------------------------------
+#: Bounds of the continuous action ``Box(2,)``: ``a = (speed, steer)`` in [-1, 1]^2, both
+#: normalised (:func:`continuous_command` maps them to a drive command).
+CONTINUOUS_LOW, CONTINUOUS_HIGH = -1.0, 1.0
+#: Forward-speed command at ``a[0] = -1`` (m/s): the discrete table's reverse speed.
+REVERSE_SPEED = float(-ACTION_TABLE[ACTION_NAMES.index("reverse"), 0])
+#: Curvature at full steer and a speed command >= ``BLEND_SPEED`` (1/m): the discrete turns'.
+MAX_CURVATURE = float(ACTION_TABLE[ACTION_NAMES.index("straight_left"), 1])
+#: Yaw rate at full steer and a speed command of 0 (rad/s): the discrete turn in place.
+TURN_IN_PLACE_RATE = float(ACTION_TABLE[ACTION_NAMES.index("turn_left"), 2])
+#: Below this speed command (m/s) steering blends from a curvature into a yaw rate: a
+#: curvature alone cannot turn a car that stands still.
+BLEND_SPEED = REVERSE_SPEED
+#: The box point that asks for exactly each ``ACTION_TABLE`` row:
+#: ``continuous_command(DISCRETE_AS_CONTINUOUS[i]) == ACTION_TABLE[i]``.
+DISCRETE_AS_CONTINUOUS = np.array(
+    [[1.0, 0.0], [0.0, 0.0], [1.0, 1.0], [1.0, -1.0], [0.0, 1.0], [0.0, -1.0], [-1.0, 0.0]]
+)
+
+
+def validate_continuous_action(action, *, batched: bool = False) -> np.ndarray:
+    """Returns ``action`` as a float64 array in the box, or raises naming the problem.
+
+    Out-of-range actions are refused, not clipped: a policy that asks for 1.5 has a bug or an
+    unbounded output, and clipping would hide it. Wrap the env in
+    ``gymnasium.wrappers.ClipAction`` (or ``np.clip(a, -1, 1)``) to clip on purpose.
+
+    Args:
+        action: ``(speed, steer)``, shape ``(2,)``, real numbers in [-1, 1].
+        batched: Also accept a batch of ``n`` actions, shape ``(n, 2)`` (vector envs).
+
+    Returns:
+        The action as a new float64 array of the same shape.
+
+    Raises:
+        TypeError: not an array of real numbers (a string, None, bools, complex numbers).
+        ValueError: the wrong shape, NaN or inf, or a value outside [-1, 1].
+    """
+    want = "(2,) or (n, 2)" if batched else "(2,)"
+    try:
+        arr = np.array(action)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or not (
+        np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
+    ):
+        raise TypeError(
+            f"a continuous action is an array of 2 real numbers (speed, steer) in [-1, 1], "
+            f"got {action!r}"
+        )
+    if arr.shape != (2,) and not (batched and arr.ndim == 2 and arr.shape[1] == 2):
+        hint = "; the discrete actions 0..6 belong to mjdrive/Track-v1" if arr.ndim == 0 else ""
+        raise ValueError(
+            f"a continuous action has shape {want} (speed, steer), got shape {arr.shape}{hint}"
+        )
+    arr = arr.astype(np.float64, copy=False)
+    if not np.isfinite(arr).all():
+        raise ValueError(f"a continuous action must be finite, got {action!r} (NaN or inf)")
+    if (arr < CONTINUOUS_LOW).any() or (arr > CONTINUOUS_HIGH).any():
+        raise ValueError(
+            f"a continuous action lies in [-1, 1]^2, got {action!r}; clip it on purpose with "
+            "gymnasium.wrappers.ClipAction or np.clip(a, -1, 1)"
+        )
+    return arr
+
+
+def continuous_command(action) -> np.ndarray:
+    """The drive command ``(speed m/s, curvature 1/m, yaw rate rad/s)`` of a continuous action.
+
+    ``a[0]`` sets the forward-speed command piecewise linearly: -1 -> reverse at
+    ``REVERSE_SPEED`` (3 m/s), 0 -> stop, +1 -> ``TOP_SPEED`` (20 m/s), the discrete table's
+    limits, so the centre of the box is the brake. ``a[1]`` (steer) turns the nose
+    counter-clockwise when positive, forwards, backwards or on the spot: with the weight
+    ``w = min(|speed| / BLEND_SPEED, 1)`` it asks for a curvature ``a[1] * MAX_CURVATURE * w``
+    (the discrete turns' 3 m radius) and a yaw rate ``a[1] * TURN_IN_PLACE_RATE * (1 - w)``
+    (the discrete turn in place), so steering works at a standstill and the map is
+    continuous. Every ``ACTION_TABLE`` row is the
+    command of one box point (:data:`DISCRETE_AS_CONTINUOUS`).
+
+    Args:
+        action: ``(speed, steer)`` in [-1, 1]^2, shape ``(2,)``, or a batch ``(n, 2)``.
+
+    Returns:
+        float64 array of shape ``(3,)`` (``(n, 3)`` for a batch), an ``ACTION_TABLE``-like
+        row for :func:`wheel_targets`.
+
+    Raises:
+        TypeError, ValueError: as :func:`validate_continuous_action`.
+    """
+    a = validate_continuous_action(action, batched=True)
+    a_speed, steer = a[..., 0], a[..., 1]
+    speed = np.where(a_speed >= 0.0, a_speed * TOP_SPEED, a_speed * REVERSE_SPEED)
+    w = np.minimum(np.abs(speed) / BLEND_SPEED, 1.0)
+    out = np.empty(a.shape[:-1] + (3,))
+    out[..., 0] = speed
+    out[..., 1] = steer * MAX_CURVATURE * w
+    out[..., 2] = steer * TURN_IN_PLACE_RATE * (1.0 - w)
+    return out + 0.0  # no negative zeros: the centre is exactly the brake row

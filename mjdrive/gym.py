@@ -16,11 +16,17 @@ from gymnasium import spaces
 
 from mjdrive import suite
 
-#: Registered ids -> default task.
+#: Registered ids with the paper's ``Discrete(7)`` action -> default task.
 ENV_IDS = {
     "mjdrive/Track-v1": "fixed_start",
     "mjdrive/TrackFixedStart-v1": "fixed_start",
     "mjdrive/TrackDynamicStart-v1": "dynamic_start",
+}
+#: Registered ids with the continuous ``Box(2,)`` action ``(speed, steer)`` -> default
+#: task (registered with ``continuous=True``; the versions follow the discrete ids').
+CONTINUOUS_ENV_IDS = {
+    "mjdrive/TrackContinuous-v1": "fixed_start",
+    "mjdrive/TrackContinuousDynamicStart-v1": "dynamic_start",
 }
 
 
@@ -36,6 +42,10 @@ class TrackEnv(gymnasium.Env):
         camera: ``"chase"`` or ``"top"``, for ``render()``.
         width: Frame width (pixels).
         height: Frame height (pixels).
+        continuous: A ``Box(2,)`` action ``(speed, steer)`` in [-1, 1]^2 (the suite's
+            ``continuous_<task>``; :func:`mjdrive.car.continuous_command`) instead of the
+            paper's ``Discrete(7)``. A NaN, inf, out-of-range or wrongly shaped action raises
+            ``ValueError`` (never clipped; wrap in ``gymnasium.wrappers.ClipAction`` to clip).
 
     Termination (dm_env discount 0): collision, goal, a stall (no new metre of forward
     progress for ``stall_time`` sim seconds, paid as ``stall_penalty`` in r_col) or physics
@@ -50,6 +60,9 @@ class TrackEnv(gymnasium.Env):
           with v1, nor always with each other: -v0 changed twice under the same id.
         * v0: the first release (up to mjdrive 0.1.0); no longer registered, and
           ``gymnasium.make`` of a -v0 id raises ``DeprecatedEnv`` naming the -v1 id.
+
+    The continuous ids (``TrackContinuous-v1``, ``TrackContinuousDynamicStart-v1``, new in
+    0.2.0) share the discrete ids' version: the same physics, state, reward and ends.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -64,20 +77,30 @@ class TrackEnv(gymnasium.Env):
         camera: str = "chase",
         width: int = 320,
         height: int = 240,
+        continuous: bool = False,
     ):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         kwargs = dict(task_kwargs or {})
         kwargs.setdefault("track", track)
+        if continuous and isinstance(task, str) and not task.startswith("continuous_"):
+            task = f"continuous_{task}"
         self._env = suite.load(
             "track", task, task_kwargs=kwargs, environment_kwargs=environment_kwargs
         )
         self.task_name = task
+        self.continuous = bool(self._env.task.continuous)
         self.render_mode = render_mode
         self.camera, self.width, self.height = camera, int(width), int(height)
         spec = self._env.observation_spec()["state"]
         self.observation_space = spaces.Box(spec.minimum, spec.maximum, (10,), np.float32)
-        self.action_space = spaces.Discrete(self._env.action_spec().num_values)
+        action_spec = self._env.action_spec()
+        if self.continuous:
+            low = np.broadcast_to(action_spec.minimum, action_spec.shape)
+            high = np.broadcast_to(action_spec.maximum, action_spec.shape)
+            self.action_space = spaces.Box(low, high, action_spec.shape, action_spec.dtype)
+        else:
+            self.action_space = spaces.Discrete(action_spec.num_values)
         self.metadata = dict(self.metadata, render_fps=round(1.0 / self._env.control_timestep()))
 
     @property
@@ -123,7 +146,7 @@ class TrackEnv(gymnasium.Env):
         return ts.observation["state"], dict(self._env.task.diagnostics)
 
     def step(self, action):
-        if isinstance(action, np.ndarray) and action.shape == (1,):
+        if not self.continuous and isinstance(action, np.ndarray) and action.shape == (1,):
             action = action[0]
         ts = self._env.step(action)
         info = dict(self._env.task.diagnostics)
@@ -143,15 +166,19 @@ class TrackEnv(gymnasium.Env):
 
 def register_envs() -> None:
     """Registers the mjdrive ids with Gymnasium (idempotent; runs on ``import mjdrive``)."""
-    for env_id, task in ENV_IDS.items():
+    # gymnasium.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point",
+    # num_threads=T): N cars in one threaded, batched env (mjdrive.vector). The vector env
+    # takes the discrete actions only, so the continuous ids have no vector entry point.
+    vector = {"vector_entry_point": "mjdrive.vector:TrackVectorEnv"}
+    ids = [(i, {"task": t}, vector) for i, t in ENV_IDS.items()]
+    ids += [(i, {"task": t, "continuous": True}, {}) for i, t in CONTINUOUS_ENV_IDS.items()]
+    for env_id, kwargs, extra in ids:
         if env_id in gymnasium.registry:
             continue
         gymnasium.register(
             id=env_id,
             entry_point="mjdrive.gym:TrackEnv",
-            # gymnasium.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point",
-            # num_threads=T): N cars in one threaded, batched env (mjdrive.vector).
-            vector_entry_point="mjdrive.vector:TrackVectorEnv",
-            kwargs={"task": task},
+            kwargs=kwargs,
             disable_env_checker=False,
+            **extra,
         )

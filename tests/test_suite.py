@@ -19,17 +19,25 @@ def test_specs_and_first_observation(domain_name, task_name):
     ts = env.reset()
     state = ts.observation["state"]
     assert state.dtype == np.float32 and state.shape == (10,)
-    assert env.action_spec().num_values == 7
+    if task_name.startswith("continuous_"):
+        assert env.action_spec().shape == (2,)  # tests/test_continuous.py
+    else:
+        assert env.action_spec().num_values == 7
     spec = env.observation_spec()["state"]
     assert np.all(state >= spec.minimum) and np.all(state <= spec.maximum)
 
 
 def test_all_tasks_and_unknown_names():
-    assert set(suite.ALL_TASKS) == {("track", "fixed_start"), ("track", "dynamic_start")}
+    assert set(suite.ALL_TASKS) == {
+        ("track", "fixed_start"),
+        ("track", "dynamic_start"),
+        ("track", "continuous_fixed_start"),
+        ("track", "continuous_dynamic_start"),
+    }
     assert set(suite.BENCHMARKING) == set(suite.ALL_TASKS)
     with pytest.raises(ValueError, match="valid domains: \\['track'\\]"):
         suite.load("car", "fixed_start")
-    with pytest.raises(ValueError, match="valid tasks: \\['dynamic_start', 'fixed_start'\\]"):
+    with pytest.raises(ValueError, match="valid tasks: \\['continuous_dynamic_start', "):
         suite.load("track", "random_start")
     with pytest.raises(ValueError, match="bad task_kwargs"):
         suite.load("track", "fixed_start", task_kwargs={"no_such_option": 1})

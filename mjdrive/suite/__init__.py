@@ -1,4 +1,7 @@
-"""dm_control-style loading of mjdrive tasks: ``mjdrive.suite.load("track", "dynamic_start")``."""
+"""dm_control-style loading of mjdrive tasks: ``mjdrive.suite.load("track", "dynamic_start")``.
+
+Tasks tagged ``continuous`` take a ``BoundedArray`` action instead of the paper's discrete one.
+"""
 
 from __future__ import annotations
 
@@ -31,7 +34,9 @@ def load(domain_name, task_name, task_kwargs=None, environment_kwargs=None, visu
 
     Args:
         domain_name: ``"track"``.
-        task_name: ``"fixed_start"`` or ``"dynamic_start"``.
+        task_name: ``"fixed_start"`` or ``"dynamic_start"`` (the paper's 7 discrete actions),
+            ``"continuous_fixed_start"`` or ``"continuous_dynamic_start"`` (a
+            ``BoundedArray`` action ``(speed, steer)`` in [-1, 1]^2).
         task_kwargs: Task options: ``track`` (shipped name, CSV path or Track), ``random``
             (seed), reward magnitudes, start jitter, ``time_limit``, ``control_timestep``.
         environment_kwargs: Passed to ``control.Environment`` (e.g. ``flat_observation``).
