@@ -151,13 +151,16 @@ BAD = [
 
 
 @pytest.mark.parametrize("action, error, match", BAD, ids=[repr(b[0]) for b in BAD])
-def test_bad_actions_raise_and_leave_the_env_usable(action, error, match):
-    env = _make()
+def test_bad_actions_raise_and_leave_the_episode_as_it_was(action, error, match):
+    env, ref = _make(), _make()
     env.reset(seed=0)
+    ref.reset(seed=0)
+    good = np.array([0.5, 0.2], np.float32)
+    env.step(good)
+    ref.step(good)
     with pytest.raises(error, match=match):
         env.step(action)
-    obs, *_ = env.step(np.array([0.5, 0.0], np.float32))
-    assert np.isfinite(obs).all()
+    assert np.array_equal(env.step(good)[0], ref.step(good)[0])
 
 
 def test_validate_accepts_the_edges_and_ints_and_batches_only_when_asked():
