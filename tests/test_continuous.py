@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 from dm_env import specs
 from gymnasium.utils.env_checker import check_env
-from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import mjdrive  # noqa: F401  (registers the ids)
 from mjdrive import suite
@@ -30,7 +29,8 @@ def test_continuous_ids_pass_both_env_checkers(env_id):
     assert env.action_space == gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float32)
     assert env.observation_space.shape == (10,)
     check_env(env.unwrapped, skip_render_check=True)
-    sb3_check_env(env.unwrapped, warn=True)
+    sb3 = pytest.importorskip("stable_baselines3.common.env_checker")  # the bench extra
+    sb3.check_env(env.unwrapped, warn=True)
 
 
 def test_ids_and_task_kwarg():
