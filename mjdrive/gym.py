@@ -169,16 +169,17 @@ def register_envs() -> None:
     # gymnasium.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point",
     # num_threads=T): N cars in one threaded, batched env (mjdrive.vector). The vector env
     # takes the discrete actions only, so the continuous ids have no vector entry point.
-    vector = {"vector_entry_point": "mjdrive.vector:TrackVectorEnv"}
+    vector = "mjdrive.vector:TrackVectorEnv"
+    ids: list[tuple[str, dict[str, Any], str | None]]
     ids = [(i, {"task": t}, vector) for i, t in ENV_IDS.items()]
-    ids += [(i, {"task": t, "continuous": True}, {}) for i, t in CONTINUOUS_ENV_IDS.items()]
-    for env_id, kwargs, extra in ids:
+    ids += [(i, {"task": t, "continuous": True}, None) for i, t in CONTINUOUS_ENV_IDS.items()]
+    for env_id, kwargs, vector_entry_point in ids:
         if env_id in gymnasium.registry:
             continue
         gymnasium.register(
             id=env_id,
             entry_point="mjdrive.gym:TrackEnv",
+            vector_entry_point=vector_entry_point,
             kwargs=kwargs,
             disable_env_checker=False,
-            **extra,
         )

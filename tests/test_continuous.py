@@ -187,3 +187,16 @@ def test_same_seed_same_trajectory():
 
     a, b = rollout(), rollout()
     assert len(a) == len(b) and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def test_make_vec_of_a_continuous_id_and_the_batched_env_refuses_it():
+    envs = gymnasium.make_vec("mjdrive/TrackContinuous-v1", num_envs=2, track="oval")
+    assert envs.action_space.shape == (2, 2)
+    envs.reset(seed=0)
+    obs, rew, *_ = envs.step(np.array([[1.0, 0.0], [0.0, 1.0]], np.float32))
+    assert obs.shape == (2, 10) and rew.shape == (2,)
+    envs.close()
+    from mjdrive.vector import TrackVectorEnv
+
+    with pytest.raises(ValueError, match="vectorization_mode='sync'"):
+        TrackVectorEnv(2, task="continuous_fixed_start", track="oval")

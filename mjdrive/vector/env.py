@@ -105,6 +105,12 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
             "track", task, task_kwargs=kwargs, environment_kwargs=environment_kwargs
         )
         single_task, physics = single.task, single.physics
+        if single_task.continuous:
+            raise ValueError(
+                f"task {task!r} has the continuous action, which TrackVectorEnv does not take "
+                "yet; for N continuous cars use gymnasium.make_vec(id, num_envs=N, "
+                "vectorization_mode='sync')"
+            )
         n_sub = control.compute_n_steps(single_task.control_timestep, physics.timestep())
         # dm_control's own step limit (control.Environment), counted per car.
         self._step_limit = single_task.time_limit / (physics.timestep() * n_sub)
