@@ -167,12 +167,12 @@ class TrackEnv(gymnasium.Env):
 def register_envs() -> None:
     """Registers the mjdrive ids with Gymnasium (idempotent; runs on ``import mjdrive``)."""
     # gymnasium.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point",
-    # num_threads=T): N cars in one threaded, batched env (mjdrive.vector). The vector env
-    # takes the discrete actions only, so the continuous ids have no vector entry point.
+    # num_threads=T): N cars in one threaded, batched env (mjdrive.vector), discrete or
+    # continuous actions alike.
     vector = "mjdrive.vector:TrackVectorEnv"
     ids: list[tuple[str, dict[str, Any], str | None]]
     ids = [(i, {"task": t}, vector) for i, t in ENV_IDS.items()]
-    ids += [(i, {"task": t, "continuous": True}, None) for i, t in CONTINUOUS_ENV_IDS.items()]
+    ids += [(i, {"task": t, "continuous": True}, vector) for i, t in CONTINUOUS_ENV_IDS.items()]
     for env_id, kwargs, vector_entry_point in ids:
         if env_id in gymnasium.registry:
             continue

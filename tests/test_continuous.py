@@ -189,14 +189,45 @@ def test_same_seed_same_trajectory():
     assert len(a) == len(b) and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
 
 
-def test_make_vec_of_a_continuous_id_and_the_batched_env_refuses_it():
-    envs = gymnasium.make_vec("mjdrive/TrackContinuous-v1", num_envs=2, track="oval")
-    assert envs.action_space.shape == (2, 2)
-    envs.reset(seed=0)
-    obs, rew, *_ = envs.step(np.array([[1.0, 0.0], [0.0, 1.0]], np.float32))
-    assert obs.shape == (2, 10) and rew.shape == (2,)
-    envs.close()
+def test_continuous_vector_env_is_bit_identical_to_single_envs_with_autoresets():
+    """N continuous cars in the threaded vector env step exactly as N single continuous envs
+    (200 steps of random boxes on the oval, short episodes so autoresets happen)."""
+    from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+    from mjdrive.gym import TrackEnv
     from mjdrive.vector import TrackVectorEnv
 
-    with pytest.raises(ValueError, match="vectorization_mode='sync'"):
-        TrackVectorEnv(2, task="continuous_fixed_start", track="oval")
+    kw = {"time_limit": 8.0, "stall_time": 2.0}
+    n = 3
+    ref = SyncVectorEnv(
+        [lambda: TrackEnv("dynamic_start", "oval", task_kwargs=dict(kw), continuous=True)] * n,
+        autoreset_mode=AutoresetMode.SAME_STEP,
+    )
+    vec = gymnasium.make_vec(
+        "mjdrive/TrackContinuousDynamicStart-v1", num_envs=n, num_threads=2, track="oval",
+        task_kwargs=dict(kw),
+    )  # fmt: skip
+    assert isinstance(vec, TrackVectorEnv) and vec.action_space.shape == (n, 2)
+    rng = np.random.default_rng(0)
+    ends = 0
+    try:
+        o_ref, _ = ref.reset(seed=5)
+        o_vec, _ = vec.reset(seed=5)
+        assert np.array_equal(o_ref, o_vec)
+        for _ in range(200):
+            actions = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+            actions[:, 0] = np.abs(actions[:, 0])  # mostly forward, so checkpoints are met
+            expected, actual = ref.step(actions), vec.step(actions)
+            for x, y in zip(expected[:4], actual[:4], strict=True):
+                assert np.array_equal(x, y)
+            for key in ("distance", "r_cp", "collision", "stalled", "x", "y", "yaw"):
+                assert np.array_equal(expected[4][key], actual[4][key]), key
+            ends += int(expected[2].sum() + expected[3].sum())
+        assert ends >= 3, "no autoreset happened: the comparison would mean little"
+        with pytest.raises(ValueError, match="shape"):
+            vec.step(np.zeros((n, 3), np.float32))
+        with pytest.raises(ValueError, match="finite"):
+            vec.step(np.full((n, 2), np.nan, np.float32))
+    finally:
+        ref.close()
+        vec.close()

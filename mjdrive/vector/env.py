@@ -13,7 +13,16 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
 from mjdrive import suite
-from mjdrive.car import ACTION_NAMES, ACTION_TABLE, N_ACTIONS, wheel_targets_batch
+from mjdrive.car import (
+    ACTION_NAMES,
+    ACTION_TABLE,
+    CONTINUOUS_HIGH,
+    CONTINUOUS_LOW,
+    N_ACTIONS,
+    continuous_command,
+    validate_continuous_action,
+    wheel_targets_batch,
+)
 from mjdrive.vector.physics import BatchPhysics
 from mjdrive.vector.task import DIAGNOSTICS, BatchTask
 
@@ -84,8 +93,11 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         camera: str = "chase",
         width: int = 320,
         height: int = 240,
+        continuous: bool = False,
     ):
         n = _check_count("num_envs", num_envs, "the number of cars")
+        if continuous and isinstance(task, str) and not task.startswith("continuous_"):
+            task = f"continuous_{task}"
         if num_threads is None:
             threads = min(_cpu_count(), n)
         else:
@@ -105,12 +117,7 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
             "track", task, task_kwargs=kwargs, environment_kwargs=environment_kwargs
         )
         single_task, physics = single.task, single.physics
-        if single_task.continuous:
-            raise ValueError(
-                f"task {task!r} has the continuous action, which TrackVectorEnv does not take "
-                "yet; for N continuous cars use gymnasium.make_vec(id, num_envs=N, "
-                "vectorization_mode='sync')"
-            )
+        self.continuous = bool(single_task.continuous)
         n_sub = control.compute_n_steps(single_task.control_timestep, physics.timestep())
         # dm_control's own step limit (control.Environment), counted per car.
         self._step_limit = single_task.time_limit / (physics.timestep() * n_sub)
@@ -127,7 +134,12 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         self.camera, self.width, self.height = camera, int(width), int(height)
         spec = single.observation_spec()["state"]
         self.single_observation_space = spaces.Box(spec.minimum, spec.maximum, (10,), np.float32)
-        self.single_action_space = spaces.Discrete(N_ACTIONS)
+        if self.continuous:
+            self.single_action_space = spaces.Box(
+                CONTINUOUS_LOW, CONTINUOUS_HIGH, (2,), np.float32
+            )
+        else:
+            self.single_action_space = spaces.Discrete(N_ACTIONS)
         self.observation_space = gymnasium.vector.utils.batch_space(
             self.single_observation_space, n
         )
@@ -163,8 +175,17 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         the drive controller and everything after it stay as they are.
 
         Raises:
-            ValueError: not one action in 0..6 per car.
+            ValueError: not one action in 0..6 per car (or, for the continuous task, not one
+                finite ``(speed, steer)`` pair in [-1, 1]^2 per car).
         """
+        if self.continuous:
+            batch = validate_continuous_action(actions, batched=True)
+            if batch.shape != (self.num_envs, 2):
+                raise ValueError(
+                    f"actions must be an array of shape ({self.num_envs}, 2), one (speed, "
+                    f"steer) pair per car, got shape {batch.shape}"
+                )
+            return continuous_command(batch)
         return ACTION_TABLE[_discrete_actions(actions, self.num_envs)]
 
     # ------------------------------------------------------------------ gymnasium API
