@@ -5,11 +5,11 @@ import os
 
 import pytest
 import torch
+from helpers import make_standin
 from mjdrive.train import dqn
 from mjdrive.train.checkpoint import CheckpointError, load_checkpoint
 from mjdrive.train.config import TrainConfig, build_parser, field_docs, parse_args
 from mjdrive.train.evaluate import load_policy
-from test_train_standin import make_standin
 
 TINY = dict(num_envs=2, hidden=(16,), buffer_size=2000, learning_starts=64, batch_size=32,
             exploration_episodes=2, eps_k_max=10, max_episodes=4, eval_every=2,

@@ -5,11 +5,11 @@ import json
 
 import numpy as np
 import pytest
+from helpers import StandInTrack
 from mjdrive.train import dqn
 from mjdrive.train.checkpoint import load_checkpoint
 from mjdrive.train.config import TrainConfig
 from mjdrive.train.reproduce import summarize_run
-from test_train_standin import StandInTrack
 
 from mjdrive import run_folder, seeds
 

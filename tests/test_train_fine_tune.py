@@ -2,11 +2,11 @@
 
 import pytest
 import torch
+from helpers import make_standin
 from mjdrive.train import dqn
 from mjdrive.train.checkpoint import CheckpointError, load_checkpoint
 from mjdrive.train.config import TrainConfig
 from mjdrive.train.schedules import linear_lr
-from test_train_standin import make_standin
 
 # num_envs == train_freq: one gradient step after every lockstep env step, so the last
 # update saw the run's final env-step count.

@@ -12,10 +12,10 @@ magnitudes are scaled for the short budget (collision -10, checkpoint +5) throug
 
 import numpy as np
 import pytest
+from helpers import make_standin
 from mjdrive.train import dqn
 from mjdrive.train.config import TrainConfig
 from mjdrive.train.evaluate import evaluate_policy, load_policy
-from test_train_standin import make_standin
 
 FAST = dict(num_envs=4, hidden=(64, 64), lr=1e-3, gamma=0.95, buffer_size=50_000,
             learning_starts=500, batch_size=64, train_freq=2, target_update_interval=250,

@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
+from helpers import make_standin
 from mjdrive.train import dqn
 from mjdrive.train.config import TrainConfig
 from mjdrive.train.n_step import NStepAccumulator
-from test_train_standin import make_standin
 
 G = 0.9
 

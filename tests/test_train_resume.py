@@ -9,10 +9,10 @@ import textwrap
 import time
 from pathlib import Path
 
+from helpers import make_standin
 from mjdrive.train import dqn
 from mjdrive.train.checkpoint import load_checkpoint
 from mjdrive.train.config import TrainConfig
-from test_train_standin import make_standin
 
 BASE = dict(num_envs=3, hidden=(32, 32), buffer_size=5000, learning_starts=100, batch_size=32,
             exploration_episodes=5, eps_k_max=40, train_freq=2, target_update_interval=50,
@@ -68,7 +68,7 @@ def test_same_seed_same_run(tmp_path):
 SCRIPT = textwrap.dedent("""
     import sys
     sys.path.insert(0, {tests!r})
-    from test_train_standin import make_standin
+    from helpers import make_standin
     from mjdrive.train import dqn
     from mjdrive.train.config import TrainConfig
     cfg = TrainConfig(name="sig", runs_dir={runs!r}, max_episodes=100000, **{base!r})

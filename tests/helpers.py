@@ -1,0 +1,140 @@
+"""Test helpers shared by several test modules: a tiny kinematic stand-in for the mjdrive track.
+
+``StandInTrack`` mimics the mjdrive contract (Box(10,) float32 state = 8 normalised ranges,
+v_norm, psi_err; Discrete(7) in eq. 3 order; the ARCHITECTURE.md info keys) with a kinematic
+car in a gently curving 4 m wide corridor. It lets the trainer be tested without MuJoCo and
+is also a fast learning sanity check: a random policy collides after a few metres, a learned
+one reaches the goal 60 m away.
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+
+D_MAX = 10.0
+WIDTH = 4.0
+LENGTH = 60.0
+CP_SPACING = 2.0
+DT = 0.25
+V_MAX = 2.0
+# action -> (speed m/s, yaw rate rad/s): straight, brake, straight+left, straight+right,
+# turn left in place, turn right in place, reverse
+ACTIONS = [(2.0, 0.0), (0.0, 0.0), (2.0, 0.6), (2.0, -0.6), (0.0, 1.2), (0.0, -1.2), (-1.0, 0.0)]
+
+
+class StandInTrack(gym.Env):
+    """Kinematic stand-in for ``mjdrive/Track-v1`` (see module docstring)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        start: str = "fixed",
+        seed: int = 0,
+        start_period: int = 1,
+        time_limit_steps: int = 200,
+    ) -> None:
+        self.start = start
+        self.start_period = start_period
+        self.time_limit_steps = time_limit_steps
+        self.observation_space = gym.spaces.Box(-np.pi, np.pi, shape=(10,), dtype=np.float32)
+        self.action_space = gym.spaces.Discrete(7)
+        self.random = np.random.RandomState(seed)
+        self._episodes = 0
+        self._start_s = 0.0
+
+    # mjdrive trainer hooks
+    def get_rng_state(self):
+        return self.random.get_state()
+
+    def set_rng_state(self, state) -> None:
+        self.random.set_state(state)
+
+    @staticmethod
+    def curvature(s: float) -> float:
+        return 0.12 * math.sin(s / 5.0)
+
+    def _obs(self) -> np.ndarray:
+        rng = np.empty(8)
+        for k in range(8):
+            phi = self.h + k * math.pi / 4
+            sn = math.sin(phi)
+            if sn > 1e-6:
+                d = (WIDTH / 2 - self.y) / sn
+            elif sn < -1e-6:
+                d = (-WIDTH / 2 - self.y) / sn
+            else:
+                d = D_MAX
+            rng[k] = min(max(d, 0.0), D_MAX) / D_MAX
+        return np.concatenate([rng, [abs(self.v) / V_MAX, self.h]]).astype(np.float32)
+
+    def _info(self, terms: dict | None = None) -> dict:
+        terms = terms or dict.fromkeys(("r_goal", "r_col", "r_cp", "r_rev", "r_time"), 0.0)
+        return {
+            "arc_length": self.s,
+            "start_arc_length": self._start_s,
+            "distance": max(self.s_max - self._start_s, 0.0),
+            "checkpoint": self.next_cp,
+            "checkpoints_passed": self.cps,
+            "collision": self.collision,
+            "goal": self.goal,
+            "diverged": False,
+            "sim_time": self.t * DT,
+            "speed": abs(self.v),
+            **terms,
+            "x": self.s,
+            "y": self.y,
+            "yaw": self.h,
+        }
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self.random = np.random.RandomState(seed)
+        if self.start == "dynamic":
+            if self._episodes % self.start_period == 0:
+                self._start_s = float(self.random.uniform(0.0, LENGTH - 20.0))
+        else:
+            self._start_s = 0.0
+        self._episodes += 1
+        self.s = self.s_max = self._start_s
+        self.y = float(self.random.uniform(-0.1, 0.1)) if self.start == "dynamic" else 0.0
+        self.h, self.v, self.t = 0.0, 0.0, 0
+        self.next_cp = int(self.s // CP_SPACING) + 1
+        self.cps = 0
+        self.collision = self.goal = False
+        return self._obs(), self._info()
+
+    def step(self, action):
+        v, w = ACTIONS[int(action)]
+        self.v = v
+        self.s += v * math.cos(self.h) * DT
+        self.y += v * math.sin(self.h) * DT
+        self.h += (w - self.curvature(self.s) * v) * DT
+        self.h = (self.h + math.pi) % (2 * math.pi) - math.pi
+        self.t += 1
+        terms = {"r_goal": 0.0, "r_col": 0.0, "r_cp": 0.0, "r_rev": 0.0, "r_time": -0.01}
+        if v * math.cos(self.h) < 0:
+            terms["r_rev"] = -0.1
+        while self.s >= self.next_cp * CP_SPACING:
+            self.next_cp += 1
+            self.cps += 1
+            terms["r_cp"] += 1.0
+        self.s_max = max(self.s_max, self.s)
+        if abs(self.y) > WIDTH / 2:
+            self.collision = True
+            terms["r_col"] = -20.0
+        elif self.s >= LENGTH:
+            self.goal = True
+            terms["r_goal"] = 20.0
+        terminated = self.collision or self.goal
+        truncated = not terminated and self.t >= self.time_limit_steps
+        return self._obs(), float(sum(terms.values())), terminated, truncated, self._info(terms)
+
+
+def make_standin(start: str, seed: int) -> StandInTrack:
+    """``env_fn`` for :func:`mjdrive.train.dqn.train`."""
+    return StandInTrack(start, seed)
