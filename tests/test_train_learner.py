@@ -1,10 +1,16 @@
-"""Replay buffer, target sync, and the DQN / Double DQN Bellman targets on hand-made numbers."""
+"""Replay buffer, target sync, the DQN / Double DQN Bellman targets on hand-made numbers, and the
+``Learner`` (one gradient step, target period, lr schedule, state) and ``UpdateBudget``."""
 
 import numpy as np
 import pytest
 import torch
+import torch.nn.functional as F
+from mjdrive.train.checkpoint import CheckpointError
+from mjdrive.train.config import TrainConfig
+from mjdrive.train.learner import Learner, UpdateBudget
 from mjdrive.train.q_network import QNetwork, sync_target, td_target
 from mjdrive.train.replay_buffer import ReplayBuffer
+from mjdrive.train.schedules import linear_lr
 from torch import nn
 
 
@@ -105,3 +111,117 @@ def test_qnetwork_shapes_and_widths():
     assert q(torch.zeros(5, 10)).shape == (5, 7)
     assert [m.out_features for m in q.net if isinstance(m, nn.Linear)] == [256, 256, 7]
     assert q.act(torch.zeros(3, 10)).shape == (3,)
+
+
+# --- Learner -------------------------------------------------------------------------------
+def _cfg(**kw):
+    base = dict(hidden=(16,), batch_size=8, buffer_size=100, lr=1e-2, gamma=0.9,
+                target_update_interval=3, double_dqn=False)
+    return TrainConfig(**{**base, **kw})
+
+
+def _batch(seed=0, n=8, reward=1.0):
+    rng = np.random.default_rng(seed)
+    return {"obs": rng.random((n, 4), dtype=np.float32),
+            "actions": rng.integers(0, 3, n).astype(np.int64),
+            "rewards": np.full(n, reward, dtype=np.float32),
+            "next_obs": rng.random((n, 4), dtype=np.float32),
+            "dones": (rng.random(n) < 0.3).astype(np.float32)}
+
+
+@pytest.mark.parametrize("loss", ["huber", "mse"])
+def test_learner_update_returns_the_configured_td_loss(loss):
+    torch.manual_seed(0)
+    learner = Learner(_cfg(loss=loss), 4, 3)
+    b = _batch(reward=30.0)  # TD errors far beyond Huber's delta of 1
+    t = {k: torch.from_numpy(v) for k, v in b.items()}
+    with torch.no_grad():
+        y = td_target(learner.q_net, learner.q_net_target, t["rewards"], t["next_obs"],
+                      t["dones"], 0.9, False)
+        q = learner.q_net(t["obs"]).gather(1, t["actions"][:, None]).squeeze(1)
+    want = (F.smooth_l1_loss if loss == "huber" else F.mse_loss)(q, y)
+    stats = learner.update(b)
+    torch.testing.assert_close(stats["loss"], want)
+    assert learner.updates == 1
+
+
+def test_learner_fits_a_fixed_batch():
+    torch.manual_seed(0)
+    learner = Learner(_cfg(target_update_interval=10**6), 4, 3)
+    b = _batch()
+    first = learner.update(b)["loss"].item()
+    for _ in range(200):
+        last = learner.update(b)["loss"].item()
+    assert last < 0.1 * first
+    stats = learner.take_stats()
+    assert stats["n"] == 201 and learner.take_stats() is None
+
+
+def test_learner_syncs_the_target_every_interval():
+    torch.manual_seed(0)
+    learner = Learner(_cfg(target_update_interval=3), 4, 3)
+
+    def same():
+        return all(torch.equal(a, b) for a, b in zip(learner.q_net.parameters(),
+                                                      learner.q_net_target.parameters(),
+                                                      strict=True))
+    assert same()
+    for k in range(1, 7):
+        learner.update(_batch(k))
+        assert same() == (k % 3 == 0), k
+
+
+def test_learner_lr_follows_the_decay_in_env_steps():
+    learner = Learner(_cfg(lr=1e-2, lr_final=1e-3, lr_decay_start=100, lr_decay_steps=1000),
+                      4, 3)
+    for steps in (0, 100, 600, 1100, 5000):
+        learner.update(_batch(), env_steps=steps)
+        want = linear_lr(steps, lr=1e-2, lr_final=1e-3, start=100, steps=1000)
+        assert learner.lr == pytest.approx(want)
+    const = Learner(_cfg(lr=1e-2), 4, 3)
+    const.update(_batch(), env_steps=10**6)
+    assert const.lr == pytest.approx(1e-2)
+
+
+def test_learner_state_dict_round_trip_continues_identically():
+    torch.manual_seed(0)
+    a = Learner(_cfg(), 4, 3)
+    for k in range(4):
+        a.update(_batch(k))
+    torch.manual_seed(1)
+    b = Learner(_cfg(), 4, 3)
+    b.load_state_dict(a.state_dict())
+    assert b.updates == 4
+    for k in range(4, 8):
+        a.update(_batch(k))
+        b.update(_batch(k))
+    for pa, pb in zip(a.q_net.parameters(), b.q_net.parameters(), strict=True):
+        assert torch.equal(pa, pb)
+    wide = Learner(_cfg(hidden=(32,)), 4, 3)
+    with pytest.raises(CheckpointError, match="does not fit this run's networks"):
+        wide.load_state_dict(a.state_dict())
+
+
+# --- UpdateBudget --------------------------------------------------------------------------
+def test_update_budget_holds_the_ratio_whatever_the_batching():
+    cfg = _cfg(learning_starts=17, batch_size=8, train_freq=4, gradient_steps=3,
+               buffer_size=1000)
+
+    def run(n_envs):
+        budget, steps, dues = UpdateBudget(cfg), 0, {}
+        while steps < 120:
+            steps += n_envs
+            budget.add(n_envs, steps, replay_size=steps)
+            dues[steps] = budget.due
+        return dues
+    one, four = run(1), run(4)
+    assert one[16] == 0 and one[19] == 0       # nothing before learning_starts + a round
+    assert one[20] == four[20] == 3 and one[120] == four[120] == 3 * ((120 - 16) // 4)
+    assert all(one[s] == four[s] for s in four)
+    assert UpdateBudget(cfg, due=7).due == 7
+
+
+def test_update_budget_waits_for_a_batch_in_the_replay():
+    budget = UpdateBudget(_cfg(learning_starts=0, batch_size=8, train_freq=1))
+    assert budget.add(4, 4, replay_size=4) == 0    # fewer transitions than a batch
+    assert budget.add(4, 8, replay_size=8) == 4

@@ -16,7 +16,13 @@ import importlib
 # Lazy attributes (PEP 562): `python -m mjdrive.train.dqn` must not find the module already
 # imported by the package, and `import mjdrive.train` stays cheap.
 _EXPORTS = {
+    "Actor": "actor",
     "CheckpointError": "checkpoint",
+    "Evaluator": "evaluator",
+    "Learner": "learner",
+    "LearnerDied": "session",
+    "RunLogger": "logger",
+    "UpdateBudget": "learner",
     "load_checkpoint": "checkpoint",
     "TrainConfig": "config",
     "train": "dqn",

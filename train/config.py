@@ -22,6 +22,8 @@ __all__ = ["TrainConfig", "field_docs", "build_parser", "parse_args"]
 
 START_CHOICES = ("fixed", "dynamic")
 LOSS_CHOICES = ("huber", "mse")
+MODE_CHOICES = ("sync", "async")
+ASYNC_LEARNER_CHOICES = ("process", "thread")
 BEST_BY_CHOICES = ("fixed", "starts")
 DEVICE_CHOICES_HINT = "'auto', 'cpu', 'cuda' or 'cuda:N'"
 
@@ -40,7 +42,24 @@ class TrainConfig:
     device: str = "auto"
     """Torch device: 'auto' (cuda if available, else cpu), 'cpu', 'cuda' or 'cuda:N'."""
     torch_threads: int = 1
-    """torch.set_num_threads on CPU (0 leaves torch's default). 1 measured fastest on 2 cores."""
+    """torch.set_num_threads on CPU (0 leaves torch's default). 1 measured fastest on 2 cores.
+    With --mode async and a learner process it is the learner's (the actor uses 1)."""
+
+    # --- trainer mode (docs/TRAINING.md, "Sync and async") --------------------------------
+    mode: str = "sync"
+    """'sync' (the reference: env steps and gradient updates alternate in one thread; a seed
+    repeats a run exactly) or 'async' (actor-learner: the learner updates in its own process
+    or thread while the actor steps the envs, at the same update-to-data ratio)."""
+    async_learner: str = "process"
+    """--mode async: run the learner in its own 'process' (torch.multiprocessing, replay in
+    shared memory) or in a 'thread' of the trainer's process."""
+    weight_sync_every: int = 10
+    """--mode async: the learner hands its Q-network weights to the actor every this many
+    gradient updates (and whenever it has caught up and waits for data)."""
+    max_update_lag: int = 100
+    """--mode async: the actor waits while the learner is more than this many updates behind
+    the train_freq / gradient_steps ratio, so the acting policy is at most max_update_lag +
+    weight_sync_every updates old."""
 
     # --- environment ---------------------------------------------------------------------
     track: str = "paper"
@@ -192,6 +211,10 @@ class TrainConfig:
 
         if self.start not in START_CHOICES:
             bad("start", f"is unknown; use one of {list(START_CHOICES)} (--start fixed|dynamic)")
+        if self.mode not in MODE_CHOICES:
+            bad("mode", f"is unknown; use one of {list(MODE_CHOICES)} (--mode sync|async)")
+        if self.async_learner not in ASYNC_LEARNER_CHOICES:
+            bad("async_learner", f"is unknown; use one of {list(ASYNC_LEARNER_CHOICES)}")
         if self.loss not in LOSS_CHOICES:
             bad("loss", f"is unknown; use one of {list(LOSS_CHOICES)} (--loss huber|mse)")
         if self.best_by not in BEST_BY_CHOICES:
@@ -210,7 +233,7 @@ class TrainConfig:
                 bad(name, "must be a JSON object (dict), e.g. '{}'")
         positive = ["num_envs", "batch_size", "buffer_size", "train_freq", "gradient_steps",
                     "target_update_interval", "eval_episodes", "checkpoint_every",
-                    "video_frame_skip", "n_step"]
+                    "video_frame_skip", "n_step", "weight_sync_every", "max_update_lag"]
         for name in positive:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v <= 0:

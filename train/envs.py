@@ -1,0 +1,74 @@
+"""The trainer's environments: one factory for the training vector env, and env RNG state.
+
+The actor steps a Gymnasium ``VectorEnv`` in autoreset mode ``SAME_STEP``: when an episode
+ends, the env resets within the same ``step()``, the returned observation is the reset one and
+``info["final_obs"]`` / ``info["final_info"]`` (masks ``_final_obs`` / ``_final_info``) carry
+the step that ended it. :func:`make_vector_env` is the one place that builds it, so that the
+batched ``mjdrive.vector.TrackVectorEnv`` can replace the ``SyncVectorEnv`` of single envs here
+without touching the loops.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium
+
+from .evaluate import make_env
+
+__all__ = ["EnvFn", "default_env_fn", "make_vector_env", "get_env_rng_states", "set_env_rng_states"]
+
+EnvFn = Callable[[str, int], Any]
+"""``env_fn(start, seed) -> env``: one Gymnasium env (``reset``, ``step``, spaces), optionally
+with ``get_rng_state`` / ``set_rng_state`` (resume) and ``close``."""
+
+
+def default_env_fn(cfg) -> EnvFn:
+    """``env_fn`` building mjdrive envs on ``cfg.track`` with the run's task and env kwargs."""
+
+    def env_fn(start: str, seed: int):
+        return make_env(cfg.track, start, cfg.task_kwargs, cfg.environment_kwargs, seed)
+
+    return env_fn
+
+
+def make_vector_env(
+    env_fn: EnvFn, start: str, num_envs: int, seed: int
+) -> gymnasium.vector.VectorEnv:
+    """The training vector env: ``num_envs`` envs, env ``i`` seeded ``seed + i``.
+
+    Args:
+        env_fn: builds one env, ``env_fn(start, seed)``.
+        start: the training protocol, ``"fixed"`` or ``"dynamic"``.
+        num_envs: number of envs.
+        seed: seed of env 0.
+
+    Returns:
+        A ``VectorEnv`` with autoreset mode ``SAME_STEP`` (not reset yet).
+    """
+    fns = [lambda i=i: env_fn(start, seed + i) for i in range(num_envs)]
+    return gymnasium.vector.SyncVectorEnv(
+        fns, autoreset_mode=gymnasium.vector.AutoresetMode.SAME_STEP
+    )
+
+
+def _sub_envs(vec) -> list:
+    return list(getattr(vec, "envs", []))
+
+
+def get_env_rng_states(vec) -> list:
+    """Each training env's task random state (``None`` for an env without one), for resume."""
+    if hasattr(vec, "get_rng_state"):
+        return list(vec.get_rng_state())
+    return [e.get_rng_state() if hasattr(e, "get_rng_state") else None for e in _sub_envs(vec)]
+
+
+def set_env_rng_states(vec, states: list) -> None:
+    """Inverse of :func:`get_env_rng_states` (missing or ``None`` entries are skipped)."""
+    if hasattr(vec, "set_rng_state"):
+        vec.set_rng_state(states)
+        return
+    for env, st in zip(_sub_envs(vec), states, strict=False):
+        if st is not None and hasattr(env, "set_rng_state"):
+            env.set_rng_state(st)

@@ -1,0 +1,223 @@
+"""Greedy evaluations during training: the fixed start, ``--eval-starts``, best.pt, videos.
+
+An evaluation drives ``eval_episodes`` greedy episodes from the fixed start and, with
+``--eval-starts N``, N more from points along the track: a dynamic-start env with its own seed,
+rewound before every evaluation so that the points are the same each time. :meth:`Evaluator.
+evaluate` runs one in the caller's thread (the synchronous loop); :meth:`Evaluator.submit` runs
+it in a background thread on a frozen copy of the weights while the actor keeps stepping (the
+actor-learner), and :meth:`Evaluator.poll` hands back the finished ones. Either way
+:meth:`Evaluator.record` writes the eval.csv row, keeps best.pt (``--best-by``) and its
+trajectory, and notes the first full traversal.
+"""
+
+from __future__ import annotations
+
+import copy
+import io
+from concurrent.futures import Future, ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from mjdrive import run_folder, seeds
+from mjdrive.run_folder import atomic_write_bytes
+
+from .checkpoint import save_checkpoint
+from .config import TrainConfig
+from .envs import EnvFn
+from .evaluate import evaluate_policy, summarize
+from .logger import RunLogger
+from .session import RunState
+
+__all__ = ["Evaluator", "eval_key"]
+
+
+def eval_key(s: dict, cfg: TrainConfig) -> tuple:
+    """Best-model order (``--best-by``), larger is better.
+
+    'fixed': completed first, then distance (not completed) or lower lap time. 'starts':
+    fixed-start completion first, then completions and mean distance over all the
+    evaluation's drives, then lap time.
+    """
+    time_key = -s["completion_time_min"] if s["completed"] else 0.0
+    if cfg.best_by == "starts":
+        n = cfg.eval_starts
+        mean = (s["distance"] + n * s.get("starts_distance", 0.0)) / (n + 1)
+        return (int(s["completed"]), s.get("starts_completed", 0), mean, time_key)
+    if s["completed"]:
+        return (1, 0.0, time_key)
+    return (0, s["distance"], 0.0)
+
+
+class Evaluator:
+    """Greedy evaluations of one run.
+
+    Args:
+        cfg: the run's configuration.
+        env_fn: ``env_fn(start, seed)``; the evaluation envs are ``fixed`` (seed
+            ``cfg.seed + seeds.FIXED_EVAL``) and, with ``--eval-starts``, ``dynamic``
+            (seed ``cfg.seed + seeds.EVAL_STARTS``).
+        run_dir: where best.pt, eval_trajectory_best.npz and videos/ go.
+        obs_dim: observation length (saved in best.pt).
+        n_actions: number of actions (saved in best.pt).
+    """
+
+    def __init__(
+        self, cfg: TrainConfig, env_fn: EnvFn, run_dir: Path, obs_dim: int, n_actions: int
+    ) -> None:
+        self.cfg, self.run_dir = cfg, Path(run_dir)
+        self.obs_dim, self.n_actions = obs_dim, n_actions
+        on = cfg.eval_every > 0
+        self.env = env_fn("fixed", cfg.seed + seeds.FIXED_EVAL) if on else None
+        self.starts_env = (
+            env_fn("dynamic", cfg.seed + seeds.EVAL_STARTS) if on and cfg.eval_starts > 0 else None
+        )
+        self._starts_rng0 = (
+            self.starts_env.get_rng_state()
+            if self.starts_env is not None and hasattr(self.starts_env, "get_rng_state")
+            else None
+        )
+        self.n_evals = 0
+        self._pool: ThreadPoolExecutor | None = None
+        self._pending: list[tuple[Future, dict]] = []
+
+    def due(self, episode: int) -> bool:
+        """Whether an evaluation follows training episode ``episode``."""
+        return bool(self.cfg.eval_every) and episode % self.cfg.eval_every == 0
+
+    # --- one evaluation -----------------------------------------------------------------------
+    def evaluate(
+        self, q_net: torch.nn.Module, device: torch.device | str = "cpu", episode: int = 0
+    ) -> tuple[dict, list[dict]]:
+        """Drive greedily with ``q_net``; returns ``(summary, fixed-start results)``.
+
+        ``summary`` is :func:`summarize` of the fixed-start drives plus, with
+        ``--eval-starts``, ``starts_distance`` and ``starts_completed``. A video is recorded
+        every ``--video-every`` evaluations (named after ``episode``).
+        """
+        device = torch.device(device)
+        self.n_evals += 1
+
+        def greedy(o: np.ndarray) -> int:
+            with torch.inference_mode():
+                return int(q_net(torch.from_numpy(o[None]).to(device)).argmax(dim=1)[0])
+
+        results = evaluate_policy(
+            greedy, env=self.env, episodes=self.cfg.eval_episodes, trajectory=True
+        )
+        s = summarize(results)
+        if self.starts_env is not None:
+            if self._starts_rng0 is not None:
+                self.starts_env.set_rng_state(self._starts_rng0)
+            drives = evaluate_policy(
+                greedy, env=self.starts_env, episodes=self.cfg.eval_starts, trajectory=False
+            )
+            s["starts_distance"] = float(np.mean([d["distance"] for d in drives]))
+            s["starts_completed"] = int(sum(d["completed"] for d in drives))
+        if self.cfg.video_every and self.n_evals % self.cfg.video_every == 0:
+            self._video(greedy, episode)
+        return s, results
+
+    def _video(self, greedy, episode: int) -> None:
+        from mjdrive.render import record_rollout
+
+        (self.run_dir / "videos").mkdir(exist_ok=True)
+        record_rollout(
+            self.env.dm_env,
+            lambda ts, _physics: greedy(ts.observation["state"]),
+            self.run_dir / "videos" / f"eval_ep{episode:07d}.mp4",
+            camera="chase",
+            frame_skip=self.cfg.video_frame_skip,
+        )
+
+    def record(
+        self,
+        s: dict,
+        results: list[dict],
+        state: RunState,
+        logger: RunLogger,
+        q_net_state: dict,
+        at: dict | None = None,
+        wall: float | None = None,
+    ) -> None:
+        """Log an evaluation, keep best.pt, note the first traversal.
+
+        Args:
+            s: the summary from :meth:`evaluate`.
+            results: its fixed-start results (the best one's trajectory is saved).
+            state: the run's state (best eval, first traversal, fine-tune phase).
+            logger: the run folder writer.
+            q_net_state: the evaluated weights (saved as best.pt when best).
+            at: the counters at the evaluation (default: ``state.counters`` now).
+            wall: the run's wall time at the evaluation (default: now).
+        """
+        at = dict(state.counters) if at is None else at
+        ep, steps = at["episodes"], at["env_steps"]
+        logger.evaluation(s, ep, steps, state.wall() if wall is None else wall)
+        if state.best is None or eval_key(s, self.cfg) > eval_key(state.best, self.cfg):
+            state.best = {**s, "episode": ep, "env_steps": steps}
+            top = max(results, key=lambda r: r["distance"])
+            save_checkpoint(
+                self.run_dir / run_folder.BEST,
+                {
+                    "obs_dim": self.obs_dim,
+                    "n_actions": self.n_actions,
+                    "hidden": list(self.cfg.hidden),
+                    "config": self.cfg.to_dict(),
+                    "counters": at,
+                    "eval": state.best,
+                    "q_net": q_net_state,
+                },
+            )
+            buf = io.BytesIO()
+            np.savez(buf, x=top["x"], y=top["y"], arc_length=top["arc_length"])
+            atomic_write_bytes(self.run_dir / "eval_trajectory_best.npz", buf.getvalue())
+        state.note_traversal(bool(s["completed"]), ep)
+
+    # --- in the background (actor-learner) ----------------------------------------------------
+    def submit(self, q_net: torch.nn.Module, at: dict, wall: float) -> None:
+        """Start an evaluation of a frozen CPU copy of ``q_net`` in a background thread.
+
+        Args:
+            q_net: the weights to evaluate (copied now; training goes on).
+            at: the counters at this moment (the eval.csv row's episode and env step).
+            wall: the run's wall time at this moment.
+        """
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(1, thread_name_prefix="mjdrive-eval")
+        frozen = copy.deepcopy(q_net).cpu().eval()
+        fut = self._pool.submit(self.evaluate, frozen, "cpu", at["episodes"])
+        self._pending.append((fut, {"at": dict(at), "wall": wall, "q": frozen.state_dict()}))
+
+    @property
+    def pending(self) -> int:
+        """Submitted evaluations not handed back by :meth:`poll` yet."""
+        return len(self._pending)
+
+    def poll(self, state: RunState, logger: RunLogger, wait: bool = False) -> int:
+        """Record the finished background evaluations in submission order.
+
+        Args:
+            state: see :meth:`record`.
+            logger: see :meth:`record`.
+            wait: block until every submitted evaluation has finished.
+
+        Returns:
+            How many were recorded. An evaluation's exception is raised here.
+        """
+        done = 0
+        while self._pending and (wait or self._pending[0][0].done()):
+            fut, meta = self._pending.pop(0)
+            s, results = fut.result()
+            self.record(s, results, state, logger, meta["q"], at=meta["at"], wall=meta["wall"])
+            done += 1
+        return done
+
+    def close(self) -> None:
+        """Stop the background thread and close the evaluation envs."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+        for env in (self.env, self.starts_env):
+            if env is not None and hasattr(env, "close"):
+                env.close()

@@ -1,0 +1,227 @@
+"""The DQN learner: online and target Q-networks, Adam, the TD loss, lr schedule, target sync.
+
+What SB3's ``dqn.py`` holds and nothing else: ``update(batch)`` takes one minibatch of numpy
+arrays (as :meth:`ReplayBuffer.sample` returns it) and does one gradient step on the eq. 1
+target (plain or Double DQN, Huber or MSE). It neither samples nor steps envs, so the
+synchronous loop and the actor-learner share it unchanged. :class:`UpdateBudget` counts how
+many updates the config's update-to-data ratio allows for the env steps collected so far.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+import torch.nn.functional as F
+
+from .checkpoint import CheckpointError, check_compatible, load_checkpoint
+from .config import TrainConfig
+from .q_network import QNetwork, sync_target, td_target
+from .schedules import linear_lr
+
+__all__ = ["Learner", "UpdateBudget"]
+
+
+class Learner:
+    """``q_net``, ``q_net_target`` and the optimiser of one run, and its gradient step.
+
+    Args:
+        cfg: the run's configuration (network widths, lr and its decay, gamma, n-step, loss,
+            Double DQN, gradient clipping, target period and tau).
+        obs_dim: observation length.
+        n_actions: number of discrete actions.
+        device: torch device of the networks.
+
+    Attributes:
+        updates: gradient updates done so far (restored by :meth:`load_state_dict`).
+    """
+
+    def __init__(
+        self, cfg: TrainConfig, obs_dim: int, n_actions: int, device: torch.device | str = "cpu"
+    ) -> None:
+        self.cfg = cfg
+        self.device = torch.device(device)
+        self.obs_dim, self.n_actions = int(obs_dim), int(n_actions)
+        self.q_net = QNetwork(obs_dim, n_actions, cfg.hidden).to(self.device)
+        self.q_net_target = QNetwork(obs_dim, n_actions, cfg.hidden).to(self.device)
+        self.q_net_target.load_state_dict(self.q_net.state_dict())
+        self.q_net_target.requires_grad_(False)
+        try:
+            self.optimizer = torch.optim.Adam(self.q_net.parameters(), lr=cfg.lr, fused=True)
+        except (RuntimeError, TypeError, ValueError):  # no fused kernel for this device
+            self.optimizer = torch.optim.Adam(self.q_net.parameters(), lr=cfg.lr)
+        self.td_loss = F.smooth_l1_loss if cfg.loss == "huber" else F.mse_loss  # chosen once
+        self.discount = cfg.gamma**cfg.n_step
+        self.updates = 0
+        self._loss_sum = torch.zeros((), device=self.device)
+        self._q_sum = torch.zeros((), device=self.device)
+        self._n_stats = 0
+
+    # --- the gradient step ------------------------------------------------------------------
+    def set_lr(self, env_steps: int) -> float:
+        """Set the learning rate of the decay schedule at ``env_steps``; returns it."""
+        cfg = self.cfg
+        lr = linear_lr(
+            env_steps,
+            lr=cfg.lr,
+            lr_final=cfg.lr_final,
+            start=cfg.lr_decay_start,
+            steps=cfg.lr_decay_steps,
+        )
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
+        return lr
+
+    @property
+    def lr(self) -> float:
+        """The current learning rate."""
+        return float(self.optimizer.param_groups[0]["lr"])
+
+    def update(self, batch: dict, env_steps: int | None = None) -> dict[str, torch.Tensor]:
+        """One gradient step on ``batch``; syncs the target every ``target_update_interval``.
+
+        Args:
+            batch: ``obs, actions, rewards, next_obs, dones`` numpy arrays
+                (:meth:`ReplayBuffer.sample`).
+            env_steps: env steps collected so far; sets the lr when a decay is configured.
+
+        Returns:
+            ``{"loss": ..., "q_mean": ...}`` as 0-d tensors on the learner's device (no
+            host sync; call ``.item()`` when you need the numbers).
+        """
+        cfg, dev = self.cfg, self.device
+        if cfg.lr_decay_steps and env_steps is not None:
+            self.set_lr(env_steps)
+        obs_t = torch.from_numpy(batch["obs"]).to(dev, non_blocking=True)
+        act_t = torch.from_numpy(batch["actions"]).to(dev, non_blocking=True)
+        rew_t = torch.from_numpy(batch["rewards"]).to(dev, non_blocking=True)
+        nobs_t = torch.from_numpy(batch["next_obs"]).to(dev, non_blocking=True)
+        done_t = torch.from_numpy(batch["dones"]).to(dev, non_blocking=True)
+        y = td_target(
+            self.q_net, self.q_net_target, rew_t, nobs_t, done_t, self.discount, cfg.double_dqn
+        )
+        q = self.q_net(obs_t).gather(1, act_t.unsqueeze(1)).squeeze(1)
+        loss = self.td_loss(q, y)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if cfg.max_grad_norm > 0:
+            torch.nn.utils.clip_grad_norm_(self.q_net.parameters(), cfg.max_grad_norm)
+        self.optimizer.step()
+        self.updates += 1
+        if self.updates % cfg.target_update_interval == 0:
+            sync_target(self.q_net, self.q_net_target, cfg.tau)
+        stats = {"loss": loss.detach(), "q_mean": q.detach().mean()}
+        self._loss_sum += stats["loss"]
+        self._q_sum += stats["q_mean"]
+        self._n_stats += 1
+        return stats
+
+    def take_stats(self) -> dict | None:
+        """Mean loss and Q since the last call (``None`` if no update since), then reset."""
+        if not self._n_stats:
+            return None
+        out = {
+            "loss": (self._loss_sum / self._n_stats).item(),
+            "q_mean": (self._q_sum / self._n_stats).item(),
+            "n": self._n_stats,
+        }
+        self._loss_sum.zero_()
+        self._q_sum.zero_()
+        self._n_stats = 0
+        return out
+
+    # --- persistence ------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        """``q_net``, ``q_net_target``, ``optimizer`` state dicts and ``updates``: a copy (the
+        optimiser's own state dict shares its moment tensors with the live optimiser)."""
+        return copy.deepcopy(
+            {
+                "q_net": self.q_net.state_dict(),
+                "q_net_target": self.q_net_target.state_dict(),
+                "optimizer": self.optimizer.state_dict(),
+                "updates": self.updates,
+            }
+        )
+
+    def load_state_dict(self, state: dict, source: str = "checkpoint") -> None:
+        """Restore :meth:`state_dict` (``updates`` is optional, e.g. in an older checkpoint).
+
+        Raises:
+            CheckpointError: the weights or optimiser state do not fit these networks.
+        """
+        try:
+            self.q_net.load_state_dict(state["q_net"])
+            self.q_net_target.load_state_dict(state["q_net_target"])
+            self.optimizer.load_state_dict(state["optimizer"])
+        except (RuntimeError, KeyError, ValueError) as exc:
+            raise CheckpointError(
+                f"{source} does not fit this run's networks ({exc}); resume "
+                "with the settings it was trained with, or start a fresh "
+                "run"
+            ) from exc
+        if "updates" in state:
+            self.updates = int(state["updates"])
+
+    def load_weights(self, path: str) -> None:
+        """Copy the Q-network weights of a best.pt / checkpoint.pt into both networks
+        (``--init-from``); the optimiser and the update count stay fresh.
+
+        Raises:
+            CheckpointError: missing file, no weights in it, or other widths / dims.
+        """
+        ckpt = load_checkpoint(path)
+        check_compatible(
+            path, ckpt, obs_dim=self.obs_dim, n_actions=self.n_actions, hidden=self.cfg.hidden
+        )
+        if "q_net" not in ckpt:
+            raise CheckpointError(
+                f"--init-from {path}: the file holds no 'q_net' weights; pass "
+                "a best.pt or checkpoint.pt written by mjdrive-train"
+            )
+        try:
+            self.q_net.load_state_dict(ckpt["q_net"])
+        except (RuntimeError, KeyError, ValueError) as exc:
+            raise CheckpointError(
+                f"--init-from {path}: the weights do not fit this network "
+                f"({exc}); use the --hidden it was trained with"
+            ) from exc
+        self.q_net_target.load_state_dict(self.q_net.state_dict())
+
+
+class UpdateBudget:
+    """The update-to-data ratio: ``gradient_steps`` updates per ``train_freq`` env steps.
+
+    Env steps count once learning may start (``learning_starts`` collected and the replay
+    holds a batch and ``min(learning_starts, buffer_size)`` transitions), summed over the
+    envs, so the ratio does not depend on ``--num-envs``. :attr:`due` is the total number of
+    updates allowed so far; the synchronous loop does them at once, the actor-learner lets
+    the learner run up to it.
+
+    Args:
+        cfg: the run's configuration.
+        due: updates already allowed (a resumed run's update count).
+    """
+
+    def __init__(self, cfg: TrainConfig, due: int = 0) -> None:
+        self.cfg = cfg
+        self.due = int(due)
+        self.pending = 0  # env steps since the last training round
+
+    def ready(self, env_steps: int, replay_size: int) -> bool:
+        """Whether learning may run at ``env_steps`` with ``replay_size`` transitions stored."""
+        cfg = self.cfg
+        return (
+            env_steps >= cfg.learning_starts
+            and replay_size >= cfg.batch_size
+            and replay_size >= min(cfg.learning_starts, cfg.buffer_size)
+        )
+
+    def add(self, n_steps: int, env_steps: int, replay_size: int) -> int:
+        """Count ``n_steps`` new env steps; returns how many more updates they allow."""
+        if not self.ready(env_steps, replay_size):
+            return 0
+        self.pending += n_steps
+        rounds, self.pending = divmod(self.pending, self.cfg.train_freq)
+        new = rounds * self.cfg.gradient_steps
+        self.due += new
+        return new

@@ -1,0 +1,173 @@
+"""The run folder's writer: metrics.csv, eval.csv, TensorBoard, config.json, the progress bar.
+
+File names and columns come from :mod:`mjdrive.run_folder`. On resume the CSV rows past the
+checkpoint's episode counter (written after it, before a hard kill) are dropped first and
+TensorBoard purges the events past its env step, so the episode column stays 1..N exactly
+once. TensorBoard keys follow SB3: ``rollout/``, ``train/``, ``eval/`` (and ``async/`` for
+the actor-learner), x axis = env steps.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+
+from mjdrive import run_folder
+from mjdrive.run_folder import (
+    EVAL_COLUMNS,
+    EVAL_STARTS_COLUMNS,
+    METRICS_COLUMNS,
+    CsvWriter,
+    truncate_csv,
+    write_json,
+)
+
+from .actor import Episode
+from .config import TrainConfig
+
+__all__ = ["RunLogger"]
+
+
+class RunLogger:
+    """Writes one run folder.
+
+    Args:
+        run_dir: the run folder (created).
+        cfg: the run's configuration (saved as config.json).
+        resume_from: the checkpoint's counters when resuming (CSV rows past its episode
+            count are dropped, TensorBoard events past its env step purged), else ``None``.
+
+    Raises:
+        ValueError: a resumed CSV has other columns than this run writes (config.json is
+            left as it was).
+    """
+
+    def __init__(self, run_dir: Path, cfg: TrainConfig, resume_from: dict | None = None) -> None:
+        self.run_dir, self.cfg = Path(run_dir), cfg
+        if resume_from is not None:
+            truncate_csv(self.run_dir / run_folder.METRICS, resume_from["episodes"])
+            truncate_csv(self.run_dir / run_folder.EVAL, resume_from["episodes"])
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        # the CSVs first: a resume they refuse (changed columns) must not rewrite config.json
+        self.metrics = CsvWriter(self.run_dir / run_folder.METRICS, METRICS_COLUMNS)
+        starts = cfg.eval_every > 0 and cfg.eval_starts > 0
+        self.evals = CsvWriter(
+            self.run_dir / run_folder.EVAL, EVAL_COLUMNS + (EVAL_STARTS_COLUMNS if starts else [])
+        )
+        write_json(self.run_dir / run_folder.CONFIG, cfg.to_dict())
+        self.tb = None
+        if cfg.tensorboard:
+            from torch.utils.tensorboard import SummaryWriter
+
+            # purge_step drops events written after the checkpoint we resume from
+            self.tb = SummaryWriter(
+                str(self.run_dir / run_folder.TENSORBOARD),
+                purge_step=resume_from["env_steps"] if resume_from is not None else None,
+            )
+        from tqdm.auto import tqdm
+
+        start = resume_from["episodes"] if resume_from is not None else 0
+        self.bar = tqdm(
+            total=cfg.max_episodes or None,
+            initial=start,
+            unit="ep",
+            disable=not cfg.progress,
+            dynamic_ncols=True,
+            desc=self.run_dir.name,
+        )
+        self.recent: deque = deque(maxlen=100)
+        self._last_bar = 0.0
+        self._bar_steps = resume_from["env_steps"] if resume_from is not None else 0
+        self._bar_t = time.perf_counter()
+
+    def scalar(self, tag: str, value: float, step: int) -> None:
+        """One TensorBoard scalar (no-op with ``--no-tensorboard``)."""
+        if self.tb is not None:
+            self.tb.add_scalar(tag, value, step)
+
+    def episode(self, ep: Episode, episode: int, env_steps: int, wall: float) -> dict:
+        """metrics.csv row and ``rollout/`` scalars of finished episode number ``episode``."""
+        info = ep.info
+        row = {
+            "episode": episode,
+            "env_steps": env_steps,
+            "start_arc_length": float(info.get("start_arc_length", math.nan)),
+            "distance": float(info.get("distance", math.nan)),
+            "checkpoints": int(info.get("checkpoints_passed", 0)),
+            "collision": bool(info.get("collision", False)),
+            "goal": bool(info.get("goal", False)),
+            "return": float(ep.ret),
+            **ep.terms,
+            "sim_time": float(info.get("sim_time", math.nan)),
+            "epsilon": float(ep.epsilon),
+            "wall_time": wall,
+        }
+        self.metrics.write(row)
+        self.recent.append(row["distance"])
+        if self.tb is not None:
+            for tag, value in (
+                ("ep_distance", row["distance"]),
+                ("ep_return", row["return"]),
+                ("ep_len", float(ep.length)),
+                ("start_arc_length", row["start_arc_length"]),
+                ("exploration_rate", row["epsilon"]),
+            ):
+                self.tb.add_scalar(f"rollout/{tag}", value, env_steps)
+        self.bar.update(1)
+        return row
+
+    def train_stats(self, stats: dict | None, updates: int, lr: float, env_steps: int) -> None:
+        """``train/`` scalars: mean loss and Q since the last call, update count, lr."""
+        if self.tb is None or not stats:
+            return
+        self.tb.add_scalar("train/loss", stats["loss"], env_steps)
+        self.tb.add_scalar("train/q_mean", stats["q_mean"], env_steps)
+        self.tb.add_scalar("train/n_updates", updates, env_steps)
+        self.tb.add_scalar("train/learning_rate", lr, env_steps)
+
+    def evaluation(self, s: dict, episode: int, env_steps: int, wall: float) -> None:
+        """eval.csv row and ``eval/`` scalars of one evaluation summary ``s``."""
+        self.evals.write({"episode": episode, "env_steps": env_steps, **s, "wall_time": wall})
+        if self.tb is None:
+            return
+        if "starts_distance" in s:
+            self.tb.add_scalar("eval/starts_distance", s["starts_distance"], env_steps)
+            self.tb.add_scalar("eval/starts_completed", s["starts_completed"], env_steps)
+        self.tb.add_scalar("eval/distance", s["distance"], env_steps)
+        self.tb.add_scalar("eval/completed", float(s["completed"]), env_steps)
+        self.tb.add_scalar("eval/return", s["return"], env_steps)
+        if s["completed"]:
+            self.tb.add_scalar("eval/completion_time_min", s["completion_time_min"], env_steps)
+
+    def progress(self, eps: float, best: dict | None, env_steps: int, **extra) -> None:
+        """Refresh the progress bar's postfix (at most twice a second)."""
+        now = time.perf_counter()
+        if self.bar.disable or now - self._last_bar <= 0.5:
+            return
+        sps = (env_steps - self._bar_steps) / max(now - self._bar_t, 1e-9)
+        self.bar.set_postfix(
+            eps=f"{eps:.3f}",
+            dist=f"{np.mean(self.recent) if self.recent else 0.0:.1f}",
+            best=f"{best['distance']:.1f}" if best else "-",
+            sps=f"{sps:.0f}",
+            **extra,
+            refresh=False,
+        )
+        self._last_bar, self._bar_steps, self._bar_t = now, env_steps, now
+
+    def write_json(self, name: str, obj: dict) -> None:
+        """Atomically write ``<run_dir>/<name>`` as JSON."""
+        write_json(self.run_dir / name, obj)
+
+    def close(self) -> None:
+        """Close the bar, the CSVs and TensorBoard."""
+        self.bar.close()
+        self.metrics.close()
+        self.evals.close()
+        if self.tb is not None:
+            self.tb.flush()
+            self.tb.close()

@@ -1,0 +1,165 @@
+"""The actor-learner trainer (``--mode async``): env steps and updates overlap.
+
+This process is the actor: it steps the vector env with epsilon-greedy actions from a local
+CPU copy of the Q-network, fills the shared-memory replay, and tells the learner (its own
+process, or a thread with ``--async-learner thread``) how many updates the update-to-data
+ratio allows. The learner never runs ahead of that count; the actor waits while the learner
+is more than ``--max-update-lag`` updates behind it. Weights come back every
+``--weight-sync-every`` updates. Greedy evaluations run in a background thread on a frozen
+copy of the actor's weights, so neither side stops for them. A checkpoint asks the learner
+for its state between two updates. If the learner dies, the actor writes a checkpoint with the
+learner's last handed-over state and raises :class:`LearnerDied`.
+"""
+
+from __future__ import annotations
+
+import time
+
+import torch
+
+from .config import TrainConfig
+from .envs import EnvFn
+from .learner import UpdateBudget
+from .learner_worker import LearnerWorker
+from .run import Run, build_run, checkpoint_payload
+from .session import Checkpointer, LearnerDied, StopSignals, stop_reason
+from .shared import SharedReplayBuffer
+
+__all__ = ["train_async", "LEARNER_REPORT"]
+
+#: The actor-learner's report in the run folder (ratio, lag, waits), rewritten at checkpoints.
+LEARNER_REPORT = "learner.json"
+
+
+def _report(
+    run: Run, worker: LearnerWorker, budget: UpdateBudget, actor_wait: float, actor_cpu0: float
+) -> dict:
+    """learner.json: the ratio achieved, the lag, and where the time went (this process)."""
+    cfg, c = run.cfg, run.state.counters
+    return {
+        "mode": "async",
+        "async_learner": cfg.async_learner,
+        "device": cfg.device,
+        "env_steps": c["env_steps"],
+        "updates": c["updates"],
+        "updates_due": budget.due,
+        "updates_per_env_step": c["updates"] / max(c["env_steps"], 1),
+        "target_updates_per_env_step": cfg.gradient_steps / cfg.train_freq,
+        "update_lag": budget.due - c["updates"],
+        "max_update_lag": cfg.max_update_lag,
+        "weight_sync_every": cfg.weight_sync_every,
+        "max_policy_lag_updates": cfg.max_update_lag + cfg.weight_sync_every,
+        "actor_wait_s": actor_wait,
+        "learner_wait_s": worker.ctl.get("learner_wait_s"),
+        "actor_cpu_s": time.thread_time() - actor_cpu0,
+        "learner_cpu_s": worker.ctl.get("learner_cpu_s"),
+        "wall_time_this_process": run.state.elapsed(),
+    }
+
+
+def train_async(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn) -> dict:
+    """Train with the actor-learner; see :func:`mjdrive.train.dqn.train`."""
+    process = cfg.async_learner == "process"
+    run = build_run(
+        cfg,
+        resume=resume,
+        env_fn=env_fn,
+        replay=SharedReplayBuffer,
+        actor_on_cpu=True,
+        learner_on_cpu=process,
+    )
+    if process:  # --torch-threads is the learner's; the actor's forward pass is tiny
+        torch.set_num_threads(1)
+    actor, replay, state = run.actor, run.replay, run.state
+    evaluator, logger, c = run.evaluator, run.logger, run.state.counters
+    budget = UpdateBudget(cfg, due=max(c.get("updates_due", 0), c["updates"]))
+    worker = LearnerWorker(cfg, run.learner, replay, backend=cfg.async_learner)
+    actor_wait, actor_cpu0 = 0.0, time.thread_time()
+
+    def payload() -> dict:
+        evaluator.poll(state, logger, wait=True)  # evaluations started before this point
+        snap = worker.snapshot()
+        c["updates"] = int(snap["learner"]["updates"])
+        c["updates_due"] = budget.due
+        logger.write_json(LEARNER_REPORT, _report(run, worker, budget, actor_wait, actor_cpu0))
+        return checkpoint_payload(run, snap["learner"], snap["buffer_rng"])
+
+    ckpt = Checkpointer(run.ckpt_path, cfg, state, payload)
+    reason, stop = None, None
+    try:
+        worker.start()
+        worker.wait_running()  # setup, like building the envs: not on the run's clock
+        state.start_clock()
+        actor_cpu0 = time.thread_time()
+        actor.reset(state.eps_now())
+        with StopSignals() as stop:
+            while reason is None:
+                worker.check()  # the learner is alive, or LearnerDied
+                worker.pull_weights(actor.q_net)
+                # act: epsilon-greedy in every env, transitions into the shared replay
+                finished = actor.step()
+                c["env_steps"] += actor.n
+                # learn: allow the updates the ratio gives; wait if the learner lags too far
+                budget.add(actor.n, c["env_steps"], len(replay))
+                worker.allow(budget.due, c["env_steps"])
+                actor_wait += worker.throttle(cfg.max_update_lag, stop)
+                c["updates"] = worker.updates_done
+                evaluator.poll(state, logger)  # finished background evaluations
+                # episode ends: log, evaluate, stop checks, checkpoint
+                for ep in finished:
+                    if reason is not None:
+                        break
+                    c["episodes"] += 1
+                    logger.episode(ep, c["episodes"], c["env_steps"], state.wall())
+                    logger.train_stats(worker.take_stats(), c["updates"], worker.lr, c["env_steps"])
+                    logger.scalar("async/update_lag", budget.due - c["updates"], c["env_steps"])
+                    logger.scalar(
+                        "async/updates_per_env_step", c["updates"] / c["env_steps"], c["env_steps"]
+                    )
+                    if evaluator.due(c["episodes"]):
+                        evaluator.poll(state, logger, wait=True)  # one at a time
+                        evaluator.submit(actor.q_net, dict(c), state.wall())
+                    reason = stop_reason(cfg, c, state.elapsed())
+                    if reason is None:
+                        ckpt.maybe(episode_end=True)
+                    actor.ep_eps[ep.env] = state.eps_now()  # the epsilon of the new episode
+                reason = reason or stop_reason(cfg, c, state.elapsed()) or stop.reason()
+                logger.progress(
+                    state.eps_now(), state.best, c["env_steps"], lag=budget.due - c["updates"]
+                )
+            if stop.signum is None:
+                actor_wait += worker.throttle(0)  # the learner catches up: the ratio holds
+            ckpt.save()
+            worker.check()  # a learner that died during the final checkpoint
+    except LearnerDied as exc:
+        msg = str(exc)
+        try:
+            ckpt.save()  # with the learner state it last handed over
+            where = (
+                f"checkpoint.pt holds the actor's counters (episode {c['episodes']}, env "
+                f"step {c['env_steps']}) and the learner state of update {c['updates']}; "
+                f"resume with: mjdrive-train --resume {run.run_dir}"
+            )
+        except Exception as save_exc:  # noqa: BLE001  (report, do not mask the death)
+            where = f"writing the checkpoint failed too ({save_exc})"
+        raise LearnerDied(f"{msg}\n{where}") from None
+    finally:
+        worker.close()
+        run.close()
+    return {
+        "episodes": c["episodes"],
+        "env_steps": c["env_steps"],
+        "updates": c["updates"],
+        "best_eval": state.best,
+        "first_traversal_episode": c["first_traversal_episode"],
+        "interrupted": stop.signum,
+        "stop_reason": reason,
+        "run_dir": str(run.run_dir),
+        "wall_time_this_process": state.elapsed(),
+        "mode": "async",
+        "updates_per_env_step": c["updates"] / max(c["env_steps"], 1),
+        "updates_due": budget.due,
+        "actor_wait_s": actor_wait,
+        "actor_cpu_s": time.thread_time() - actor_cpu0,
+        "learner_cpu_s": worker.ctl.get("learner_cpu_s"),
+    }
