@@ -1,20 +1,29 @@
-"""Training throughput: mjdrive.train vs Stable-Baselines3 DQN, matched hyperparameters.
+"""Training throughput: mjdrive.train (sync and async) vs SB3 DQN and the machine's limit.
 
-    python benchmarks/train_speed.py                 # oval track, 20 000 env steps each
-    python benchmarks/train_speed.py --track paper --steps 30000 --threads 1 2
+    python benchmarks/train_speed.py --track paper --steps 15000 --json train_speed.json
+    python benchmarks/train_speed.py --steps 2000 --modes sync async --no-sb3   # a smoke run
 
-Prints the machine, then for each torch thread count: the raw env step rate (random actions,
-no learning), the learner's update rate alone, our trainer's env steps/s and updates/s at its
-default settings (several in-process envs, batched action selection), and SB3 DQN on the same
-Gymnasium id with the same MLP, batch size, train_freq, gradient_steps, buffer size,
-learning_starts, learning rate, gamma, grad clipping, target update period and a matched
-constant epsilon; then the ratio ours / SB3. Needs ``pip install stable-baselines3``
-(``--no-deps`` keeps an installed torch).
+In one run, at the matched hyperparameters (the trainer's defaults; plain DQN on both sides
+since SB3 has no Double DQN; a constant epsilon):
+
+* the pieces: the CPU time of one env step of the trainer's vector env (random actions) and
+  of one learner update (:class:`mjdrive.train.learner.Learner` on a full replay), per env
+  step = per update x gradient_steps / train_freq;
+* the limit: ``cores / (env CPU + learner CPU per env step)`` env steps/s, what a trainer
+  that keeps ``cores`` cores busy with nothing but env steps and updates would reach;
+* our trainer in each ``--modes`` (``sync``; ``async`` = learner process; ``async-thread``)
+  and SB3 ``DQN("MlpPolicy")`` on ``gymnasium.make("mjdrive/Track-v1")``: env steps/s and
+  updates/s over the training loop (setup excluded, learning_starts included, for all);
+* the ratios ours / SB3 and ours / limit, ours being the fastest mode.
+
+``--json PATH`` writes every figure, the machine and its load average. Needs
+``pip install stable-baselines3`` for the SB3 row (``--no-sb3`` skips it).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import shutil
@@ -24,6 +33,12 @@ import time
 
 import numpy as np
 import torch
+
+MODES = {
+    "sync": ("sync", "process"),
+    "async": ("async", "process"),
+    "async-thread": ("async", "thread"),
+}
 
 
 def machine() -> str:
@@ -37,104 +52,157 @@ def machine() -> str:
     except OSError:
         pass
     gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "none"
-    return (f"{platform.platform()}; python {platform.python_version()}; {cpu}; "
-            f"{os.cpu_count()} cpus; torch {torch.__version__}; gpu {gpu}")
+    return (
+        f"{platform.platform()}; python {platform.python_version()}; {cpu}; "
+        f"{os.cpu_count()} cpus; torch {torch.__version__}; gpu {gpu}"
+    )
 
 
-def env_rate(track: str, steps: int) -> float:
-    """Raw env steps/s with random actions (no learner)."""
+def _cfg(track: str, hp: dict, **kw):
+    from mjdrive.train.config import TrainConfig
+
+    return TrainConfig(
+        track=track,
+        torch_threads=hp["threads"],
+        device="cpu",
+        hidden=hp["hidden"],
+        lr=hp["lr"],
+        gamma=hp["gamma"],
+        batch_size=hp["batch"],
+        buffer_size=hp["buffer"],
+        learning_starts=hp["starts"],
+        train_freq=hp["train_freq"],
+        gradient_steps=hp["gradient_steps"],
+        target_update_interval=hp["target_updates"],
+        double_dqn=False,
+        max_grad_norm=10.0,
+        exploration_episodes=0,
+        eps_start=hp["eps"],
+        eps_min=hp["eps"],
+        fine_tune_eps=-1.0,
+        max_episodes=0,
+        eval_every=0,
+        checkpoint_every=10**9,
+        tensorboard=False,
+        progress=False,
+        num_envs=hp["num_envs"],
+        **kw,
+    )
+
+
+def env_cost(track: str, num_envs: int, steps: int) -> dict:
+    """CPU and wall seconds per env step of the trainer's vector env, random actions."""
+    from mjdrive.train.envs import make_vector_env
     from mjdrive.train.evaluate import make_env
 
-    env = make_env(track, "fixed", seed=0)
+    envs = make_vector_env(
+        lambda start, seed: make_env(track, start, seed=seed), "fixed", num_envs, 0
+    )
     rng = np.random.default_rng(0)
-    env.reset()
-    t = time.perf_counter()
-    for _ in range(steps):
-        _, _, term, trunc, _ = env.step(int(rng.integers(7)))
-        if term or trunc:
-            env.reset()
-    return steps / (time.perf_counter() - t)
+    envs.reset()
+    for _ in range(20):
+        envs.step(rng.integers(0, 7, num_envs))
+    n = max(steps // num_envs, 1)
+    c, t = time.process_time(), time.perf_counter()
+    for _ in range(n):
+        envs.step(rng.integers(0, 7, num_envs))
+    cpu, wall = time.process_time() - c, time.perf_counter() - t
+    envs.close()
+    return {"cpu_s": cpu / (n * num_envs), "wall_s": wall / (n * num_envs)}
 
 
-def update_rate(hidden, batch: int, n: int = 2000, double: bool = False) -> float:
-    """Learner-only gradient updates/s (same code path as the trainer)."""
-    import torch.nn.functional as F
-    from mjdrive.train.q_network import QNetwork, td_target
+def learner_cost(hp: dict, n: int) -> dict:
+    """CPU and wall seconds of one update of the trainer's Learner (batch sampling included)."""
+    from mjdrive.train.learner import Learner
     from mjdrive.train.replay_buffer import ReplayBuffer
 
-    buf = ReplayBuffer(100_000, 10, seed=0)
+    cfg = _cfg("oval", hp)
+    size = min(hp["buffer"], 100_000)
+    buf = ReplayBuffer(size, 10, seed=0)
     rng = np.random.default_rng(0)
-    buf.add(rng.random((100_000, 10)), rng.integers(0, 7, 100_000), rng.random(100_000),
-            rng.random((100_000, 10)), rng.random(100_000) < 0.01)
-    q, qt = QNetwork(10, 7, hidden), QNetwork(10, 7, hidden)
-    opt = torch.optim.Adam(q.parameters(), lr=1e-4, fused=True)
-
-    def step():
-        b = buf.sample(batch)
-        o, a = torch.from_numpy(b["obs"]), torch.from_numpy(b["actions"])
-        y = td_target(q, qt, torch.from_numpy(b["rewards"]), torch.from_numpy(b["next_obs"]),
-                      torch.from_numpy(b["dones"]), 0.99, double)
-        loss = F.smooth_l1_loss(q(o).gather(1, a[:, None]).squeeze(1), y)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(q.parameters(), 10.0)
-        opt.step()
-
-    for _ in range(100):
-        step()
-    t = time.perf_counter()
+    buf.add(
+        rng.random((size, 10)),
+        rng.integers(0, 7, size),
+        rng.random(size),
+        rng.random((size, 10)),
+        rng.random(size) < 0.01,
+    )
+    learner = Learner(cfg, 10, 7)
+    for _ in range(min(100, n)):
+        learner.update(buf.sample(cfg.batch_size))
+    c, t = time.process_time(), time.perf_counter()
     for _ in range(n):
-        step()
-    return n / (time.perf_counter() - t)
+        learner.update(buf.sample(cfg.batch_size))
+    return {"cpu_s": (time.process_time() - c) / n, "wall_s": (time.perf_counter() - t) / n}
 
 
-def ours(track: str, steps: int, hp: dict, num_envs: int, threads: int) -> tuple[float, float]:
-    from mjdrive.train.config import TrainConfig
+def ours(track: str, steps: int, hp: dict, mode: str) -> dict:
+    """Env steps/s and updates/s of ``mjdrive.train`` in ``mode`` (see :data:`MODES`)."""
     from mjdrive.train.dqn import train
 
+    loop, backend = MODES[mode]
     tmp = tempfile.mkdtemp(prefix="mjdrive-bench-")
     try:
-        cfg = TrainConfig(
-            name="bench", runs_dir=tmp, track=track, num_envs=num_envs, torch_threads=threads,
-            device="cpu", hidden=hp["hidden"], lr=hp["lr"], gamma=hp["gamma"],
-            batch_size=hp["batch"], buffer_size=hp["buffer"], learning_starts=hp["starts"],
-            train_freq=hp["train_freq"], gradient_steps=hp["gradient_steps"],
-            target_update_interval=hp["target_updates"], double_dqn=False,
-            max_grad_norm=10.0, exploration_episodes=0, eps_start=hp["eps"],
-            eps_min=hp["eps"], fine_tune_eps=-1.0, max_episodes=0, max_env_steps=steps,
-            eval_every=0, checkpoint_every=10**9, tensorboard=False, progress=False)
-        t = time.perf_counter()
-        r = train(cfg)
-        wall = time.perf_counter() - t
-        return r["env_steps"] / wall, r["updates"] / wall
+        r = train(
+            _cfg(
+                track,
+                hp,
+                name="bench",
+                runs_dir=tmp,
+                max_env_steps=steps,
+                mode=loop,
+                async_learner=backend,
+            )
+        )
+        wall = r["wall_time_this_process"]
+        out = {
+            "steps_per_s": r["env_steps"] / wall,
+            "updates_per_s": r["updates"] / wall,
+            "updates_per_env_step": r["updates_per_env_step"],
+            "wall_s": wall,
+        }
+        if loop == "async":  # where the CPU went: the actor's and the learner's thread
+            out["actor_cpu_us_per_env_step"] = r["actor_cpu_s"] / r["env_steps"] * 1e6
+            out["learner_cpu_ms_per_update"] = r["learner_cpu_s"] / max(r["updates"], 1) * 1e3
+            out["actor_wait_s"] = r["actor_wait_s"]
+        return out
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def sb3(track: str, steps: int, hp: dict, threads: int) -> tuple[float, float]:
+def sb3(track: str, steps: int, hp: dict) -> dict:
     import gymnasium as gym
     from stable_baselines3 import DQN
 
     import mjdrive  # noqa: F401  (registers the ids)
 
     env = gym.make("mjdrive/Track-v1", task="fixed_start", track=track)
-    env = gym.wrappers.FlattenObservation(env) if isinstance(
-        env.observation_space, gym.spaces.Dict) else env
     model = DQN(
-        "MlpPolicy", env, learning_rate=hp["lr"], buffer_size=hp["buffer"],
-        learning_starts=hp["starts"], batch_size=hp["batch"], gamma=hp["gamma"],
-        train_freq=hp["train_freq"], gradient_steps=hp["gradient_steps"],
+        "MlpPolicy",
+        env,
+        learning_rate=hp["lr"],
+        buffer_size=hp["buffer"],
+        learning_starts=hp["starts"],
+        batch_size=hp["batch"],
+        gamma=hp["gamma"],
+        train_freq=hp["train_freq"],
+        gradient_steps=hp["gradient_steps"],
         # SB3 counts the target period in env steps, ours in gradient updates
         target_update_interval=hp["target_updates"] * hp["train_freq"] // hp["gradient_steps"],
-        exploration_initial_eps=hp["eps"], exploration_final_eps=hp["eps"],
-        max_grad_norm=10.0, policy_kwargs={"net_arch": list(hp["hidden"])},
-        device="cpu", seed=0, verbose=0)
-    torch.set_num_threads(threads)  # SB3 may have changed it
+        exploration_initial_eps=hp["eps"],
+        exploration_final_eps=hp["eps"],
+        max_grad_norm=10.0,
+        policy_kwargs={"net_arch": list(hp["hidden"])},
+        device="cpu",
+        seed=0,
+        verbose=0,
+    )
+    torch.set_num_threads(hp["threads"])  # SB3 may have changed it
     t = time.perf_counter()
     model.learn(total_timesteps=steps)
     wall = time.perf_counter() - t
     env.close()
-    return steps / wall, model._n_updates / wall
+    return {"steps_per_s": steps / wall, "updates_per_s": model._n_updates / wall, "wall_s": wall}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -142,41 +210,113 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--track", default="oval")
     p.add_argument("--steps", type=int, default=20_000, help="env steps per trainer")
     p.add_argument("--num-envs", type=int, default=None, help="ours (default: config default)")
-    p.add_argument("--threads", type=int, nargs="+", default=[1], help="torch thread counts")
+    p.add_argument("--threads", type=int, default=1, help="torch threads (ours, SB3, pieces)")
+    p.add_argument("--cores", type=int, default=2, help="cores of the limit (default 2)")
+    p.add_argument(
+        "--modes",
+        nargs="+",
+        default=["sync", "async", "async-thread"],
+        choices=list(MODES),
+        help="our trainer's modes to run",
+    )
+    p.add_argument("--updates", type=int, default=1000, help="learner updates to time")
     p.add_argument("--eps", type=float, default=0.1, help="constant epsilon for both")
     p.add_argument("--no-sb3", action="store_true", help="skip the SB3 run")
+    p.add_argument("--json", metavar="PATH", help="write every figure to this JSON file")
     args = p.parse_args(argv)
 
     from mjdrive.train.config import TrainConfig
 
     d = TrainConfig()
-    num_envs = args.num_envs or d.num_envs
-    hp = dict(hidden=d.hidden, lr=d.lr, gamma=d.gamma, batch=d.batch_size,
-              buffer=d.buffer_size, starts=min(d.learning_starts, args.steps // 4),
-              train_freq=d.train_freq, gradient_steps=d.gradient_steps,
-              target_updates=d.target_update_interval, eps=args.eps)
-    print(f"machine: {machine()}")
-    print(f"track {args.track}; {args.steps} env steps per trainer; hyperparameters {hp}; "
-          f"ours num_envs={num_envs}")
+    hp = dict(
+        hidden=d.hidden,
+        lr=d.lr,
+        gamma=d.gamma,
+        batch=d.batch_size,
+        buffer=d.buffer_size,
+        starts=min(d.learning_starts, args.steps // 4),
+        train_freq=d.train_freq,
+        gradient_steps=d.gradient_steps,
+        target_updates=d.target_update_interval,
+        eps=args.eps,
+        num_envs=args.num_envs or d.num_envs,
+        threads=args.threads,
+    )
+    torch.set_num_threads(args.threads)
+    out: dict = {
+        "machine": machine(),
+        "load_average_start": list(os.getloadavg()),
+        "track": args.track,
+        "steps": args.steps,
+        "hyperparameters": hp,
+        "cores": args.cores,
+    }
+    print(f"machine: {out['machine']}; load average {out['load_average_start']}")
+    print(f"track {args.track}; {args.steps} env steps per trainer; hyperparameters {hp}")
     sys.stdout.flush()
-    er = env_rate(args.track, 3000)
-    print(f"env alone (random actions): {er:8.0f} steps/s  ({1e6 / er:.0f} us/step)")
-    for th in args.threads:
-        torch.set_num_threads(th)
-        ur = update_rate(hp["hidden"], hp["batch"])
-        print(f"[threads={th}] learner alone: {ur:8.0f} updates/s ({1e3 / ur:.2f} ms/update, "
-              f"MLP {hp['hidden']}, batch {hp['batch']})")
+
+    env = env_cost(args.track, hp["num_envs"], min(args.steps, 4000))
+    upd = learner_cost(hp, args.updates)
+    per_step = upd["cpu_s"] * hp["gradient_steps"] / hp["train_freq"]
+    limit = args.cores / (env["cpu_s"] + per_step)
+    out.update(
+        env_cpu_us_per_step=env["cpu_s"] * 1e6,
+        env_wall_us_per_step=env["wall_s"] * 1e6,
+        learner_cpu_ms_per_update=upd["cpu_s"] * 1e3,
+        learner_wall_ms_per_update=upd["wall_s"] * 1e3,
+        learner_cpu_us_per_env_step=per_step * 1e6,
+        limit_steps_per_s=limit,
+    )
+    print(
+        f"env ({hp['num_envs']} envs, random actions): {env['cpu_s'] * 1e6:.0f} us CPU per "
+        f"env step ({env['wall_s'] * 1e6:.0f} us wall)"
+    )
+    print(
+        f"learner update: {upd['cpu_s'] * 1e3:.2f} ms CPU ({upd['wall_s'] * 1e3:.2f} ms "
+        f"wall) = {per_step * 1e6:.0f} us CPU per env step at train_freq {hp['train_freq']}, "
+        f"gradient_steps {hp['gradient_steps']}"
+    )
+    print(
+        f"{args.cores}-core limit: {args.cores} / ({env['cpu_s'] * 1e6:.0f} + "
+        f"{per_step * 1e6:.0f}) us = {limit:.0f} env steps/s"
+    )
+    sys.stdout.flush()
+
+    best_mode, best = None, 0.0
+    for mode in args.modes:
+        r = ours(args.track, args.steps, hp, mode)
+        key = mode.replace("-", "_")
+        out[f"ours_{key}"] = r
+        out[f"ours_{key}_steps_per_s"] = r["steps_per_s"]
+        print(
+            f"mjdrive.train --mode {mode:12s}: {r['steps_per_s']:8.0f} env steps/s "
+            f"{r['updates_per_s']:8.0f} updates/s ({r['updates_per_env_step']:.3f} updates "
+            f"per env step; {r['steps_per_s'] / limit:.2f}x the limit)"
+        )
         sys.stdout.flush()
-        o_sps, o_ups = ours(args.track, args.steps, hp, num_envs, th)
-        print(f"[threads={th}] mjdrive.train: {o_sps:8.0f} env steps/s {o_ups:8.0f} updates/s")
-        sys.stdout.flush()
-        if args.no_sb3:
-            continue
-        s_sps, s_ups = sb3(args.track, args.steps, hp, th)
-        print(f"[threads={th}] SB3 DQN      : {s_sps:8.0f} env steps/s {s_ups:8.0f} updates/s")
-        print(f"[threads={th}] ratio ours/SB3: {o_sps / s_sps:.2f}x env steps/s, "
-              f"{o_ups / s_ups:.2f}x updates/s")
-        sys.stdout.flush()
+        if r["steps_per_s"] > best:
+            best_mode, best = mode, r["steps_per_s"]
+    out.update(ours_mode=best_mode, ours_steps_per_s=best, ours_over_limit=best / limit)
+    print(f"ours ({best_mode}) / limit: {best / limit:.2f}x (target >= 0.85)")
+    if not args.no_sb3:
+        s = sb3(args.track, args.steps, hp)
+        out.update(
+            sb3=s,
+            sb3_steps_per_s=s["steps_per_s"],
+            ours_over_sb3=best / s["steps_per_s"],
+            sb3_over_limit=s["steps_per_s"] / limit,
+        )
+        print(
+            f"SB3 DQN                    : {s['steps_per_s']:8.0f} env steps/s "
+            f"{s['updates_per_s']:8.0f} updates/s ({s['steps_per_s'] / limit:.2f}x the limit)"
+        )
+        print(f"ours ({best_mode}) / SB3: {best / s['steps_per_s']:.2f}x (target >= 2.0)")
+    out["load_average_end"] = list(os.getloadavg())
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(out, f, indent=2)
+            f.write("\n")
+        print(f"wrote {args.json}")
     return 0
 
 
