@@ -9,6 +9,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import pytest
 from helpers import make_standin
 from mjdrive.train import dqn
 from mjdrive.train.checkpoint import load_checkpoint
@@ -80,6 +81,7 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_sigint_writes_final_checkpoint_then_resumes(tmp_path):
     script = tmp_path / "run.py"
     base = {**BASE, "checkpoint_every": 100000, "tensorboard": False}

@@ -1,11 +1,7 @@
-"""The kinematic stand-in of the mjdrive track (tests/helpers.py) passes the env checks.
-
-Other test modules import ``StandInTrack`` / ``make_standin`` from ``helpers``; the names are
-re-exported here for older imports.
-"""
+"""The stand-in env (tests/helpers.py) itself: it passes check_env and is hard at random."""
 
 import numpy as np
-from helpers import StandInTrack, make_standin  # noqa: F401  (re-exported)
+from helpers import StandInTrack
 
 
 def test_standin_passes_check_env():
