@@ -6,7 +6,8 @@
 In one run, at the matched hyperparameters (the trainer's defaults; plain DQN on both sides
 since SB3 has no Double DQN; a constant epsilon):
 
-* the pieces: the CPU time of one env step of the trainer's vector env (random actions) and
+* the pieces: the CPU time of one env step of the trainer's vector env (``mjdrive.vector``,
+  one thread, random actions) and
   of one learner update (:class:`mjdrive.train.learner.Learner` on a full replay), per env
   step = per update x gradient_steps / train_freq;
 * the limit: ``cores / (env CPU + learner CPU per env step)`` env steps/s, what a trainer
@@ -91,13 +92,13 @@ def _cfg(track: str, hp: dict, **kw):
 
 
 def env_cost(track: str, num_envs: int, steps: int) -> dict:
-    """CPU and wall seconds per env step of the trainer's vector env, random actions."""
-    from mjdrive.train.envs import make_vector_env
-    from mjdrive.train.evaluate import make_env
+    """CPU and wall seconds per env step of the trainer's vector env (``mjdrive.vector``, one
+    thread), random actions."""
+    from mjdrive.train.config import TrainConfig
+    from mjdrive.train.envs import make_train_envs
 
-    envs = make_vector_env(
-        lambda start, seed: make_env(track, start, seed=seed), "fixed", num_envs, 0
-    )
+    cfg = TrainConfig(track=track, num_envs=num_envs, env_threads=1)
+    envs = make_train_envs(cfg)
     rng = np.random.default_rng(0)
     envs.reset()
     for _ in range(20):

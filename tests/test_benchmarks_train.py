@@ -14,8 +14,20 @@ from benchmarks import train_speed
 def test_pieces_are_positive():
     env = train_speed.env_cost("oval", num_envs=2, steps=20)
     assert env["cpu_s"] > 0 and env["wall_s"] > 0
-    hp = dict(hidden=(16,), lr=1e-3, gamma=0.99, batch=8, buffer=500, starts=10, train_freq=4,
-              gradient_steps=1, target_updates=10, eps=0.1, num_envs=2, threads=1)
+    hp = dict(
+        hidden=(16,),
+        lr=1e-3,
+        gamma=0.99,
+        batch=8,
+        buffer=500,
+        starts=10,
+        train_freq=4,
+        gradient_steps=1,
+        target_updates=10,
+        eps=0.1,
+        num_envs=2,
+        threads=1,
+    )
     upd = train_speed.learner_cost(hp, n=5)
     assert upd["cpu_s"] > 0 and upd["wall_s"] > 0
 
@@ -24,13 +36,36 @@ def test_pieces_are_positive():
 def test_main_writes_the_json_figures(tmp_path):
     pytest.importorskip("stable_baselines3")
     out = tmp_path / "t.json"
-    assert train_speed.main(["--steps", "400", "--updates", "5", "--modes", "sync",
-                             "async-thread", "--json", str(out)]) == 0
+    assert (
+        train_speed.main(
+            [
+                "--steps",
+                "400",
+                "--updates",
+                "5",
+                "--modes",
+                "sync",
+                "async-thread",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
     d = json.loads(out.read_text())
-    for key in ("ours_steps_per_s", "sb3_steps_per_s", "ours_over_sb3", "limit_steps_per_s",
-                "ours_over_limit", "ours_sync_steps_per_s", "ours_async_thread_steps_per_s",
-                "env_cpu_us_per_step", "learner_cpu_us_per_env_step"):
+    for key in (
+        "ours_steps_per_s",
+        "sb3_steps_per_s",
+        "ours_over_sb3",
+        "limit_steps_per_s",
+        "ours_over_limit",
+        "ours_sync_steps_per_s",
+        "ours_async_thread_steps_per_s",
+        "env_cpu_us_per_step",
+        "learner_cpu_us_per_env_step",
+    ):
         assert np.isfinite(d[key]) and d[key] > 0, key
-    assert d["ours_steps_per_s"] == max(d["ours_sync_steps_per_s"],
-                                        d["ours_async_thread_steps_per_s"])
+    assert d["ours_steps_per_s"] == max(
+        d["ours_sync_steps_per_s"], d["ours_async_thread_steps_per_s"]
+    )
     assert d["ours_over_limit"] == pytest.approx(d["ours_steps_per_s"] / d["limit_steps_per_s"])

@@ -131,3 +131,45 @@ def test_env_rng_states_round_trip_the_start_draws():
     b = make_vector_env(make_standin, "dynamic", 2, 100)
     set_env_rng_states(b, saved)
     np.testing.assert_array_equal(b.reset()[0], first)
+
+
+@pytest.mark.slow
+def test_training_on_the_vector_env_equals_training_on_single_envs(tmp_path):
+    """The run's TrackVectorEnv and a SyncVectorEnv of single mjdrive envs: the same run."""
+    from mjdrive.train import dqn
+    from mjdrive.train.config import TrainConfig
+    from mjdrive.train.envs import default_env_fn
+
+    from mjdrive import run_folder
+
+    kw = dict(
+        runs_dir=str(tmp_path),
+        track="oval",
+        start="dynamic",
+        num_envs=2,
+        hidden=(16,),
+        learning_starts=50,
+        batch_size=16,
+        buffer_size=2000,
+        exploration_episodes=2,
+        eps_k_max=10,
+        eval_every=3,
+        checkpoint_every=3,
+        max_episodes=6,
+        progress=False,
+        tensorboard=False,
+        seed=2,
+        env_threads=2,
+    )
+    dqn.train(TrainConfig(name="vec", **kw))
+    cfg = TrainConfig(name="single", **kw)
+    dqn.train(cfg, env_fn=default_env_fn(cfg))
+
+    def rows(name, f):
+        return [
+            {k: v for k, v in r.items() if k != "wall_time"}
+            for r in run_folder.read_rows(tmp_path / name / f)
+        ]
+
+    for f in (run_folder.METRICS, run_folder.EVAL):
+        assert rows("vec", f) == rows("single", f) and rows("vec", f)

@@ -72,6 +72,9 @@ class TrainConfig:
     """dm_control Environment kwargs as JSON (passed through to mjdrive.suite.load)."""
     num_envs: int = 4
     """In-process environments stepped in lockstep (one batched forward pass for all)."""
+    env_threads: int = 0
+    """Threads stepping the training envs (mjdrive.vector; the results do not depend on it).
+    0: one per CPU core, less one for an async learner process."""
 
     # --- network and learner -------------------------------------------------------------
     hidden: tuple[int, ...] = (256, 256)
@@ -240,7 +243,7 @@ class TrainConfig:
                 bad(name, "must be a positive integer")
         nonneg = ["exploration_episodes", "learning_starts", "max_episodes", "max_env_steps",
                   "eval_every", "seed", "torch_threads", "video_every", "lr_decay_steps",
-                  "lr_decay_start", "eval_starts"]
+                  "lr_decay_start", "eval_starts", "env_threads"]
         for name in nonneg:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 0:

@@ -19,7 +19,7 @@ import sys
 
 from .checkpoint import CheckpointError
 from .config import TrainConfig, parse_args
-from .envs import EnvFn, default_env_fn
+from .envs import EnvFn
 from .session import LearnerDied
 
 __all__ = ["train", "main", "LearnerDied"]
@@ -31,10 +31,11 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
     Args:
         cfg: the configuration (validated here); ``cfg.mode`` picks the loop.
         resume: continue from ``<run_dir>/checkpoint.pt`` instead of starting fresh.
-        env_fn: ``env_fn(start, seed) -> env`` override (tests, other envs); the default
-            builds mjdrive envs on ``cfg.track`` with ``cfg.task_kwargs`` and
-            ``cfg.environment_kwargs``. Evaluation envs are made with ``start="fixed"``
-            (and ``"dynamic"`` for ``--eval-starts``).
+        env_fn: ``env_fn(start, seed) -> env`` override (tests, other envs; training then
+            steps a ``SyncVectorEnv`` of them). The default trains on a
+            ``mjdrive.vector.TrackVectorEnv`` of ``cfg.track`` with ``cfg.task_kwargs`` and
+            ``cfg.environment_kwargs``, and evaluates on single mjdrive envs. Evaluation envs
+            are made with ``start="fixed"`` (and ``"dynamic"`` for ``--eval-starts``).
 
     Returns:
         Summary dict: ``episodes, env_steps, updates, best_eval, first_traversal_episode,
@@ -48,8 +49,6 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
             was written first).
     """
     cfg.validate()
-    if env_fn is None:
-        env_fn = default_env_fn(cfg)
     if cfg.mode == "async":
         from .loop_async import train_async
 

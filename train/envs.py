@@ -3,13 +3,14 @@
 The actor steps a Gymnasium ``VectorEnv`` in autoreset mode ``SAME_STEP``: when an episode
 ends, the env resets within the same ``step()``, the returned observation is the reset one and
 ``info["final_obs"]`` / ``info["final_info"]`` (masks ``_final_obs`` / ``_final_info``) carry
-the step that ended it. :func:`make_vector_env` is the one place that builds it, so that the
-batched ``mjdrive.vector.TrackVectorEnv`` can replace the ``SyncVectorEnv`` of single envs here
-without touching the loops.
+the step that ended it. :func:`make_vector_env` is the one place that builds it: the batched,
+threaded ``mjdrive.vector.TrackVectorEnv`` for the run's own track (bit-identical to single
+envs, docs/VECTOR.md), or a ``SyncVectorEnv`` of the envs an ``env_fn`` override makes.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from typing import Any
 
@@ -33,10 +34,51 @@ def default_env_fn(cfg) -> EnvFn:
     return env_fn
 
 
+def env_threads(cfg) -> int:
+    """Threads that step the training envs: ``cfg.env_threads``, or with 0 one per CPU core
+    this process may use, less one for an async learner process, at least 1 (the vector env
+    caps it at ``num_envs``)."""
+    if cfg.env_threads > 0:
+        return int(cfg.env_threads)
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        cores = os.cpu_count() or 1
+    if cfg.mode == "async" and cfg.async_learner == "process":
+        cores -= 1
+    return max(1, cores)
+
+
+def make_train_envs(cfg, env_fn: EnvFn | None = None) -> gymnasium.vector.VectorEnv:
+    """The run's training vector env: ``cfg.num_envs`` envs of ``cfg.start``, env ``i``
+    seeded ``cfg.seed + i``.
+
+    Args:
+        cfg: the run's configuration (track, task and env kwargs, seed, threads).
+        env_fn: ``None``: a ``mjdrive.vector.TrackVectorEnv`` of the run's track stepped by
+            :func:`env_threads` threads; else a ``SyncVectorEnv`` of ``env_fn``'s envs.
+
+    Returns:
+        A ``VectorEnv`` with autoreset mode ``SAME_STEP`` (not reset yet).
+    """
+    if env_fn is not None:
+        return make_vector_env(env_fn, cfg.start, cfg.num_envs, cfg.seed)
+    from mjdrive.vector import TrackVectorEnv
+
+    return TrackVectorEnv(
+        cfg.num_envs,
+        cfg.task(),
+        cfg.track,
+        task_kwargs={**cfg.task_kwargs, "random": int(cfg.seed)},
+        environment_kwargs=dict(cfg.environment_kwargs),
+        num_threads=env_threads(cfg),
+    )
+
+
 def make_vector_env(
     env_fn: EnvFn, start: str, num_envs: int, seed: int
 ) -> gymnasium.vector.VectorEnv:
-    """The training vector env: ``num_envs`` envs, env ``i`` seeded ``seed + i``.
+    """A ``SyncVectorEnv`` of ``num_envs`` envs of ``env_fn``, env ``i`` seeded ``seed + i``.
 
     Args:
         env_fn: builds one env, ``env_fn(start, seed)``.
@@ -67,7 +109,13 @@ def get_env_rng_states(vec) -> list:
 def set_env_rng_states(vec, states: list) -> None:
     """Inverse of :func:`get_env_rng_states` (missing or ``None`` entries are skipped)."""
     if hasattr(vec, "set_rng_state"):
-        vec.set_rng_state(states)
+        now = vec.get_rng_state()
+        vec.set_rng_state(
+            [
+                st if st is not None else cur
+                for st, cur in zip(list(states) + [None] * len(now), now, strict=False)
+            ]
+        )
         return
     for env, st in zip(_sub_envs(vec), states, strict=False):
         if st is not None and hasattr(env, "set_rng_state"):

@@ -163,6 +163,7 @@ class LearnerWorker:
         self._stats_seen = (0.0, 0.0, 0.0)
         self._req = 0
         self._proc = self._thread = None
+        self._given_up = False
         if backend == "process":
             self._ctx = torch.multiprocessing.get_context("spawn")
             self._out = self._ctx.Queue()
@@ -216,6 +217,8 @@ class LearnerWorker:
         while not self.ctl.get("running"):
             self.check()
             if time.perf_counter() - t > timeout:
+                self._given_up = True
+                self.close(timeout=1.0)
                 raise LearnerDied(f"the learner did not start within {timeout:.0f} s")
             time.sleep(0.01)
         return time.perf_counter() - t
@@ -233,6 +236,8 @@ class LearnerWorker:
 
     def alive(self) -> bool:
         """Whether the learner is running."""
+        if self._given_up:
+            return False
         if self._proc is not None:
             return self._proc.exitcode is None
         return self._thread is not None and self._thread.is_alive()
@@ -340,6 +345,8 @@ class LearnerWorker:
                 if not self.alive():
                     return self.last_snapshot
                 if time.perf_counter() - t > timeout:
+                    self._given_up = True  # from now on: dead (a checkpoint takes the last)
+                    self.close(timeout=1.0)
                     raise LearnerDied(
                         f"the learner did not answer a checkpoint request in {timeout:.0f} s"
                     ) from None

@@ -57,7 +57,7 @@ def _report(
     }
 
 
-def train_async(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn) -> dict:
+def train_async(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict:
     """Train with the actor-learner; see :func:`mjdrive.train.dqn.train`."""
     process = cfg.async_learner == "process"
     run = build_run(
@@ -124,6 +124,8 @@ def train_async(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn) -> dict:
                         ckpt.maybe(episode_end=True)
                     actor.ep_eps[ep.env] = state.eps_now()  # the epsilon of the new episode
                 reason = reason or stop_reason(cfg, c, state.elapsed()) or stop.reason()
+                if reason is None:
+                    ckpt.maybe(episode_end=False)
                 logger.progress(
                     state.eps_now(), state.best, c["env_steps"], lag=budget.due - c["updates"]
                 )

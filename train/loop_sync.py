@@ -17,7 +17,7 @@ from .session import Checkpointer, StopSignals, stop_reason
 __all__ = ["train_sync"]
 
 
-def train_sync(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn) -> dict:
+def train_sync(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict:
     """Train with the synchronous loop; see :func:`mjdrive.train.dqn.train`."""
     run = build_run(cfg, resume=resume, env_fn=env_fn)
     actor, learner, replay, state = run.actor, run.learner, run.replay, run.state
@@ -61,6 +61,8 @@ def train_sync(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn) -> dict:
                         ckpt.maybe(episode_end=True)
                     actor.ep_eps[ep.env] = state.eps_now()  # the epsilon of the new episode
                 reason = reason or stop_reason(cfg, c, state.elapsed()) or stop.reason()
+                if reason is None:
+                    ckpt.maybe(episode_end=False)
                 logger.progress(state.eps_now(), state.best, c["env_steps"])
             ckpt.save()
     finally:

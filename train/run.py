@@ -21,7 +21,7 @@ from mjdrive import run_folder
 from .actor import Actor
 from .checkpoint import CheckpointError, check_compatible, load_checkpoint, rng_state, set_rng_state
 from .config import TrainConfig
-from .envs import EnvFn, get_env_rng_states, make_vector_env, set_env_rng_states
+from .envs import EnvFn, default_env_fn, get_env_rng_states, make_train_envs, set_env_rng_states
 from .evaluate import resolve_device
 from .evaluator import Evaluator
 from .learner import Learner
@@ -69,7 +69,7 @@ def build_run(
     cfg: TrainConfig,
     *,
     resume: bool,
-    env_fn: EnvFn,
+    env_fn: EnvFn | None,
     replay: type[ReplayBuffer] = ReplayBuffer,
     actor_on_cpu: bool = False,
     learner_on_cpu: bool = False,
@@ -79,7 +79,8 @@ def build_run(
     Args:
         cfg: the validated configuration.
         resume: continue from ``<run_dir>/checkpoint.pt``.
-        env_fn: ``env_fn(start, seed) -> env``.
+        env_fn: ``env_fn(start, seed) -> env``, or ``None`` for the run's mjdrive envs
+            (training: ``mjdrive.vector.TrackVectorEnv``).
         replay: the replay buffer class (a shared-memory one for the actor-learner).
         actor_on_cpu: give the actor its own CPU copy of the Q-network (the actor-learner)
             instead of the learner's ``q_net``.
@@ -112,10 +113,10 @@ def build_run(
     torch.manual_seed(cfg.seed)
     explore_rng = np.random.default_rng(cfg.seed)
 
-    envs = make_vector_env(env_fn, cfg.start, cfg.num_envs, cfg.seed)
+    envs = make_train_envs(cfg, env_fn)
     obs_dim = int(np.prod(envs.single_observation_space.shape))
     n_actions = int(envs.single_action_space.n)
-    evaluator = Evaluator(cfg, env_fn, run_dir, obs_dim, n_actions)
+    evaluator = Evaluator(cfg, env_fn or default_env_fn(cfg), run_dir, obs_dim, n_actions)
     learner = Learner(cfg, obs_dim, n_actions, "cpu" if learner_on_cpu else device)
     if cfg.init_from and not resume:
         learner.load_weights(cfg.init_from)

@@ -4,7 +4,7 @@
 :func:`stop_reason` is the list of stop criteria; :class:`StopSignals` turns SIGINT / SIGTERM
 into a flag the loops check once per step; :class:`Checkpointer` is the one place that
 decides when ``checkpoint.pt`` is written (the loops call :meth:`Checkpointer.maybe` after
-every episode end and :meth:`Checkpointer.save` at the end).
+every episode end and once per vector step, and :meth:`Checkpointer.save` at the end).
 """
 
 from __future__ import annotations
@@ -156,9 +156,12 @@ class Checkpointer:
     def maybe(self, *, episode_end: bool) -> bool:
         """Write a checkpoint if one is due now; returns whether it wrote one.
 
+        The loops call it after every episode end and once per vector step (a criterion in
+        wall time would go here, in one place for both loops).
+
         Args:
             episode_end: the call follows an episode end (``counters["episodes"]`` just
-                went up).
+                went up); ``False``: the once-per-step call.
         """
         due = episode_end and self.state.counters["episodes"] % self.cfg.checkpoint_every == 0
         if due:
