@@ -269,8 +269,8 @@ def main(argv: list[str] | None = None) -> int:
         limit_steps_per_s=limit,
     )
     print(
-        f"env ({hp['num_envs']} envs, random actions): {env['cpu_s'] * 1e6:.0f} us CPU per "
-        f"env step ({env['wall_s'] * 1e6:.0f} us wall)"
+        f"env ({hp['num_envs']} cars, 1 thread, random actions): {env['cpu_s'] * 1e6:.0f} us "
+        f"CPU per env step ({env['wall_s'] * 1e6:.0f} us wall)"
     )
     print(
         f"learner update: {upd['cpu_s'] * 1e3:.2f} ms CPU ({upd['wall_s'] * 1e3:.2f} ms "
@@ -294,6 +294,12 @@ def main(argv: list[str] | None = None) -> int:
             f"{r['updates_per_s']:8.0f} updates/s ({r['updates_per_env_step']:.3f} updates "
             f"per env step; {r['steps_per_s'] / limit:.2f}x the limit)"
         )
+        if "actor_cpu_us_per_env_step" in r:
+            print(
+                f"    actor {r['actor_cpu_us_per_env_step']:.0f} us CPU per env step, learner "
+                f"{r['learner_cpu_ms_per_update']:.2f} ms CPU per update, the actor waited "
+                f"{r['actor_wait_s']:.1f} s of {r['wall_s']:.1f} s"
+            )
         sys.stdout.flush()
         if r["steps_per_s"] > best:
             best_mode, best = mode, r["steps_per_s"]

@@ -39,7 +39,7 @@ def _report(
     return {
         "mode": "async",
         "async_learner": cfg.async_learner,
-        "device": cfg.device,
+        "device": str(run.device),
         "env_steps": c["env_steps"],
         "updates": c["updates"],
         "updates_due": budget.due,
