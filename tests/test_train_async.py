@@ -335,7 +335,7 @@ def test_killing_the_learner_process_ends_the_trainer_with_a_checkpoint(tmp_path
     time.sleep(2.0)
     os.kill(learner, signal.SIGKILL)
     out, err = p.communicate(timeout=60)  # a hang fails here
-    assert p.returncode == 3, err
+    assert p.returncode == 4, err
     assert "learner process" in err and "SIGKILL" in err and "--resume" in err
     ck = load_checkpoint(tmp_path / "k" / "checkpoint.pt")["counters"]
     assert ck["episodes"] == len(_rows(metrics)) > 0

@@ -9,7 +9,7 @@ eq. 9), the :class:`~mjdrive.train.evaluator.Evaluator` (greedy evaluations, bes
 
 Exit codes of ``mjdrive-train``: 0 finished (a stop criterion was met), 130 interrupted by
 SIGINT or SIGTERM after a final checkpoint was written (resume with ``--resume``), 2 bad
-configuration or unusable checkpoint, 3 the async learner died (a checkpoint was written;
+configuration or unusable checkpoint, 4 the async learner died (a checkpoint was written;
 the message says why).
 """
 
@@ -59,7 +59,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``mjdrive-train``: parse the CLI, train, return the exit code (0, 130, 2 or 3)."""
+    """``mjdrive-train``: parse the CLI, train, return the exit code (0, 130, 2 or 4)."""
     try:
         cfg, resume, _ = parse_args(argv)
         result = train(cfg, resume=resume is not None)
@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except LearnerDied as exc:
         print(f"mjdrive-train: error: {exc}", file=sys.stderr)
-        return 3
+        return 4
     best = result["best_eval"]
     print(
         f"run {result['run_dir']}: stopped ({result['stop_reason']}) after "

@@ -163,6 +163,12 @@ class RunLogger:
         """Atomically write ``<run_dir>/<name>`` as JSON."""
         write_json(self.run_dir / name, obj)
 
+    def flush(self) -> None:
+        """Everything logged so far to its files (called before every checkpoint; the CSV rows
+        are flushed as they are written)."""
+        if self.tb is not None:
+            self.tb.flush()
+
     def close(self) -> None:
         """Close the bar, the CSVs and TensorBoard."""
         self.bar.close()

@@ -84,7 +84,7 @@ def train_async(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict
         logger.write_json(LEARNER_REPORT, _report(run, worker, budget, actor_wait, actor_cpu0))
         return checkpoint_payload(run, snap["learner"], snap["buffer_rng"])
 
-    ckpt = Checkpointer(run.ckpt_path, cfg, state, payload)
+    ckpt = Checkpointer(run.ckpt_path, cfg, state, payload, logs=logger)
     reason, stop = None, None
     try:
         worker.start()

@@ -29,6 +29,7 @@ def train_sync(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict:
         cfg,
         state,
         lambda: checkpoint_payload(run, learner.state_dict(), replay.rng.bit_generator.state),
+        logs=logger,
     )
 
     state.start_clock()

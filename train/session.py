@@ -146,12 +146,20 @@ class Checkpointer:
         cfg: the run's configuration.
         state: the run's counters (``wall_time`` is stamped before each write).
         payload: builds the checkpoint dict at the moment of writing.
+        logs: flushed before each write (``flush()``), so that the logs on disk reach at
+            least as far as the checkpoint counts (a resume trims what lies beyond).
     """
 
     def __init__(
-        self, path: Path, cfg: TrainConfig, state: RunState, payload: Callable[[], dict]
+        self,
+        path: Path,
+        cfg: TrainConfig,
+        state: RunState,
+        payload: Callable[[], dict],
+        logs=None,
     ) -> None:
         self.path, self.cfg, self.state, self.payload = Path(path), cfg, state, payload
+        self.logs = logs
 
     def maybe(self, *, episode_end: bool) -> bool:
         """Write a checkpoint if one is due now; returns whether it wrote one.
@@ -171,4 +179,7 @@ class Checkpointer:
     def save(self) -> None:
         """Write a checkpoint now (the end of a run, a stop, a failure)."""
         self.state.counters["wall_time"] = self.state.wall()
-        save_checkpoint(self.path, self.payload())
+        payload = self.payload()
+        if self.logs is not None:
+            self.logs.flush()
+        save_checkpoint(self.path, payload)
