@@ -15,13 +15,14 @@ import math
 import os
 import sys
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
 
-from .checkpoint import load_checkpoint
-from .q_network import QNetwork
+if TYPE_CHECKING:  # torch is imported where it is used: `mjdrive-eval --pretrained` needs none
+    import torch
+
+    from .q_network import QNetwork
 
 __all__ = [
     "make_env",
@@ -31,7 +32,11 @@ __all__ = [
     "evaluate_policy",
     "summarize",
     "main",
+    "PRETRAINED_PREFIX",
 ]
+
+#: ``load_policy("pretrained:paper-dynamic")`` loads a policy shipped in mjdrive.pretrained.
+PRETRAINED_PREFIX = "pretrained:"
 
 def make_env(track: str, start: str = "fixed", task_kwargs: dict | None = None,
              environment_kwargs: dict | None = None, seed: int | None = None):
@@ -66,6 +71,8 @@ def resolve_device(device: str = "auto") -> torch.device:
     Raises:
         ValueError: a CUDA device was asked for but torch sees no GPU.
     """
+    import torch
+
     if device == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     dev = torch.device(device)
@@ -83,11 +90,15 @@ class GreedyPolicy:
 
     def __init__(self, q_net: QNetwork, device: torch.device | str = "cpu",
                  meta: dict | None = None) -> None:
+        import torch
+
         self.device = torch.device(device)
         self.q_net = q_net.to(self.device).eval()
         self.meta = meta or {}
 
     def _q(self, obs: np.ndarray) -> torch.Tensor:
+        import torch
+
         x = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
         with torch.inference_mode():
             return self.q_net(x.reshape(-1, self.q_net.obs_dim))
@@ -107,16 +118,27 @@ def load_policy(checkpoint_path: str | os.PathLike, device: str = "cpu") -> Gree
     """Load the greedy policy of a ``checkpoint.pt`` / ``best.pt`` (or a run folder's best.pt).
 
     Args:
-        checkpoint_path: a ``.pt`` file, or a run folder (``best.pt`` then ``checkpoint.pt``).
+        checkpoint_path: a ``.pt`` file, a run folder (``best.pt`` then ``checkpoint.pt``), or
+            ``"pretrained:NAME"`` for a policy shipped in :mod:`mjdrive.pretrained` (as torch).
         device: torch device string (``"auto"`` allowed).
 
     Returns:
-        A :class:`GreedyPolicy`; ``.meta`` holds the checkpoint's config and counters.
+        A :class:`GreedyPolicy`; ``.meta`` holds the checkpoint's config and counters (for a
+        pretrained policy: its config and ``card``).
 
     Raises:
         CheckpointError: missing, corrupt or incompatible file (message names the file).
+        ValueError: an unknown pretrained name (the message lists the shipped ones).
     """
+    from .checkpoint import load_checkpoint
+    from .q_network import QNetwork
+
     path = str(checkpoint_path)
+    if path.startswith(PRETRAINED_PREFIX):
+        from .ship import pretrained_q_network
+
+        q_net, meta = pretrained_q_network(path[len(PRETRAINED_PREFIX):])
+        return GreedyPolicy(q_net, resolve_device(device), meta)
     if os.path.isdir(path):
         for name in ("best.pt", "checkpoint.pt"):
             if os.path.isfile(os.path.join(path, name)):
@@ -256,6 +278,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--checkpoint", help="best.pt / checkpoint.pt, or a run folder")
+    src.add_argument("--pretrained", metavar="NAME",
+                     help="a policy shipped with mjdrive (mjdrive.pretrained.names(), e.g. "
+                     "paper-dynamic); runs in numpy, no torch needed")
     src.add_argument("--scripted", action="store_true",
                      help="drive with mjdrive.controllers.PurePursuitController instead")
     p.add_argument("--start", choices=("fixed", "dynamic"), default="fixed",
@@ -306,6 +331,15 @@ def main(argv: list[str] | None = None) -> int:
             print(f"mjdrive-eval: error: {exc}", file=sys.stderr)
             return 2
         cfg = policy.meta.get("config") or {}
+    elif args.pretrained:
+        from mjdrive.pretrained import load
+
+        try:
+            policy = load(args.pretrained)
+        except ValueError as exc:
+            print(f"mjdrive-eval: error: {exc}", file=sys.stderr)
+            return 2
+        cfg = policy.meta.get("config") or {}
     track = args.track or cfg.get("track", "paper")
     task_kwargs = args.task_kwargs if args.task_kwargs is not None else cfg.get("task_kwargs", {})
     env_kwargs = (args.environment_kwargs if args.environment_kwargs is not None
@@ -341,7 +375,8 @@ def main(argv: list[str] | None = None) -> int:
             fps = args.fps
         writer = VideoWriter(args.video, fps)
         writer.__enter__()
-        label = "scripted" if args.scripted else os.path.basename(str(args.checkpoint))
+        label = ("scripted" if args.scripted else args.pretrained
+                 or os.path.basename(str(args.checkpoint)))
 
         def frame(e, dt: float) -> None:
             """One frame; ``dt``: sim seconds since the last control step (sub-step frames)."""
