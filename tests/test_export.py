@@ -26,7 +26,10 @@ from test_train_standin import make_standin
 from mjdrive.pretrained import load_files
 
 # torch marks TorchScript and its TorchScript-based ONNX exporter deprecated (docs/EXPORT.md)
-pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning:torch")
+pytestmark = [
+    pytest.mark.filterwarnings("ignore::DeprecationWarning:torch"),
+    pytest.mark.filterwarnings("ignore:You are using the legacy TorchScript-based ONNX export"),
+]
 
 N_STATES = 1500  # the CLI records 10 000; enough here to cover crashes, turns and straights
 SHORT = {"time_limit": 20.0}  # s of sim time: keeps the greedy drives of the tests short
@@ -177,3 +180,15 @@ def test_ship_writes_a_loadable_policy_whose_card_is_measured(trained, tmp_path)
     assert got["completed"] == r["completed"]
     with pytest.raises(ValueError, match="letters, digits"):
         ship(trained / "best.pt", "../evil", tmp_path)
+
+
+def test_export_a_shipped_policy(tmp_path, capsys):
+    from mjdrive import pretrained
+
+    path = tmp_path / "paper.onnx"
+    assert main(["--pretrained", "paper-dynamic", "--onnx", str(path)]) == 0
+    assert "paper.onnx" in capsys.readouterr().out
+    policy = pretrained.load("paper-dynamic")
+    probe = np.random.default_rng(1).uniform(0, 1, (100, 10)).astype(np.float32)
+    np.testing.assert_allclose(OnnxPolicy(path).q_batch(probe), policy.q_batch(probe),
+                               rtol=1e-5, atol=1e-4)

@@ -129,7 +129,7 @@ def test_shipped_paper_policy_still_drives_what_it_drove_when_shipped():
         f"{want['completion_time_min']} min) when shipped with mjdrive "
         f"{card['mjdrive_version']}, now {got['distance']:.1f} m (completed {got['completed']}, "
         f"{got['completion_time_min']:.3f} min). If the change of the env is intended, bump the "
-        "id's version (e.g. -v1 -> -v2, docs/TASK.md) and re-ship the policies with "
+        "id's version (e.g. -v1 -> -v2; Version history in mjdrive/gym.py) and re-ship the policies with "
         "`python -m mjdrive.train.ship`"
     )
     assert got["completed"] == want["completed"], changed

@@ -79,9 +79,9 @@ def quantize_int8(onnx_path: str | os.PathLike, out_path: str | os.PathLike) -> 
     """ONNX Runtime dynamic 8-bit quantisation of an fp32 export (shape inference first).
 
     Weights are quantised per output channel to uint8 (U8U8), not int8: with int8 weights
-    ONNX Runtime's x86 kernels (AVX2 / AVX-512 ``VPMADDUBSW``) can saturate, and on the paper
-    policy that gave Q errors of hundreds on about 1 % of recorded states (agreement 79 % vs
-    92 % for U8U8 per channel; docs/EXPORT.md).
+    ONNX Runtime's x86 kernels (AVX2 / AVX-512 ``VPMADDUBSW``) can saturate (a caveat of its
+    quantisation docs), which showed on the paper policy as Q errors larger than the Q-values
+    on some recorded states.
     """
     from onnxruntime.quantization import QuantType, quantize_dynamic
     from onnxruntime.quantization.shape_inference import quant_pre_process
@@ -175,7 +175,8 @@ def _lines(report: dict) -> list[str]:
             line = (
                 f"{label}: same greedy action on {c['action_agreement']:.2%} of the states "
                 f"({c['disagreements']} differ); max |dQ| {c['max_abs_q_diff']:.3g}, median "
-                f"{c['median_abs_q_diff']:.3g} (|Q| up to {c['q_scale']:.3g})"
+                f"{c['median_abs_q_diff']:.3g} (|Q| up to {c['q_scale']:.3g}, median gap "
+                f"between the two best actions {c['median_top2_gap']:.3g})"
             )
             if key != "int8_vs_fp32":
                 ok = "within" if c["q_within_tolerance"] else "OUTSIDE"

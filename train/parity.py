@@ -147,7 +147,8 @@ def compare(
         ``n``, ``action_agreement`` (fraction in [0, 1]), ``disagreements``,
         ``near_ties`` (disagreements where the reference's two best actions lie within the
         tolerance), ``max_abs_q_diff``, ``median_abs_q_diff`` (median over states of the
-        largest difference), ``q_scale`` (max |q_ref|), ``tolerance`` and
+        largest difference), ``median_top2_gap`` (median over states of the reference's
+        gap between its two best actions), ``q_scale`` (max |q_ref|), ``tolerance`` and
         ``q_within_tolerance``.
     """
     q_c = np.concatenate([candidate(s[None]) for s in states]).astype(np.float64)
@@ -167,6 +168,7 @@ def compare(
         "near_ties": ties,
         "max_abs_q_diff": max_diff,
         "median_abs_q_diff": float(np.median(abs_diff.max(1))),
+        "median_top2_gap": float(np.median(top2[:, 1] - top2[:, 0])),
         "q_scale": scale,
         "tolerance": tol,
         "q_within_tolerance": bool(max_diff <= tol),

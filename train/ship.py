@@ -23,6 +23,7 @@ import numpy as np
 import mjdrive
 from mjdrive.gym import ENV_IDS
 from mjdrive.pretrained import PretrainedPolicy, load, load_files, write_files
+from mjdrive.run_folder import EVAL, read_columns
 
 from .checkpoint import CheckpointError
 from .evaluate import evaluate_policy, load_policy
@@ -74,6 +75,21 @@ def _plain(v):
     if isinstance(v, (list, tuple)):
         return [_plain(x) for x in v]
     return v
+
+
+def _counters(meta: dict) -> dict:
+    """The checkpoint's counters, with the wall time of its evaluation row in eval.csv.
+
+    A best.pt carries the ``wall_time`` of the last periodic checkpoint before it, not its own.
+    """
+    counters = {k: v for k, v in (meta.get("counters") or {}).items() if k != "wall_time"}
+    episode = (meta.get("eval") or {}).get("episode")
+    rows = read_columns(Path(str(meta.get("path"))).parent / EVAL)
+    if episode is not None and "episode" in rows and "wall_time" in rows:
+        hit = np.flatnonzero(rows["episode"] == episode)
+        if hit.size:
+            counters["wall_time_s"] = float(rows["wall_time"][hit[-1]])
+    return counters
 
 
 def ship(
@@ -144,7 +160,7 @@ def ship(
         },
         "training": {
             "config": cfg,
-            "counters": torch_policy.meta.get("counters"),
+            "counters": _counters(torch_policy.meta),
             "best_eval": torch_policy.meta.get("eval"),
             "checkpoint": str(torch_policy.meta.get("path")),
         },
