@@ -256,7 +256,7 @@ def main(argv: list[str] | None = None) -> int:
             int8_path = args.int8 or (os.path.join(tmp, "int8.onnx") if args.check else None)
             if onnx_path:
                 export_onnx(q_net, onnx_path)
-            if int8_path:
+            if int8_path and onnx_path:
                 quantize_int8(onnx_path, int8_path)
             if args.torchscript:
                 export_torchscript(q_net, args.torchscript)
@@ -270,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
         ):
             if path:
                 print(f"{flag}: {path} ({os.path.getsize(path)} bytes)")
-        if not args.check:
+        if not args.check or onnx_path is None or int8_path is None:
             return 0
         report = check(
             q_net,

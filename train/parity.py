@@ -107,7 +107,7 @@ def record_states(
         raise ValueError(f"need n > 0 and 0 <= epsilon <= 1, got n={n}, epsilon={epsilon}")
     rng = np.random.default_rng(seed)
     env = make_env(track, start, task_kwargs, environment_kwargs, seed)
-    states = []
+    states: list[np.ndarray] = []
     try:
         while len(states) < n:
             obs, _ = env.reset()

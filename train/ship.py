@@ -37,7 +37,9 @@ ENV_ID_OF_START = {"fixed": "mjdrive/TrackFixedStart-v1", "dynamic": "mjdrive/Tr
 
 def arrays_from_q_network(q_net: QNetwork) -> dict[str, np.ndarray]:
     """``{"w0", "b0", ...}`` float32 arrays of a :class:`QNetwork` (torch ``(out, in)`` layout)."""
-    linears = [m for m in q_net.net if hasattr(m, "weight")]
+    from torch import nn
+
+    linears = [m for m in q_net.net if isinstance(m, nn.Linear)]
     out = {}
     for i, lin in enumerate(linears):
         out[f"w{i}"] = lin.weight.detach().cpu().numpy().astype(np.float32)
