@@ -16,10 +16,15 @@ pytestmark = [
 
 def test_inference_speed_reports_each_backend(tmp_path, capsys):
     out = tmp_path / "speed.json"
-    report = inference_speed.main(["--decisions", "30", "--warmup", "5", "--states", "40",
-                                   "--json", str(out)])
-    assert set(report["results"]) == {"torch", "onnxruntime_fp32", "onnxruntime_int8",
-                                      "numpy_float64"}
+    report = inference_speed.main(
+        ["--decisions", "30", "--warmup", "5", "--states", "40", "--json", str(out)]
+    )
+    assert set(report["results"]) == {
+        "torch",
+        "onnxruntime_fp32",
+        "onnxruntime_int8",
+        "numpy_float64",
+    }
     for r in report["results"].values():
         assert 0 < r["median_us"] <= r["p99_us"] and r["decisions"] == 30
     assert json.loads(out.read_text())["machine"]["cores"] >= 1

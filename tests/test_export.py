@@ -39,12 +39,26 @@ SHORT = {"time_limit": 20.0}  # s of sim time: keeps the greedy drives of the te
 def trained(tmp_path_factory):
     """A small checkpoint written by the trainer's own save path (stand-in env, 32x32 MLP)."""
     runs = tmp_path_factory.mktemp("runs")
-    cfg = TrainConfig(name="tiny", runs_dir=str(runs), num_envs=2, hidden=(32, 32),
-                      buffer_size=2000, learning_starts=50, batch_size=16,
-                      exploration_episodes=2, eps_k_max=10, train_freq=2,
-                      target_update_interval=20, eval_every=4, checkpoint_every=4,
-                      max_episodes=8, progress=False, tensorboard=False, seed=0,
-                      environment_kwargs=SHORT)
+    cfg = TrainConfig(
+        name="tiny",
+        runs_dir=str(runs),
+        num_envs=2,
+        hidden=(32, 32),
+        buffer_size=2000,
+        learning_starts=50,
+        batch_size=16,
+        exploration_episodes=2,
+        eps_k_max=10,
+        train_freq=2,
+        target_update_interval=20,
+        eval_every=4,
+        checkpoint_every=4,
+        max_episodes=8,
+        progress=False,
+        tensorboard=False,
+        seed=0,
+        environment_kwargs=SHORT,
+    )
     dqn.train(cfg, env_fn=make_standin)
     run = runs / "tiny"
     assert (run / "best.pt").is_file() and (run / "checkpoint.pt").is_file()
@@ -119,8 +133,20 @@ def test_int8_agreement_is_a_fraction(trained, states, tmp_path):
 
 def test_cli_check_writes_a_passing_report(trained, tmp_path, capsys):
     out = tmp_path / "report.json"
-    rc = main([str(trained / "best.pt"), "--onnx", str(tmp_path / "p.onnx"), "--torchscript",
-               str(tmp_path / "p.pt"), "--check", "--states", "300", "--json", str(out)])
+    rc = main(
+        [
+            str(trained / "best.pt"),
+            "--onnx",
+            str(tmp_path / "p.onnx"),
+            "--torchscript",
+            str(tmp_path / "p.pt"),
+            "--check",
+            "--states",
+            "300",
+            "--json",
+            str(out),
+        ]
+    )
     text = capsys.readouterr().out
     assert rc == 0, text
     assert "parity: passed" in text and "ONNX int8 vs ONNX fp32" in text
@@ -190,5 +216,6 @@ def test_export_a_shipped_policy(tmp_path, capsys):
     assert "paper.onnx" in capsys.readouterr().out
     policy = pretrained.load("paper-dynamic")
     probe = np.random.default_rng(1).uniform(0, 1, (100, 10)).astype(np.float32)
-    np.testing.assert_allclose(OnnxPolicy(path).q_batch(probe), policy.q_batch(probe),
-                               rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(
+        OnnxPolicy(path).q_batch(probe), policy.q_batch(probe), rtol=1e-5, atol=1e-4
+    )

@@ -75,8 +75,9 @@ def test_damaged_files_are_refused(tmp_path):
     p = pretrained.load(REGRESSION)
     card = {k: v for k, v in p.card.items() if k not in ("format", "name", "weights")}
     pretrained.write_files(tmp_path, "copy", p.arrays(), card)
-    assert np.array_equal(pretrained.load_files(tmp_path, "copy").q_batch(np.ones(10)),
-                          p.q_batch(np.ones(10)))
+    assert np.array_equal(
+        pretrained.load_files(tmp_path, "copy").q_batch(np.ones(10)), p.q_batch(np.ones(10))
+    )
     data = bytearray((tmp_path / "copy.npz").read_bytes())
     data[-200] ^= 0xFF
     (tmp_path / "copy.npz").write_bytes(bytes(data))
@@ -88,8 +89,20 @@ def test_damaged_files_are_refused(tmp_path):
 
 def test_mjdrive_eval_pretrained_writes_a_video(tmp_path, capsys):
     video = tmp_path / "lap.mp4"
-    rc = main(["--pretrained", REGRESSION, "--environment-kwargs", '{"time_limit": 2}',
-               "--video", str(video), "--width", "64", "--height", "48"])
+    rc = main(
+        [
+            "--pretrained",
+            REGRESSION,
+            "--environment-kwargs",
+            '{"time_limit": 2}',
+            "--video",
+            str(video),
+            "--width",
+            "64",
+            "--height",
+            "48",
+        ]
+    )
     out = capsys.readouterr().out
     assert rc == 0 and "mean distance" in out
     assert video.stat().st_size > 0
@@ -120,20 +133,28 @@ def test_shipped_paper_policy_still_drives_what_it_drove_when_shipped():
     card = policy.card
     cfg = card["training"]["config"]
     want = card["greedy_result"]
-    got = evaluate_policy(policy, card["track"], "fixed", 1, task_kwargs=cfg["task_kwargs"],
-                          environment_kwargs=cfg["environment_kwargs"], seed=0,
-                          trajectory=False)[0]
+    got = evaluate_policy(
+        policy,
+        card["track"],
+        "fixed",
+        1,
+        task_kwargs=cfg["task_kwargs"],
+        environment_kwargs=cfg["environment_kwargs"],
+        seed=0,
+        trajectory=False,
+    )[0]
     changed = (
         f"{card['eval_env_id']} changed: the shipped policy {REGRESSION!r} drove "
         f"{want['distance']:.1f} m (completed {want['completed']}, "
         f"{want['completion_time_min']} min) when shipped with mjdrive "
         f"{card['mjdrive_version']}, now {got['distance']:.1f} m (completed {got['completed']}, "
         f"{got['completion_time_min']:.3f} min). If the change of the env is intended, bump the "
-        "id's version (e.g. -v1 -> -v2; Version history in mjdrive/gym.py) and re-ship the policies with "
-        "`python -m mjdrive.train.ship`"
+        "id's version (e.g. -v1 -> -v2; Version history in mjdrive/gym.py) and re-ship the "
+        "policies with `python -m mjdrive.train.ship`"
     )
     assert got["completed"] == want["completed"], changed
     if want["completed"]:
-        assert math.isclose(got["completion_time_min"], want["completion_time_min"],
-                            rel_tol=0.01), changed
+        assert math.isclose(
+            got["completion_time_min"], want["completion_time_min"], rel_tol=0.01
+        ), changed
     assert got["distance"] == pytest.approx(want["distance"], rel=0.01, abs=5.0), changed

@@ -183,7 +183,8 @@ def write_files(
     folder.mkdir(parents=True, exist_ok=True)
     npz, js = folder / f"{name}.npz", folder / f"{name}.json"
     buf = io.BytesIO()
-    np.savez(buf, **{k: np.asarray(v, np.float32) for k, v in arrays.items()})
+    data: dict[str, Any] = {k: np.asarray(v, np.float32) for k, v in arrays.items()}
+    np.savez(buf, allow_pickle=False, **data)
     atomic_write_bytes(npz, buf.getvalue())
     card = {
         "format": FORMAT,
