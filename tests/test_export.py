@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 import torch
+from helpers import make_standin
 from mjdrive.train import dqn
 from mjdrive.train.checkpoint import CheckpointError
 from mjdrive.train.config import TrainConfig
@@ -21,7 +22,6 @@ from mjdrive.train.export import (
 )
 from mjdrive.train.parity import OnnxPolicy, compare, record_states
 from mjdrive.train.ship import ship
-from test_train_standin import make_standin
 
 from mjdrive.pretrained import load_files
 
