@@ -21,8 +21,8 @@ FOLDER = Path(pretrained.__file__).parent
 REGRESSION = "paper-dynamic"
 
 
-def test_the_paper_policy_ships_and_the_files_stay_small():
-    assert REGRESSION in pretrained.names()
+def test_the_reference_policies_ship_and_the_files_stay_small():
+    assert {REGRESSION, "technical-dynamic"} <= set(pretrained.names())
     total = sum(p.stat().st_size for p in FOLDER.iterdir() if p.suffix in (".npz", ".json"))
     assert total <= 1_000_000, f"shipped policies take {total} bytes; the budget is 1 MB"
 
@@ -127,9 +127,11 @@ def test_pretrained_policy_drives_without_torch():
 
 
 @pytest.mark.slow
-def test_shipped_paper_policy_still_drives_what_it_drove_when_shipped():
-    """A full greedy lap (~14 000 steps) from the fixed start, as measured on its card."""
-    policy = pretrained.load(REGRESSION)
+@pytest.mark.parametrize("name", pretrained.names())
+def test_shipped_policy_still_drives_what_it_drove_when_shipped(name):
+    """The greedy drive from the fixed start, as measured on the card (paper-dynamic: a full
+    lap of ~14 000 steps)."""
+    policy = pretrained.load(name)
     card = policy.card
     cfg = card["training"]["config"]
     want = card["greedy_result"]
@@ -144,7 +146,7 @@ def test_shipped_paper_policy_still_drives_what_it_drove_when_shipped():
         trajectory=False,
     )[0]
     changed = (
-        f"{card['eval_env_id']} changed: the shipped policy {REGRESSION!r} drove "
+        f"{card['eval_env_id']} changed: the shipped policy {name!r} drove "
         f"{want['distance']:.1f} m (completed {want['completed']}, "
         f"{want['completion_time_min']} min) when shipped with mjdrive "
         f"{card['mjdrive_version']}, now {got['distance']:.1f} m (completed {got['completed']}, "
