@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# Every benchmark whose figures the README and docs quote, one after the other, on a machine
+# left idle for the run; each writes its JSON (machine included) under OUT.
+#   bash benchmarks/run_all.sh docs/benchmarks
+set -euo pipefail
+out="${1:-benchmarks/out}"
+mkdir -p "$out"
+export MUJOCO_GL="${MUJOCO_GL:-egl}"
+python benchmarks/env_speed.py --track paper --json "$out/env_speed_paper.json" | tee "$out/env_speed_paper.txt"
+python benchmarks/env_speed.py --track oval --json "$out/env_speed_oval.json" | tee "$out/env_speed_oval.txt"
+python benchmarks/train_speed.py --track paper --steps 15000 --json "$out/train_speed_paper.json" | tee "$out/train_speed_paper.txt"
+python benchmarks/inference_speed.py --json "$out/inference_speed.json" | tee "$out/inference_speed.txt"
+python benchmarks/render_speed.py | tee "$out/render_speed.txt"
