@@ -9,11 +9,11 @@ from mjdrive import gl as _gl
 
 _gl.settle_backend()
 
-from mjdrive import suite  # noqa: E402
+from mjdrive import pretrained, suite  # noqa: E402
 from mjdrive._version import __version__  # noqa: E402
 from mjdrive.gym import register_envs  # noqa: E402
 from mjdrive.track import Track, load_track  # noqa: E402
 
-__all__ = ["Track", "load_track", "suite", "register_envs", "__version__"]
+__all__ = ["Track", "load_track", "pretrained", "suite", "register_envs", "__version__"]
 
 register_envs()
