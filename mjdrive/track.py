@@ -90,21 +90,24 @@ class Track:
                 that overlaps itself.
         """
         pts = _validate_points(points)
-        if not np.isfinite(width) or width <= 0:
-            raise TrackError(f"track width must be a positive number of metres, got {width!r}")
-        if not np.isfinite(checkpoint_spacing) or checkpoint_spacing <= 0:
-            raise TrackError(f"checkpoint_spacing must be > 0 metres, got {checkpoint_spacing!r}")
-        if not np.isfinite(wall_thickness) or wall_thickness <= 0:
-            raise TrackError(f"wall_thickness must be > 0 metres, got {wall_thickness!r}")
-        if start_xy is not None:
-            pts = _reindex_at(pts, np.asarray(start_xy, dtype=float))
-        provisional = cls(name, pts, float(width), 0.0, checkpoint_spacing, wall_thickness)
+        width = _positive_metres("width", width)
+        checkpoint_spacing = _positive_metres("checkpoint_spacing", checkpoint_spacing)
+        wall_thickness = _positive_metres("wall_thickness", wall_thickness)
+        if not isinstance(name, str) or not name or name != name.strip() or "\n" in name:
+            raise TrackError(
+                f"track name must be a non-empty one-line string without edge spaces, got {name!r}"
+            )
+        start = _optional_xy("start_xy", start_xy)
+        goal = _optional_xy("goal_xy", goal_xy)
+        if start is not None:
+            pts = _reindex_at(pts, start)
+        provisional = cls(name, pts, width, 0.0, checkpoint_spacing, wall_thickness)
         goal_s = provisional.length
-        if goal_xy is not None:
-            goal_s, _ = provisional.project(*goal_xy)
+        if goal is not None:
+            goal_s, _ = provisional.project(float(goal[0]), float(goal[1]))
             if goal_s < 1e-6:
                 goal_s = provisional.length
-        track = cls(name, pts, float(width), float(goal_s), checkpoint_spacing, wall_thickness)
+        track = cls(name, pts, width, float(goal_s), checkpoint_spacing, wall_thickness)
         track.check_drivable()
         return track
 
@@ -341,7 +344,17 @@ class Track:
                 "wider turns or a narrower corridor"
             )
         clearance = self.width + 2 * self.wall_thickness
-        s = np.arange(0.0, self.length, min(0.5, self.width / 4))
+        # 0.5 m (finer for narrow corridors), but never under 1/16 of the clearance: each
+        # sample then has at most ~32 neighbours to compare (thin walls around a hair-thin
+        # corridor once made every sample a neighbour of every other, and ran out of memory)
+        step = max(min(0.5, self.width / 4), clearance / 16)
+        if self.length / step > MAX_CHECK_SAMPLES:
+            raise TrackError(
+                f"track {self.name!r}: a {self.length:.3g} m loop with a {self.width:.3g} m "
+                f"corridor needs {self.length / step:.3g} samples to check for overlaps (at most "
+                f"{MAX_CHECK_SAMPLES}); use a shorter loop or a wider corridor"
+            )
+        s = np.arange(0.0, self.length, step)
         pts = self.point_at(s)
         pairs = cKDTree(pts).query_pairs(clearance * 0.999, output_type="ndarray")
         if len(pairs):
@@ -379,37 +392,40 @@ class Track:
 
     # ------------------------------------------------------------------ files
     def save_csv(self, path: str | os.PathLike) -> None:
-        """Writes the centerline CSV with the track parameters as ``# key: value`` headers."""
-        header = "\n".join(
-            [
-                f"name: {self.name}",
-                f"width: {self.width}",
-                f"goal_s: {self.goal_s:.6f}",
-                f"checkpoint_spacing: {self.checkpoint_spacing}",
-                f"wall_thickness: {self.wall_thickness}",
-                "columns: x,y (metres; closed loop; row 0 is the fixed start)",
-            ]
-        )
-        np.savetxt(path, self.centerline, fmt="%.4f", delimiter=",", header=header)
+        """Writes the centerline CSV with the track parameters as ``# key: value`` headers.
+
+        Numbers are written as the shortest text that reads back to the same float, so
+        :meth:`from_csv` rebuilds this exact track (same points, width and goal).
+        """
+        header = [
+            f"name: {self.name}",
+            f"width: {self.width!r}",
+            f"goal_s: {self.goal_s!r}",
+            f"checkpoint_spacing: {self.checkpoint_spacing!r}",
+            f"wall_thickness: {self.wall_thickness!r}",
+            "columns: x,y (metres; closed loop; row 0 is the fixed start)",
+        ]
+        rows = [f"{float(x)!r},{float(y)!r}" for x, y in self.centerline]
+        text = "".join(f"# {h}\n" for h in header) + "\n".join(rows) + "\n"
+        Path(path).write_text(text, encoding="utf-8")
 
     @classmethod
     def from_csv(cls, path: str | os.PathLike, name: str | None = None) -> Track:
-        """Reads a centerline CSV (``x,y`` rows; optional ``# key: value`` headers)."""
+        """Reads a centerline CSV: ``x,y`` rows, optional ``# key: value`` headers.
+
+        A header row of column names is accepted (``x,y``, ``X;Y``, ``"x","y"``,
+        ``x_m,y_m``, ...; with more columns the ones named ``x`` and ``y`` are used), as are
+        ``;``, tab or space delimiters, blank lines, a UTF-8 byte-order mark and spaces around
+        cells. Any other non-number raises :class:`TrackError` naming the line.
+        """
         path = Path(path)
         if not path.is_file():
             raise TrackError(f"track file {str(path)!r} does not exist")
-        meta: dict[str, str] = {}
         try:
-            with open(path, encoding="utf-8") as f:
-                for line in f:
-                    if line.startswith("#") and ":" in line:
-                        key, value = line[1:].split(":", 1)
-                        meta[key.strip()] = value.strip()
-            points = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
-        except (ValueError, UnicodeDecodeError) as e:
-            raise TrackError(
-                f"track file {str(path)!r} is not a CSV of 'x,y' rows of numbers: {e}"
-            ) from None
+            text = path.read_text(encoding="utf-8-sig")
+        except (UnicodeDecodeError, OSError) as e:
+            raise TrackError(f"track file {str(path)!r} is not a readable text CSV: {e}") from None
+        meta, points = _parse_centerline_csv(text, str(path))
         try:
             width = float(meta.get("width", DEFAULT_WIDTH))
             spacing = float(meta.get("checkpoint_spacing", DEFAULT_CHECKPOINT_SPACING))
@@ -420,16 +436,21 @@ class Track:
         track = cls.from_points(
             points,
             width,
-            name=name or meta.get("name", path.stem),
+            name=name or meta.get("name") or path.stem,
             checkpoint_spacing=spacing,
             wall_thickness=thickness,
         )
         if goal_s is not None:
-            if not 0 < goal_s <= track.length + 1e-6:
+            # a goal a rounding error past the loop is the full lap (goal_s = length): files
+            # written before save_csv kept every digit rounded the points to 0.1 mm
+            tolerance = 1e-6 + 1e-4 * track.length
+            if not (0 < goal_s <= track.length + tolerance):
                 raise TrackError(
-                    f"track file {str(path)!r}: goal_s={goal_s} is outside (0, {track.length:.1f}]"
+                    f"track file {str(path)!r}: goal_s={goal_s!r} m is outside (0, "
+                    f"{track.length!r}], the loop length of its points; fix the goal_s header "
+                    "or drop it for a full lap"
                 )
-            track = dataclasses.replace(track, goal_s=goal_s)
+            track = dataclasses.replace(track, goal_s=min(goal_s, track.length))
         return track
 
 
@@ -451,6 +472,106 @@ def load_track(track: str | os.PathLike | Track) -> Track:
 
 
 # ---------------------------------------------------------------------- helpers
+#: Largest |x| or |y| of a centerline point (m): beyond it the simulator's float32 rendering
+#: and the wall geometry lose centimetre precision.
+MAX_COORDINATE = 1e6
+#: Most arc-length samples :meth:`Track.check_drivable` may take (100 km of track at the 0.5 m
+#: step of a 4 m corridor; the paper track takes 14 000).
+MAX_CHECK_SAMPLES = 200_000
+_X_NAMES = ("x", "x_m", "x(m)", "x [m]", "x[m]", "x_meters", "x_metres")
+_Y_NAMES = tuple("y" + n[1:] for n in _X_NAMES)
+
+
+def _parse_centerline_csv(text: str, where: str) -> tuple[dict[str, str], np.ndarray]:
+    """``(# key: value headers, (N, 2) points)`` of a centerline CSV's text (see from_csv)."""
+    meta: dict[str, str] = {}
+    rows: list[tuple[int, list[str]]] = []
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if line.startswith("#"):
+            if ":" in line:
+                key, value = line[1:].split(":", 1)
+                meta[key.strip()] = value.strip()
+            continue
+        line = line.split("#", 1)[0].strip()  # an inline comment
+        if not line:
+            continue
+        delimiter = "," if "," in line else (";" if ";" in line else None)
+        cells = [c.strip().strip("\"'").strip() for c in line.split(delimiter)]
+        rows.append((lineno, cells))
+    if not rows:
+        raise TrackError(f"track file {where!r} holds no 'x,y' rows of numbers")
+    columns = (0, 1)
+    first_line, first = rows[0]
+    if not any(_is_number(c) for c in first):  # a header row of column names
+        names = [c.lower() for c in first]
+        xs = [i for i, n in enumerate(names) if n in _X_NAMES]
+        ys = [i for i, n in enumerate(names) if n in _Y_NAMES]
+        if len(xs) == 1 and len(ys) == 1:
+            columns = (xs[0], ys[0])
+        elif len(names) != 2:
+            raise TrackError(
+                f"track file {where!r}, line {first_line}: the header {first} names no 'x' and "
+                "'y' columns; name them x and y, or keep only two columns"
+            )
+        rows = rows[1:]
+        width = len(first)
+    else:
+        width = 2
+    points = []
+    for lineno, cells in rows:
+        if len(cells) != width:
+            raise TrackError(
+                f"track file {where!r}, line {lineno}: {len(cells)} cells {cells}, expected "
+                f"{width}; a centerline CSV has one 'x,y' point (metres) per row"
+            )
+        try:
+            points.append([float(cells[columns[0]]), float(cells[columns[1]])])
+        except ValueError:
+            raise TrackError(
+                f"track file {where!r}, line {lineno}: {cells} is not a CSV row of numbers; "
+                "a centerline CSV has one 'x,y' point (metres) per row"
+            ) from None
+    if not points:
+        raise TrackError(f"track file {where!r} holds a header but no 'x,y' rows of numbers")
+    return meta, np.array(points, dtype=float)
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
+
+
+def _positive_metres(name: str, value) -> float:
+    """``value`` as a finite float > 0, else :class:`TrackError` naming ``name``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
+        raise TrackError(f"{name} must be a positive number of metres, got {value!r}")
+    value = float(value)
+    if not (math.isfinite(value) and value > 0):
+        raise TrackError(f"{name} must be a positive number of metres, got {value!r}")
+    return value
+
+
+def _optional_xy(name: str, value) -> np.ndarray | None:
+    """``value`` as a finite ``(2,)`` array (or None), else :class:`TrackError`."""
+    if value is None:
+        return None
+    try:
+        xy = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        xy = None
+    if (xy is None or xy.shape != (2,) or not np.all(np.isfinite(xy))
+            or np.max(np.abs(xy)) > MAX_COORDINATE):
+        raise TrackError(
+            f"{name} must be None or an (x, y) pair in metres within {MAX_COORDINATE:.0e} m of "
+            f"the origin, got {value!r}"
+        )
+    return xy
+
+
 def _validate_points(points) -> np.ndarray:
     try:
         pts = np.asarray(points, dtype=float)
@@ -462,6 +583,11 @@ def _validate_points(points) -> np.ndarray:
         raise TrackError(f"a closed centerline needs at least 3 points, got {len(pts)}")
     if not np.all(np.isfinite(pts)):
         raise TrackError("centerline points contain NaN or infinite values")
+    if np.max(np.abs(pts)) > MAX_COORDINATE:
+        raise TrackError(
+            f"centerline points reach {np.max(np.abs(pts)):.3g} m from the origin, beyond "
+            f"{MAX_COORDINATE:.0e} m; shift the track near the origin (in metres)"
+        )
     if np.linalg.norm(pts[0] - pts[-1]) < 1e-9:
         pts = pts[:-1]  # The loop closes implicitly; tolerate a repeated first point.
     seg = np.linalg.norm(np.diff(np.vstack([pts, pts[:1]]), axis=0), axis=1)
