@@ -14,8 +14,10 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from mjdrive import suite
+from mjdrive import checks, suite
 
+#: The cameras ``render()`` can use.
+CAMERAS = ("chase", "top")
 #: Registered ids with the paper's ``Discrete(7)`` action -> default task.
 ENV_IDS = {
     "mjdrive/Track-v1": "fixed_start",
@@ -79,9 +81,12 @@ class TrackEnv(gymnasium.Env):
         height: int = 240,
         continuous: bool = False,
     ):
-        if render_mode not in (None, "rgb_array"):
+        if render_mode is not None and render_mode != "rgb_array":
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        kwargs = dict(task_kwargs or {})
+        checks.choice("camera", camera, CAMERAS)
+        width = checks.integer("width (pixels)", width, minimum=1)
+        height = checks.integer("height (pixels)", height, minimum=1)
+        kwargs = checks.mapping("task_kwargs", task_kwargs)
         kwargs.setdefault("track", track)
         if continuous and isinstance(task, str) and not task.startswith("continuous_"):
             task = f"continuous_{task}"
@@ -91,7 +96,7 @@ class TrackEnv(gymnasium.Env):
         self.task_name = task
         self.continuous = bool(self._env.task.continuous)
         self.render_mode = render_mode
-        self.camera, self.width, self.height = camera, int(width), int(height)
+        self.camera, self.width, self.height = camera, width, height
         spec = self._env.observation_spec()["state"]
         self.observation_space = spaces.Box(spec.minimum, spec.maximum, (10,), np.float32)
         action_spec = self._env.action_spec()

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import inspect
 
+from mjdrive import checks
 from mjdrive.suite import track
 
 _DOMAINS = {
@@ -43,19 +44,20 @@ def load(domain_name, task_name, task_kwargs=None, environment_kwargs=None, visu
         visualize_reward: Accepted for dm_control compatibility; unused.
 
     Raises:
-        ValueError: an unknown domain or task, naming the valid ones.
+        ValueError: an unknown domain or task, naming the valid ones; kwargs that are not
+            dicts; any task option of the wrong type or value, naming it.
     """
     del visualize_reward
-    if domain_name not in _DOMAINS:
+    if not isinstance(domain_name, str) or domain_name not in _DOMAINS:
         raise ValueError(f"unknown domain {domain_name!r}; valid domains: {sorted(_DOMAINS)}")
     suite = _DOMAINS[domain_name].SUITE
-    if task_name not in suite:
+    if not isinstance(task_name, str) or task_name not in suite:
         raise ValueError(
             f"unknown task {task_name!r} of domain {domain_name!r}; valid tasks: {sorted(suite)}"
         )
-    task_kwargs = dict(task_kwargs or {})
+    task_kwargs = checks.mapping("task_kwargs", task_kwargs)
     if environment_kwargs is not None:
-        task_kwargs["environment_kwargs"] = environment_kwargs
+        task_kwargs["environment_kwargs"] = checks.mapping("environment_kwargs", environment_kwargs)
     try:
         return suite[task_name](**task_kwargs)
     except TypeError as e:

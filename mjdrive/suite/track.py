@@ -20,7 +20,7 @@ from dm_control.suite import base
 from dm_control.utils import containers
 from dm_env import specs
 
-from mjdrive import scene
+from mjdrive import checks, scene
 from mjdrive.car import (
     ACTION_TABLE,
     CONTINUOUS_HIGH,
@@ -77,19 +77,26 @@ def get_model_and_assets(track="paper"):
 
 
 def _make(task_cls, track, random, time_limit, control_timestep, environment_kwargs, **task_kw):
+    environment_kwargs = checks.mapping("environment_kwargs", environment_kwargs)
+    # Accept the two timing options in either dict, as dm_control users would pass them.
+    time_limit = environment_kwargs.pop("time_limit", time_limit)
+    control_timestep = environment_kwargs.pop("control_timestep", control_timestep)
+    time_limit = checks.optional_real("time_limit", time_limit, positive=True)
+    control_timestep = checks.real("control_timestep", control_timestep, positive=True)
+    checks.seed("random", random)
     track_obj = load_track(track)
     xml, model_assets = get_model_and_assets(track)
     physics = Physics.from_xml_string(xml, model_assets)
     task = task_cls(track_obj, random=random, **task_kw)
-    environment_kwargs = dict(environment_kwargs or {})
-    # Accept the two timing options in either dict, as dm_control users would pass them.
-    time_limit = environment_kwargs.pop("time_limit", time_limit)
-    control_timestep = environment_kwargs.pop("control_timestep", control_timestep)
     if time_limit is None:
         # Long enough to drive start to goal at an average of 4 m/s.
         time_limit = max(60.0, track_obj.goal_s / 4.0)
-    _check_positive("time_limit", time_limit)
-    _check_positive("control_timestep", control_timestep)
+    n_sub = control_timestep / physics.timestep()
+    if abs(n_sub - round(n_sub)) > 1e-6 or round(n_sub) < 1:
+        raise ValueError(
+            f"control_timestep={control_timestep!r} s must be a whole multiple of the physics "
+            f"timestep ({physics.timestep():g} s), e.g. 0.1"
+        )
     env = control.Environment(
         physics,
         task,
@@ -246,30 +253,25 @@ class TrackTask(base.Task):
         stall_time: float = _DEFAULT_STALL_TIME,
         stall_penalty: float | None = None,
     ):
-        super().__init__(random=random)
+        super().__init__(random=checks.seed("random", random))
+        if not isinstance(track, Track):
+            track = load_track(track)
+        lateral_jitter = checks.optional_real("lateral_jitter", lateral_jitter, minimum=0)
+        yaw_jitter = checks.optional_real("yaw_jitter", yaw_jitter, minimum=0)
         # Jitter defaults: none for the fixed start (identical episodes), some for dynamic.
         if lateral_jitter is None:
             lateral_jitter = _DEFAULT_LATERAL_JITTER if dynamic_start else 0.0
         if yaw_jitter is None:
             yaw_jitter = _DEFAULT_YAW_JITTER if dynamic_start else 0.0
-        if not np.isfinite(range_noise) or range_noise < 0:
-            raise ValueError(
-                f"range_noise must be a standard deviation >= 0 m, got {range_noise!r}"
-            )
-        self.friction_range = _check_range("friction_range", friction_range)
-        self.motor_gain_range = _check_range("motor_gain_range", motor_gain_range)
-        self.range_noise = float(range_noise)
-        if not isinstance(start_period, (int, np.integer)) or start_period < 1:
-            raise ValueError(f"start_period must be an integer >= 1 episode, got {start_period!r}")
-        for name, value in (("d_max", d_max), ("v_max", v_max)):
-            _check_positive(name, value)
-        for name, value in (
-            ("lateral_jitter", lateral_jitter),
-            ("yaw_jitter", yaw_jitter),
-            ("stall_time", stall_time),
-        ):
-            if not np.isfinite(value) or value < 0:
-                raise ValueError(f"{name} must be a number >= 0, got {value!r}")
+        self.range_noise = checks.real(
+            "range_noise (a standard deviation, m)", range_noise, minimum=0
+        )
+        self.friction_range = checks.factor_range("friction_range", friction_range)
+        self.motor_gain_range = checks.factor_range("motor_gain_range", motor_gain_range)
+        start_period = checks.integer("start_period (episodes)", start_period, minimum=1)
+        d_max = checks.real("d_max", d_max, positive=True)
+        v_max = checks.real("v_max", v_max, positive=True)
+        stall_time = checks.real("stall_time", stall_time, minimum=0)
         if lateral_jitter > track.width / 2 - 0.8:
             raise ValueError(
                 f"lateral_jitter={lateral_jitter} m would put the car into a wall of the "
@@ -283,9 +285,7 @@ class TrackTask(base.Task):
             backward_penalty=backward_penalty,
             time_penalty=time_penalty,
         )
-        for name, value in rewards.items():
-            if not np.isfinite(value):
-                raise ValueError(f"{name} must be a finite number, got {value!r}")
+        rewards = {name: checks.real(name, value) for name, value in rewards.items()}
         self.track = track
         self.dynamic_start = bool(dynamic_start)
         self.continuous = bool(continuous)
@@ -294,13 +294,12 @@ class TrackTask(base.Task):
         self.yaw_jitter = float(yaw_jitter)
         self.d_max = float(d_max)
         self.v_max = float(v_max)
-        self.rewards = {k: float(v) for k, v in rewards.items()}
-        self.stall_time = float(stall_time)
-        if stall_penalty is None:
-            stall_penalty = collision_penalty
-        if not np.isfinite(stall_penalty):
-            raise ValueError(f"stall_penalty must be a finite number, got {stall_penalty!r}")
-        self.rewards["stall_penalty"] = float(stall_penalty)
+        self.rewards = dict(rewards)
+        self.stall_time = stall_time
+        stall_penalty = checks.optional_real("stall_penalty", stall_penalty)
+        self.rewards["stall_penalty"] = (
+            self.rewards["collision_penalty"] if stall_penalty is None else stall_penalty
+        )
         self._cp_s = track.checkpoint_s
         self._cp_xy = track.checkpoints
         self._cp_list = self._cp_xy.tolist()
@@ -431,6 +430,7 @@ class TrackTask(base.Task):
         out[:8] = ranges
         out[:8][(ranges < 0) | (ranges > self.d_max)] = self.d_max  # a miss reads d_max
         out[:8] *= 1.0 / self.d_max
+        np.minimum(out[:8], 1.0, out=out[:8])  # d_max * (1 / d_max) can round to 1 + 1 ulp
         out[8] = min(self._speed / self.v_max, 1.0)
         out[9] = math.pi if err == -math.pi else err
         if not np.isfinite(out).all():
@@ -490,26 +490,3 @@ class TrackTask(base.Task):
             "yaw": yaw,
             **self._terms,
         }
-
-
-def _check_range(name, value):
-    if value is None:
-        return None
-    try:
-        lo, hi = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{name} must be None or a (low, high) pair of factors, got {value!r}"
-        ) from None
-    if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo <= hi):
-        raise ValueError(f"{name} must satisfy 0 < low <= high, got {value!r}")
-    return lo, hi
-
-
-def _check_positive(name, value):
-    try:
-        ok = np.isfinite(value) and value > 0
-    except TypeError:
-        ok = False
-    if not ok:
-        raise ValueError(f"{name} must be a positive number, got {value!r}")

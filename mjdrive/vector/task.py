@@ -244,6 +244,7 @@ class BatchTask:
             rays[:] = ranges
             rays[(ranges < 0) | (ranges > self.d_max)] = self.d_max  # a miss reads d_max
             rays *= 1.0 / self.d_max
+            np.minimum(rays, 1.0, out=rays)  # as TrackTask.state: 1 + 1 ulp rounds back to 1
             v = self.speed[rows] / self.v_max
             out[:, 8] = np.where(1.0 < v, 1.0, v)
             out[:, 9] = np.where(err == -math.pi, math.pi, err)
