@@ -140,3 +140,17 @@ def test_plot_track_map(tmp_path):
 def test_missing_run_folder_is_a_clear_error(tmp_path):
     with pytest.raises(SystemExit):
         plots.main([str(tmp_path / "nope"), "-o", str(tmp_path / "figs")])
+
+
+def test_folder_without_a_run_exits_2_saying_what_it_looked_for(tmp_path, capsys):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(SystemExit) as info:
+        plots.main([str(empty), "-o", str(tmp_path / "figs")])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and "looked for config.json or metrics.csv" in err
+    assert not (tmp_path / "figs").exists()  # no empty figures
+    _write_run(tmp_path / "runs" / "a", "fixed")
+    with pytest.raises(SystemExit):
+        plots.main([str(tmp_path / "runs"), "-o", str(tmp_path / "figs")])  # runs/, not runs/a
+    assert "it holds the run folders ['a']" in capsys.readouterr().err

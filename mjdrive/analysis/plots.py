@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from mjdrive.run_folder import read_columns
+from mjdrive.run_folder import CONFIG, EVAL, METRICS, is_run_dir, read_columns
 
 __all__ = ["Run", "load_run", "main", "moving_average", "plot_runs", "plot_track_map"]
 
@@ -86,11 +86,25 @@ def load_run(path: str | os.PathLike) -> Run:
         A :class:`Run`.
 
     Raises:
-        FileNotFoundError: the folder does not exist.
+        FileNotFoundError: the folder does not exist or holds no run (neither config.json nor
+            metrics.csv); the message says what was looked for and lists run folders found
+            one level down (a runs/ folder given instead of runs/<name>).
     """
     path = Path(path)
     if not path.is_dir():
         raise FileNotFoundError(f"run folder {str(path)!r} does not exist")
+    if not is_run_dir(path):
+        inside = sorted(p.name for p in path.iterdir() if is_run_dir(p))
+        hint = (
+            f"; it holds the run folders {inside[:5]}{' ...' if len(inside) > 5 else ''}: "
+            f"pass those, e.g. {str(path / inside[0])!r}"
+            if inside
+            else "; pass a folder written by mjdrive-train (runs/<name>)"
+        )
+        raise FileNotFoundError(
+            f"{str(path)!r} holds no run: looked for {CONFIG} or {METRICS} (and {EVAL}) in it"
+            + hint
+        )
     config = {}
     if (path / "config.json").exists():
         config = json.loads((path / "config.json").read_text(encoding="utf-8"))
@@ -435,7 +449,11 @@ def plot_runs(
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    """``mjdrive-plot runs/A [runs/B ...] -o figs/``."""
+    """``mjdrive-plot runs/A [runs/B ...] -o figs/``.
+
+    Exits 2 (argparse's usage error), writing no figure, when a folder does not exist or holds
+    no run; the message says what it looked for.
+    """
     parser = argparse.ArgumentParser(prog="mjdrive-plot", description=__doc__.split("\n\n")[0])
     parser.add_argument("runs", nargs="+", help="run folders (runs/<name>)")
     parser.add_argument("-o", "--out", default="figs", help="output folder (default: figs)")
