@@ -56,6 +56,9 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
 
     On any failure (disk full, read-only folder) the temporary file is removed and the
     previous ``path``, if any, is left as it was.
+
+    Raises:
+        OSError: the write failed; its ``filename`` is ``path``.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -67,11 +70,13 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except OSError:
             pass
+        if isinstance(exc, OSError):  # name the file it was for, not the temp (or nothing)
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
         raise
 
 
@@ -119,11 +124,31 @@ class CsvWriter:
             self.f.flush()
 
     def write(self, row: dict) -> None:
-        self.w.writerow([format_cell(row[c]) for c in self.columns])
-        self.f.flush()
+        """Append and flush one row.
+
+        Raises:
+            OSError: the write failed (disk full...); its ``filename`` is this CSV.
+        """
+        try:
+            self.w.writerow([format_cell(row[c]) for c in self.columns])
+            self.f.flush()
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror or str(exc), str(self.path)) from exc
+
+    def sync(self) -> None:
+        """fsync the rows written so far (before a checkpoint that counts them is written, so
+        that even a power cut cannot leave a checkpoint ahead of its CSV)."""
+        try:
+            self.f.flush()
+            os.fsync(self.f.fileno())
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror or str(exc), str(self.path)) from exc
 
     def close(self) -> None:
-        self.f.close()
+        try:
+            self.f.close()
+        except OSError as exc:  # a row the disk refused is still buffered
+            raise OSError(exc.errno, exc.strerror or str(exc), str(self.path)) from exc
 
 
 def truncate_csv(path: Path, max_episode: int) -> int:
@@ -140,7 +165,7 @@ def truncate_csv(path: Path, max_episode: int) -> int:
         return 0
     header, body = rows[0], rows[1:]
     col = header.index("episode")
-    kept = [r for r in body if r and r[col].strip() and int(r[col]) <= max_episode]
+    kept = [r for r in body if len(r) == len(header) and _episode(r[col]) <= max_episode]
     if len(kept) != len(body):
         buf = io.StringIO()
         w = csv.writer(buf)
@@ -148,6 +173,28 @@ def truncate_csv(path: Path, max_episode: int) -> int:
         w.writerows(kept)
         atomic_write_text(path, buf.getvalue())
     return len(kept)
+
+
+def _episode(cell: str) -> float:
+    """A row's episode number; a cell cut short by a crash mid-write reads as infinity."""
+    try:
+        return int(cell)
+    except ValueError:
+        return math.inf
+
+
+def remove_stale_temp_files(folder: str | os.PathLike) -> list[Path]:
+    """Delete the temporary files that :func:`atomic_write_bytes` leaves when its process is
+    killed mid-write (``.<name>.<random>.tmp``); returns the paths removed.
+
+    Only safe while no other process writes to ``folder`` (the trainer holds the run lock).
+    """
+    removed = []
+    for p in Path(folder).glob(".*.tmp"):
+        if p.is_file():
+            p.unlink(missing_ok=True)
+            removed.append(p)
+    return removed
 
 
 # ----------------------------------------------------------------------------- reading

@@ -5,6 +5,10 @@ code runs when a shared checkpoint is opened); numpy arrays inside it are stored
 converted back on load. Every write goes to a temporary file in the destination folder, is
 fsync'ed and then ``os.replace``'d over the target, so a crash never leaves a half-written
 ``checkpoint.pt``, ``best.pt``, ``config.json`` or CSV behind.
+
+:class:`CheckpointSchedule` says when the trainer writes ``checkpoint.pt`` (every N episodes
+or T seconds, whichever comes first), which bounds the work a hard kill can lose;
+:func:`prepare_run_folder` checks a run folder against ``--resume`` before training.
 """
 
 from __future__ import annotations
@@ -12,17 +16,29 @@ from __future__ import annotations
 import io
 import os
 import random
+import time
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from mjdrive.run_folder import atomic_write_bytes, atomic_write_text
+from mjdrive.run_folder import (
+    CHECKPOINT,
+    CONFIG,
+    EVAL,
+    METRICS,
+    atomic_write_bytes,
+    atomic_write_text,
+    truncate_csv,
+)
 
 __all__ = [
     "CHECKPOINT_FORMAT",
     "CheckpointError",
+    "CheckpointSchedule",
+    "prepare_run_folder",
     "atomic_write_bytes",
     "atomic_write_text",
     "save_checkpoint",
@@ -37,6 +53,84 @@ CHECKPOINT_FORMAT = 1
 
 class CheckpointError(ValueError):
     """A checkpoint file is missing, unreadable, or does not match this run."""
+
+
+class CheckpointSchedule:
+    """When to write ``checkpoint.pt``: once ``every_episodes`` episodes have ended or
+    ``every_seconds`` of wall time have passed since the last checkpoint, whichever comes
+    first. A hard kill then loses at most that much work (the resume drops what came after).
+
+    Args:
+        every_episodes: episodes between checkpoints (> 0).
+        every_seconds: seconds between checkpoints; 0 disables the time trigger.
+        episodes: the episode counter at the last checkpoint (that of a resumed one, or 0).
+        now: the clock reading at the last checkpoint (default: now).
+        clock: the clock, monotonic seconds (tests pass a fake one).
+    """
+
+    def __init__(self, every_episodes: int, every_seconds: float = 0.0, *, episodes: int = 0,
+                 now: float | None = None, clock=time.monotonic) -> None:
+        if every_episodes <= 0:
+            raise ValueError(f"every_episodes must be > 0, got {every_episodes!r}")
+        if not (every_seconds >= 0 and every_seconds < float("inf")):
+            raise ValueError(f"every_seconds must be >= 0 (0: off), got {every_seconds!r}")
+        self.every_episodes = int(every_episodes)
+        self.every_seconds = float(every_seconds)
+        self.clock = clock
+        self.last_episodes = int(episodes)
+        self.last_time = clock() if now is None else float(now)
+
+    def due(self, episodes: int, now: float | None = None) -> bool:
+        """Whether a checkpoint is due at this episode count and clock reading."""
+        if episodes - self.last_episodes >= self.every_episodes:
+            return True
+        if self.every_seconds <= 0:
+            return False
+        now = self.clock() if now is None else now
+        return now - self.last_time >= self.every_seconds
+
+    def saved(self, episodes: int, now: float | None = None) -> None:
+        """Record that a checkpoint at ``episodes`` was just written."""
+        self.last_episodes = int(episodes)
+        self.last_time = self.clock() if now is None else float(now)
+
+
+def prepare_run_folder(run_dir: str | os.PathLike, resume: bool) -> bool:
+    """Check a run folder before training; returns whether to load its ``checkpoint.pt``.
+
+    A run that died before its first checkpoint (in its first ``--checkpoint-every-seconds``)
+    has nothing to continue: ``--resume`` then starts it over from episode 0, and a fresh
+    start reuses the folder; either way the rows it left are dropped, so the CSVs hold
+    one run. Call it while holding the run lock (it may rewrite the CSVs).
+
+    Args:
+        run_dir: the run folder.
+        resume: ``--resume`` was given.
+
+    Returns:
+        True: resume from ``checkpoint.pt``; False: start at episode 0.
+
+    Raises:
+        CheckpointError: ``resume`` on a folder with neither checkpoint.pt nor config.json.
+        ValueError: a fresh start on a folder that holds a run (a checkpoint.pt).
+    """
+    run_dir = Path(run_dir)
+    ckpt = run_dir / CHECKPOINT
+    if ckpt.is_file():
+        if not resume:
+            raise ValueError(f"run folder {run_dir} already holds a run (checkpoint.pt); "
+                             f"continue it with --resume {run_dir} or choose another --name")
+        return True
+    if resume and not (run_dir / CONFIG).is_file():
+        raise CheckpointError(f"cannot resume: {ckpt} does not exist; start a fresh run "
+                              "(drop --resume) or pass the right run folder")
+    truncate_csv(run_dir / METRICS, 0)
+    truncate_csv(run_dir / EVAL, 0)
+    if resume:
+        warnings.warn(f"{run_dir} has no checkpoint.pt yet (the run stopped before its first "
+                      "checkpoint): starting it over from episode 0", RuntimeWarning,
+                      stacklevel=2)
+    return False
 
 
 def _to_storable(obj: Any) -> Any:

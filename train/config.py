@@ -164,7 +164,12 @@ class TrainConfig:
     video_frame_skip: int = 2
     """Keep one video frame every this many control steps."""
     checkpoint_every: int = 500
-    """Write checkpoint.pt every this many episodes (and always at the end)."""
+    """Write checkpoint.pt once this many episodes have ended since the last one (and always
+    at the end)."""
+    checkpoint_every_seconds: float = 120.0
+    """Also write checkpoint.pt once this many seconds of wall time have passed since the last
+    one (0: by episodes only); a hard kill (SIGKILL, the OOM killer, a lost node) then loses at
+    most this much work: --resume drops what came after the checkpoint."""
     save_buffer: bool = False
     """Also store the replay buffer in checkpoint.pt (exact resume; bigger file)."""
     tensorboard: bool = True
@@ -278,6 +283,10 @@ class TrainConfig:
             bad("fine_tune_episodes", "must be -1 (off) or >= 0")
         if self.max_wall_time < 0:
             bad("max_wall_time", "must be >= 0 seconds (0: no limit)")
+        if not (math.isfinite(self.checkpoint_every_seconds)
+                and self.checkpoint_every_seconds >= 0):
+            bad("checkpoint_every_seconds", "must be >= 0 seconds (0: by episodes only), "
+                "e.g. 120")
         if self.batch_size > self.buffer_size:
             bad("batch_size", f"must be <= buffer_size={self.buffer_size}; lower --batch-size "
                 "or raise --buffer-size")

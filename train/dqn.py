@@ -9,17 +9,27 @@ eq. 9), the :class:`~mjdrive.train.evaluator.Evaluator` (greedy evaluations, bes
 
 Exit codes of ``mjdrive-train``: 0 finished (a stop criterion was met), 130 interrupted by
 SIGINT or SIGTERM after a final checkpoint was written (resume with ``--resume``), 2 bad
-configuration or unusable checkpoint, 4 the async learner died (a checkpoint was written;
-the message says why).
+configuration, unusable checkpoint, or a run folder in use by another trainer (run_lock.py),
+3 a write to the run folder failed (disk full, read-only folder; the message names the file):
+the last checkpoint is intact, resume with ``--resume`` once the cause is fixed, 4 the async
+learner died (a checkpoint was written; the message says why).
+
+A hard kill (SIGKILL, the OOM killer, a lost node) loses at most the work since the last
+checkpoint (``--checkpoint-every`` episodes or ``--checkpoint-every-seconds``, whichever first);
+``--resume`` drops the CSV rows and TensorBoard events written after it.
 """
 
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
-from .checkpoint import CheckpointError
+from mjdrive.run_folder import remove_stale_temp_files
+
+from .checkpoint import CheckpointError, prepare_run_folder
 from .config import TrainConfig, parse_args
 from .envs import EnvFn
+from .run_lock import RunLock
 from .session import LearnerDied
 
 __all__ = ["train", "main", "LearnerDied"]
@@ -47,25 +57,50 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
         CheckpointError: the checkpoint to resume is corrupt or does not match.
         LearnerDied: ``--mode async`` and the learner process or thread died (a checkpoint
             was written first).
+        RunLockedError: another trainer holds the run folder (a ValueError).
+        OSError: a write to the run folder failed (its ``filename`` names the file); the
+            checkpoint written before is intact.
     """
     cfg.validate()
-    if cfg.mode == "async":
-        from .loop_async import train_async
+    run_dir = Path(cfg.run_dir())
+    if resume and not run_dir.is_dir():
+        raise CheckpointError(
+            f"cannot resume: {run_dir} does not exist; start a fresh run "
+            "(drop --resume) or pass the right run folder"
+        )
+    with RunLock(run_dir):  # one trainer per run folder; the kernel frees it if we die
+        remove_stale_temp_files(run_dir)  # left by a process killed mid-write
+        resume = prepare_run_folder(run_dir, resume)  # False: no checkpoint yet, start over
+        if cfg.mode == "async":
+            from .loop_async import train_async
 
-        return train_async(cfg, resume=resume, env_fn=env_fn)
-    from .loop_sync import train_sync
+            return train_async(cfg, resume=resume, env_fn=env_fn)
+        from .loop_sync import train_sync
 
-    return train_sync(cfg, resume=resume, env_fn=env_fn)
+        return train_sync(cfg, resume=resume, env_fn=env_fn)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``mjdrive-train``: parse the CLI, train, return the exit code (0, 130, 2 or 4)."""
+    """``mjdrive-train``: parse the CLI, train, return the exit code (0, 130, 2, 3 or 4)."""
+    cfg = None
     try:
         cfg, resume, _ = parse_args(argv)
         result = train(cfg, resume=resume is not None)
     except (ValueError, CheckpointError) as exc:
         print(f"mjdrive-train: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # disk full, read-only folder: atomic writes left the old files
+        if cfg is None:
+            raise
+        run_dir = cfg.run_dir()
+        print(
+            f"mjdrive-train: error: could not write {exc.filename or 'to ' + run_dir}: "
+            f"{exc.strerror or exc}. The run stopped; its last checkpoint.pt and the rows it "
+            f"counts are intact. Free disk space or make {run_dir} writable, then resume "
+            f"with: mjdrive-train --resume {run_dir}",
+            file=sys.stderr,
+        )
+        return 3
     except LearnerDied as exc:
         print(f"mjdrive-train: error: {exc}", file=sys.stderr)
         return 4

@@ -63,10 +63,12 @@ class RunLogger:
         if cfg.tensorboard:
             from torch.utils.tensorboard import SummaryWriter
 
-            # purge_step drops events written after the checkpoint we resume from
+            # purge_step drops the events written after the checkpoint we resume from (those
+            # past its env step; all of them on a fresh start, which may follow a start that
+            # died before its first checkpoint)
             self.tb = SummaryWriter(
                 str(self.run_dir / run_folder.TENSORBOARD),
-                purge_step=resume_from["env_steps"] if resume_from is not None else None,
+                purge_step=resume_from["env_steps"] + 1 if resume_from is not None else 0,
             )
         from tqdm.auto import tqdm
 
@@ -164,8 +166,11 @@ class RunLogger:
         write_json(self.run_dir / name, obj)
 
     def flush(self) -> None:
-        """Everything logged so far to its files (called before every checkpoint; the CSV rows
-        are flushed as they are written)."""
+        """Everything logged so far to disk (called before every checkpoint): the CSV rows
+        fsync'ed, TensorBoard flushed. A checkpoint then never counts a row that a kill or a
+        power cut could still take back."""
+        self.metrics.sync()
+        self.evals.sync()
         if self.tb is not None:
             self.tb.flush()
 

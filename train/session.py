@@ -4,7 +4,8 @@
 :func:`stop_reason` is the list of stop criteria; :class:`StopSignals` turns SIGINT / SIGTERM
 into a flag the loops check once per step; :class:`Checkpointer` is the one place that
 decides when ``checkpoint.pt`` is written (the loops call :meth:`Checkpointer.maybe` after
-every episode end and once per vector step, and :meth:`Checkpointer.save` at the end).
+every episode end and once per vector step, and :meth:`Checkpointer.save` at the end); its
+:class:`~mjdrive.train.checkpoint.CheckpointSchedule` says when one is due.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from .checkpoint import save_checkpoint
+from .checkpoint import CheckpointSchedule, save_checkpoint
 from .config import TrainConfig
 from .schedules import EpsilonSchedule
 
@@ -139,7 +140,8 @@ class StopSignals:
 
 
 class Checkpointer:
-    """Writes ``checkpoint.pt``: every ``checkpoint_every`` episodes and at the end.
+    """Writes ``checkpoint.pt``: every ``checkpoint_every`` episodes or
+    ``checkpoint_every_seconds`` of wall time, whichever comes first, and at the end.
 
     Args:
         path: the checkpoint file.
@@ -160,18 +162,23 @@ class Checkpointer:
     ) -> None:
         self.path, self.cfg, self.state, self.payload = Path(path), cfg, state, payload
         self.logs = logs
+        self.schedule = CheckpointSchedule(
+            cfg.checkpoint_every, cfg.checkpoint_every_seconds, episodes=state.counters["episodes"]
+        )
 
     def maybe(self, *, episode_end: bool) -> bool:
         """Write a checkpoint if one is due now; returns whether it wrote one.
 
-        The loops call it after every episode end and once per vector step (a criterion in
-        wall time would go here, in one place for both loops).
+        The loops call it after every episode end and once per vector step; only the
+        once-per-step call, after all the episodes that ended in the step were logged, writes
+        one, so that a checkpoint at env step S counts every row and event logged at S (a
+        resume keeps the TensorBoard events up to S and purges the rest).
 
         Args:
             episode_end: the call follows an episode end (``counters["episodes"]`` just
-                went up); ``False``: the once-per-step call.
+                went up): never writes; ``False``: the once-per-step call.
         """
-        due = episode_end and self.state.counters["episodes"] % self.cfg.checkpoint_every == 0
+        due = not episode_end and self.schedule.due(self.state.counters["episodes"])
         if due:
             self.save()
         return due
@@ -182,4 +189,5 @@ class Checkpointer:
         payload = self.payload()
         if self.logs is not None:
             self.logs.flush()
-        save_checkpoint(self.path, payload)
+        save_checkpoint(self.path, payload)  # an OSError (disk full) names the file
+        self.schedule.saved(self.state.counters["episodes"])
