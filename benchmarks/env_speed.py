@@ -26,6 +26,9 @@ Variants:
 "single" in the ratios is ``gym`` (``gymnasium.make``), "hand-written" ``minimal``, "raw"
 ``raw``. ``--json PATH`` writes every figure of the run (rates, ratios, targets, profile,
 per-call costs) and the machine to a JSON file.
+
+Why one script of ~590 lines: every variant must run in the same process, interleaved, to be
+comparable; a benchmark is read top to bottom, not imported.
 """
 
 from __future__ import annotations

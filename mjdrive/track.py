@@ -6,6 +6,10 @@ pure numpy (no MuJoCo), so it can be tested and reused on its own.
 
 Arc length ``s`` is measured along the centerline from the fixed start (``s = 0``) in the
 driving direction; ``goal_s`` is where the start-to-goal traversal ends.
+
+Why one module of ~570 lines: :class:`Track` is one frozen dataclass whose geometric queries
+(arc length, normals, walls, checkpoints, projection, drivability) share cached arrays;
+splitting it would scatter one object. The CSV format lives in :mod:`mjdrive.track_csv`.
 """
 
 from __future__ import annotations
@@ -425,7 +429,9 @@ class Track:
             text = path.read_text(encoding="utf-8-sig")
         except (UnicodeDecodeError, OSError) as e:
             raise TrackError(f"track file {str(path)!r} is not a readable text CSV: {e}") from None
-        meta, points = _parse_centerline_csv(text, str(path))
+        from mjdrive.track_csv import parse_centerline_csv
+
+        meta, points = parse_centerline_csv(text, str(path))
         try:
             width = float(meta.get("width", DEFAULT_WIDTH))
             spacing = float(meta.get("checkpoint_spacing", DEFAULT_CHECKPOINT_SPACING))
@@ -478,73 +484,6 @@ MAX_COORDINATE = 1e6
 #: Most arc-length samples :meth:`Track.check_drivable` may take (100 km of track at the 0.5 m
 #: step of a 4 m corridor; the paper track takes 14 000).
 MAX_CHECK_SAMPLES = 200_000
-_X_NAMES = ("x", "x_m", "x(m)", "x [m]", "x[m]", "x_meters", "x_metres")
-_Y_NAMES = tuple("y" + n[1:] for n in _X_NAMES)
-
-
-def _parse_centerline_csv(text: str, where: str) -> tuple[dict[str, str], np.ndarray]:
-    """``(# key: value headers, (N, 2) points)`` of a centerline CSV's text (see from_csv)."""
-    meta: dict[str, str] = {}
-    rows: list[tuple[int, list[str]]] = []
-    for lineno, raw in enumerate(text.splitlines(), start=1):
-        line = raw.strip()
-        if line.startswith("#"):
-            if ":" in line:
-                key, value = line[1:].split(":", 1)
-                meta[key.strip()] = value.strip()
-            continue
-        line = line.split("#", 1)[0].strip()  # an inline comment
-        if not line:
-            continue
-        delimiter = "," if "," in line else (";" if ";" in line else None)
-        cells = [c.strip().strip("\"'").strip() for c in line.split(delimiter)]
-        rows.append((lineno, cells))
-    if not rows:
-        raise TrackError(f"track file {where!r} holds no 'x,y' rows of numbers")
-    columns = (0, 1)
-    first_line, first = rows[0]
-    if not any(_is_number(c) for c in first):  # a header row of column names
-        names = [c.lower() for c in first]
-        xs = [i for i, n in enumerate(names) if n in _X_NAMES]
-        ys = [i for i, n in enumerate(names) if n in _Y_NAMES]
-        if len(xs) == 1 and len(ys) == 1:
-            columns = (xs[0], ys[0])
-        elif len(names) != 2:
-            raise TrackError(
-                f"track file {where!r}, line {first_line}: the header {first} names no 'x' and "
-                "'y' columns; name them x and y, or keep only two columns"
-            )
-        rows = rows[1:]
-        width = len(first)
-    else:
-        width = 2
-    points = []
-    for lineno, cells in rows:
-        if len(cells) != width:
-            raise TrackError(
-                f"track file {where!r}, line {lineno}: {len(cells)} cells {cells}, expected "
-                f"{width}; a centerline CSV has one 'x,y' point (metres) per row"
-            )
-        try:
-            points.append([float(cells[columns[0]]), float(cells[columns[1]])])
-        except ValueError:
-            raise TrackError(
-                f"track file {where!r}, line {lineno}: {cells} is not a CSV row of numbers; "
-                "a centerline CSV has one 'x,y' point (metres) per row"
-            ) from None
-    if not points:
-        raise TrackError(f"track file {where!r} holds a header but no 'x,y' rows of numbers")
-    return meta, np.array(points, dtype=float)
-
-
-def _is_number(cell: str) -> bool:
-    try:
-        float(cell)
-    except ValueError:
-        return False
-    return True
-
-
 def _positive_metres(name: str, value) -> float:
     """``value`` as a finite float > 0, else :class:`TrackError` naming ``name``."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):

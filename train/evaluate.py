@@ -4,6 +4,9 @@
 the paper's evaluation metrics (section 5): distance travelled along the centerline, whether
 the track was traversed completely without a collision, and the completion time in simulated
 minutes.
+
+Why one module of ~450 lines: ``mjdrive-eval``'s options (checkpoint, pretrained, scripted,
+video, trace) all end in the same greedy episode loop and its report.
 """
 
 from __future__ import annotations

@@ -14,6 +14,9 @@ Reads each run folder's ``config.json``, ``metrics.csv``, ``eval.csv`` and (opti
 :func:`plot_track_map` draws a track alone (walls, checkpoints, start, goal, arc-length marks);
 ``mjdrive.track`` uses it for ``docs/track_<name>.png``. Matplotlib runs on the Agg backend:
 no display needed. Nothing here imports torch or MuJoCo.
+
+Why one module of ~480 lines: the figures share one run reader, colours, labels and the
+track drawing, and ``mjdrive-plot`` writes them all.
 """
 
 from __future__ import annotations

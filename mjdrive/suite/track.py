@@ -7,6 +7,10 @@ episodes), with the paper's seven discrete actions; ``continuous_fixed_start`` a
 ``(speed, steer)`` in [-1, 1]^2 (:func:`mjdrive.car.continuous_command`). Rewards follow
 the paper's eq. 2, not dm_control's [0, 1] convention: the large collision and goal terms
 are the point of the study. The physics is in :mod:`mjdrive.suite.physics`.
+
+Why one module of ~500 lines: like a dm_control suite domain (``cartpole.py``), it holds the
+task factories and the one ``Task`` whose hooks share the episode state; the physics
+accessors are in :mod:`mjdrive.suite.physics`, the car in :mod:`mjdrive.car`.
 """
 
 from __future__ import annotations
