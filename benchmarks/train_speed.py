@@ -76,6 +76,9 @@ def _cfg(track: str, hp: dict, **kw):
         gradient_steps=hp["gradient_steps"],
         target_update_interval=hp["target_updates"],
         double_dqn=False,
+        loss="huber",  # SB3's DQN: Huber, 1-step, constant lr (mjdrive-train's defaults differ)
+        n_step=1,
+        lr_decay_steps=0,
         max_grad_norm=10.0,
         exploration_episodes=0,
         eps_start=hp["eps"],

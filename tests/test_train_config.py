@@ -39,14 +39,14 @@ TINY = dict(num_envs=2, hidden=(16,), buffer_size=2000, learning_starts=64, batc
     ("loss", "l1", "'loss'.*huber.*mse"),
 ])
 def test_bad_values_raise_clear_error(field, value, match):
-    cfg = TrainConfig(buffer_size=1000)
+    cfg = TrainConfig(buffer_size=1000, exploration_episodes=1000)
     setattr(cfg, field, value)
     with pytest.raises(ValueError, match=match):
         cfg.validate()
 
 
 def test_lr_final_above_lr_rejected_only_with_a_decay():
-    TrainConfig(lr=1e-4, lr_final=1.0).validate()  # no decay: lr_final unused
+    TrainConfig(lr=1e-4, lr_final=1.0, lr_decay_steps=0).validate()  # no decay: unused
     with pytest.raises(ValueError, match="'lr_final'.*--lr-final"):
         TrainConfig(lr=1e-4, lr_final=1e-3, lr_decay_steps=1000).validate()
 

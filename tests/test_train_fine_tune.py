@@ -28,11 +28,12 @@ def test_lr_decay_sets_the_rate_from_env_steps(tmp_path):
     assert _lr(tmp_path / "mid") == pytest.approx(want)
 
     end = TrainConfig(name="end", runs_dir=str(tmp_path), max_episodes=6, lr=1e-3,
-                      lr_final=1e-4, lr_decay_steps=10, **TINY)
+                      lr_final=1e-4, lr_decay_start=0, lr_decay_steps=10, **TINY)
     dqn.train(end, env_fn=make_standin)
     assert _lr(tmp_path / "end") == pytest.approx(1e-4)
 
-    const = TrainConfig(name="const", runs_dir=str(tmp_path), max_episodes=6, lr=1e-3, **TINY)
+    const = TrainConfig(name="const", runs_dir=str(tmp_path), max_episodes=6, lr=1e-3,
+                        lr_decay_steps=0, **TINY)
     dqn.train(const, env_fn=make_standin)
     assert _lr(tmp_path / "const") == pytest.approx(1e-3)
 

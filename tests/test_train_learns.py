@@ -17,7 +17,10 @@ from mjdrive.train import dqn
 from mjdrive.train.config import TrainConfig
 from mjdrive.train.evaluate import evaluate_policy, load_policy
 
-FAST = dict(num_envs=4, hidden=(64, 64), lr=1e-3, gamma=0.95, buffer_size=50_000,
+# Tuned with the plain learner (Huber, 1-step, constant lr), given explicitly: the trainer's
+# defaults are the paper-track study's.
+FAST = dict(num_envs=4, hidden=(64, 64), lr=1e-3, lr_decay_steps=0, loss="huber", n_step=1,
+            gamma=0.95, buffer_size=50_000,
             learning_starts=500, batch_size=64, train_freq=2, target_update_interval=250,
             exploration_episodes=20, eps_k_max=200, eps_min=0.02, max_episodes=0,
             eval_every=20, checkpoint_every=100, progress=False, tensorboard=False)

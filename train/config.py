@@ -18,7 +18,10 @@ import textwrap
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["TrainConfig", "field_docs", "build_parser", "parse_args"]
+__all__ = [
+    "TrainConfig", "field_docs", "build_parser", "add_field_options", "parse_args",
+    "read_config_file", "check_fields", "BEFORE_FIELD",
+]
 
 START_CHOICES = ("fixed", "dynamic")
 LOSS_CHOICES = ("huber", "mse")
@@ -30,7 +33,13 @@ DEVICE_CHOICES_HINT = "'auto', 'cpu', 'cuda' or 'cuda:N'"
 
 @dataclass
 class TrainConfig:
-    """Everything a training run depends on; saved as ``runs/<name>/config.json``."""
+    """Everything a training run depends on; saved as ``runs/<name>/config.json``.
+
+    The defaults are the settings that drove the paper track (docs/RESULTS.md: MSE loss,
+    3-step returns, lr 3e-4 decayed to 3e-5, eq. 9 over 3000 episodes); the paper's plain
+    learner (Huber, 1-step, lr 1e-4, eq. 9 over 40 000 episodes) is the study preset
+    ``paper-plain`` (:data:`mjdrive.train.study.presets.PRESETS`).
+    """
 
     # --- run -----------------------------------------------------------------------------
     name: str = ""
@@ -79,14 +88,14 @@ class TrainConfig:
     # --- network and learner -------------------------------------------------------------
     hidden: tuple[int, ...] = (256, 256)
     """Hidden layer widths of the Q-network MLP."""
-    lr: float = 1e-4
+    lr: float = 3e-4
     """Adam learning rate (the start of the decay when lr_decay_steps > 0)."""
-    lr_decay_steps: int = 0
+    lr_decay_steps: int = 650_000
     """Decay the learning rate linearly over this many env steps (0: constant lr)."""
-    lr_decay_start: int = 0
+    lr_decay_start: int = 650_000
     """Env step at which the linear lr decay begins."""
-    lr_final: float = 0.0
-    """Learning rate at the end of the decay (and after it), e.g. 3e-5."""
+    lr_final: float = 3e-5
+    """Learning rate at the end of the decay (and after it)."""
     init_from: str = ""
     """Start a fresh run from the Q-network weights of this best.pt or checkpoint.pt
     (fine-tuning a trained policy); optimizer, replay buffer and counters start fresh.
@@ -103,7 +112,7 @@ class TrainConfig:
     """Do `gradient_steps` updates every `train_freq` env steps (summed over all envs)."""
     gradient_steps: int = 1
     """Gradient steps per training round."""
-    target_update_interval: int = 2_500
+    target_update_interval: int = 1_000
     """Gradient updates between target syncs (hard copy when tau = 1)."""
     tau: float = 1.0
     """Target sync rate: 1 = hard copy; 0 < tau < 1 = Polyak average at each sync."""
@@ -111,11 +120,11 @@ class TrainConfig:
     """Double DQN target (online argmax, target evaluation); --no-double-dqn = plain DQN."""
     max_grad_norm: float = 10.0
     """Clip the gradient to this global L2 norm (0 disables)."""
-    loss: str = "huber"
-    """TD loss: 'huber' (smooth L1, delta 1, as in DQN and SB3) or 'mse'. With the paper's
+    loss: str = "mse"
+    """TD loss: 'mse' or 'huber' (smooth L1, delta 1, as in DQN and SB3). With the paper's
     +-100 rewards a crash's TD error is ~100, where Huber's gradient is capped at 1 and mse's
-    is not."""
-    n_step: int = 1
+    is not; only mse runs completed the paper track."""
+    n_step: int = 3
     """Bootstrap after this many env steps (n-step return, Rainbow); 1 = the paper's eq. 1."""
     reward_scale: float = 1.0
     """Rewards are multiplied by this before they enter the replay buffer (the learner's
@@ -124,10 +133,10 @@ class TrainConfig:
     # --- exploration (eq. 9) -------------------------------------------------------------
     eps_unit: str = "episode"
     """What drives eq. 9: 'episode' (paper) or 'step' (then the counts below are env steps)."""
-    exploration_episodes: int = 1000
-    """eps = 1 for episodes 1..exploration_episodes (eq. 9)."""
-    eps_k_max: int = 40_000
-    """k_max of eq. 9: eps reaches eps_min at the latest at this episode."""
+    exploration_episodes: int = 100
+    """eps = 1 for episodes 1..exploration_episodes (eq. 9; the paper's 1000)."""
+    eps_k_max: int = 3_000
+    """k_max of eq. 9: eps reaches eps_min at the latest at this episode (the paper's 40 000)."""
     eps_power: float = 2.0
     """Power-law exponent p of eq. 9."""
     eps_start: float = 0.95
@@ -146,7 +155,7 @@ class TrainConfig:
     """Stop after this many env steps (0: no limit)."""
     max_wall_time: float = 0.0
     """Stop after this many seconds of wall time in this process (0: no limit)."""
-    eval_every: int = 100
+    eval_every: int = 50
     """Greedy evaluation from the fixed start every this many episodes (0: never)."""
     eval_episodes: int = 1
     """Greedy episodes per evaluation (the fixed start is deterministic)."""
@@ -199,17 +208,15 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> TrainConfig:
-        """Inverse of :meth:`to_dict`; unknown keys raise ValueError naming them."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ValueError(
-                f"unknown config field(s) {unknown}; valid fields: {sorted(names)}"
-            )
-        d = dict(d)
-        if "hidden" in d:
-            d["hidden"] = tuple(int(h) for h in d["hidden"])
-        return cls(**d)
+        """Inverse of :meth:`to_dict` (missing keys take the defaults).
+
+        Raises:
+            ValueError: an unknown key (named, with the valid ones) or a value of the wrong
+                type (named, with the type it needs).
+        """
+        check_fields(d)
+        defaults = cls()
+        return cls(**{k: _coerce(k, v, getattr(defaults, k)) for k, v in d.items()})
 
     def validate(self) -> TrainConfig:
         """Check every value; raise ValueError naming the field and the fix. Returns self."""
@@ -297,6 +304,81 @@ class TrainConfig:
         return self
 
 
+#: What a run whose config.json lacks a field was trained with: the behaviour before that
+#: option existed (every config.json holds every field of its day). A resume fills them in,
+#: so that changed defaults never change a resumed run.
+BEFORE_FIELD: dict[str, Any] = {
+    "lr_decay_steps": 0, "lr_decay_start": 0, "lr_final": 0.0, "init_from": "",
+    "loss": "huber", "n_step": 1, "reward_scale": 1.0, "eval_starts": 0, "best_by": "fixed",
+    "video_every": 0, "video_frame_skip": 2,
+}
+
+
+def check_fields(d: dict) -> None:
+    """Raise ValueError naming the keys of ``d`` that are no :class:`TrainConfig` field."""
+    names = {f.name for f in dataclasses.fields(TrainConfig)}
+    unknown = sorted(set(d) - names)
+    if unknown:
+        raise ValueError(f"unknown config field(s) {unknown}; valid fields: {sorted(names)}")
+
+
+def _coerce(name: str, value: Any, default: Any) -> Any:
+    """``value`` (e.g. from JSON) as the type of the field's default, or a clear ValueError."""
+
+    def bad(kind: str) -> ValueError:
+        return ValueError(f"config field '{name}'={value!r} must be {kind}")
+
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise bad("true or false")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad("an integer")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise bad("a number")
+        return float(value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise bad("a string")
+        return value
+    if isinstance(default, tuple):
+        if not isinstance(value, (list, tuple)) or not all(
+                isinstance(v, int) and not isinstance(v, bool) for v in value):
+            raise bad("a list of integers, e.g. [256, 256]")
+        return tuple(value)
+    if isinstance(default, dict):
+        if not isinstance(value, dict):
+            raise bad("a JSON object, e.g. {}")
+        return value
+    return value
+
+
+def read_config_file(path: str) -> dict:
+    """The fields of a JSON config file (a run's config.json, or any subset of fields).
+
+    Raises:
+        ValueError: the file is missing, not JSON, not an object, or names an unknown field.
+    """
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = json.load(f)
+    except FileNotFoundError:
+        raise ValueError(f"--config {path}: no such file") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"--config {path}: not a readable JSON file ({exc})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"--config {path}: must hold a JSON object of TrainConfig fields, "
+                         'e.g. {"lr": 0.0003, "n_step": 3}')
+    try:
+        check_fields(data)
+    except ValueError as exc:
+        raise ValueError(f"--config {path}: {exc}") from None
+    return data
+
+
 # --- docstrings of fields, from the source -------------------------------------------------
 def field_docs(cls: type = TrainConfig) -> dict[str, str]:
     """``{field: docstring}`` read from the attribute docstrings in the class source."""
@@ -325,12 +407,12 @@ def _json_dict(text: str) -> dict:
 
 
 def build_parser(prog: str = "mjdrive-train") -> argparse.ArgumentParser:
-    """argparse parser with one option per :class:`TrainConfig` field, plus ``--resume``.
+    """argparse parser with one option per :class:`TrainConfig` field, plus ``--resume``
+    and ``--config``.
 
     Option defaults are ``argparse.SUPPRESS`` so that :func:`parse_args` can tell which
     options were given explicitly (those override a resumed run's saved config).
     """
-    docs = field_docs()
     parser = argparse.ArgumentParser(
         prog=prog,
         description="Train the mjdrive DQN (paper eq. 1, 9; fixed or dynamic start).",
@@ -341,8 +423,29 @@ def build_parser(prog: str = "mjdrive-train") -> argparse.ArgumentParser:
         help="continue the run in RUN_DIR (its config.json + checkpoint.pt); options given "
         "here override the saved config, e.g. a larger --max-episodes",
     )
+    parser.add_argument(
+        "--config", metavar="FILE",
+        help="start from this JSON object of config fields (a run's config.json, or any "
+        "subset, e.g. {\"lr\": 0.0003}); options given here override it, and it overrides "
+        "the saved config of --resume",
+    )
+    add_field_options(parser)
+    return parser
+
+
+def add_field_options(parser: argparse.ArgumentParser, exclude: tuple[str, ...] = ()) -> None:
+    """Add ``--field-name`` for every :class:`TrainConfig` field not in ``exclude``.
+
+    Args:
+        parser: built with ``argument_default=argparse.SUPPRESS``, so that only the options
+            given on the command line appear in the parsed namespace.
+        exclude: field names to leave out.
+    """
+    docs = field_docs()
     defaults = TrainConfig()
     for f in dataclasses.fields(TrainConfig):
+        if f.name in exclude:
+            continue
         opt = "--" + f.name.replace("_", "-")
         default = getattr(defaults, f.name)
         helptext = (docs.get(f.name, "") + f" (default: {_fmt(default)})").replace("%", "%%")
@@ -354,7 +457,6 @@ def build_parser(prog: str = "mjdrive-train") -> argparse.ArgumentParser:
             parser.add_argument(opt, type=_json_dict, metavar="JSON", help=helptext)
         else:
             parser.add_argument(opt, type=type(default), help=helptext)
-    return parser
 
 
 def _fmt(v: Any) -> str:
@@ -368,26 +470,31 @@ def _fmt(v: Any) -> str:
 def parse_args(argv: list[str] | None = None) -> tuple[TrainConfig, str | None, set[str]]:
     """Parse the command line.
 
+    Precedence, lowest first: the defaults, the saved config of ``--resume``, the
+    ``--config`` file, the options given.
+
     Returns:
-        ``(config, resume_dir, explicitly_given_field_names)``. When resuming, the config is
-        the run's saved config with the explicitly given fields applied on top.
+        ``(config, resume_dir, explicitly_given_field_names)``; the given names include
+        those of the ``--config`` file.
     """
     ns = vars(build_parser().parse_args(argv))
     resume = ns.pop("resume", None)
+    config_file = ns.pop("config", None)
     if "hidden" in ns:
         ns["hidden"] = tuple(ns["hidden"])
+    given = read_config_file(config_file) if config_file else {}
+    given.update(ns)
+    fields: dict = {}
     if resume:
         path = os.path.join(resume, "config.json")
         if not os.path.isfile(path):
             raise ValueError(f"--resume {resume}: {path} not found; pass a run folder written "
                              "by mjdrive-train (runs/<name>)")
         with open(path, encoding="utf-8") as f:
-            saved = json.load(f)
-        saved.update(ns)
-        cfg = TrainConfig.from_dict(saved)
-        # resume in place even if the folder was moved or renamed
+            fields = {**BEFORE_FIELD, **json.load(f)}
+    fields.update(given)
+    cfg = TrainConfig.from_dict(fields)
+    if resume:  # resume in place even if the folder was moved or renamed
         cfg.runs_dir = os.path.dirname(os.path.normpath(resume)) or "."
         cfg.name = os.path.basename(os.path.normpath(resume))
-    else:
-        cfg = TrainConfig(**ns)
-    return cfg.validate(), resume, set(ns)
+    return cfg.validate(), resume, set(given)
