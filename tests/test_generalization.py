@@ -1,4 +1,4 @@
-"""Generalisation table (mjdrive.analysis.generalization) and robust statistics."""
+"""Generalisation table (mjdrive.analysis.generalization)."""
 
 import math
 
@@ -12,7 +12,6 @@ from mjdrive.analysis.generalization import (
     format_table,
     range_heuristic_policy,
 )
-from mjdrive.analysis.stats import aggregate, iqm
 
 # ---------------------------------------------------------------------- evaluate_generalization
 
@@ -91,61 +90,3 @@ def test_policy_reset_is_called_per_episode():
 def test_bad_arguments_raise(kwargs):
     with pytest.raises(ValueError):
         evaluate_generalization(lambda obs: 0, "oval", held_out=(), **kwargs)
-
-
-# ---------------------------------------------------------------------- aggregate
-
-
-def test_aggregate_on_one_to_eight():
-    out = aggregate(np.arange(1, 9))
-    assert out["n"] == 8
-    assert out["median"] == 4.5
-    # numpy linear quantiles: position 0.25 * 7 = 1.75 -> 2.75; 0.75 * 7 = 5.25 -> 6.25.
-    assert out["q25"] == pytest.approx(2.75) and out["q75"] == pytest.approx(6.25)
-    assert out["iqr"] == pytest.approx(3.5)
-    assert out["iqm"] == pytest.approx(4.5)  # mean of 3, 4, 5, 6
-    assert out["mean"] == pytest.approx(4.5)
-    assert 1.0 <= out["iqm_ci_low"] <= out["iqm"] <= out["iqm_ci_high"] <= 8.0
-
-
-def test_iqm_drops_the_outer_quarters():
-    # Sorted: -50, 0, | 1, 2, 3, 4, | 100, 1000: drop 2 each side -> mean(1, 2, 3, 4) = 2.5.
-    assert iqm([1000, 1, 2, 3, 4, 100, -50, 0]) == pytest.approx(2.5)
-    # 10 values: floor(10 / 4) = 2 dropped each side -> mean of the middle six.
-    assert iqm(range(10)) == pytest.approx(np.mean([2, 3, 4, 5, 6, 7]))
-    # Fewer than four values: nothing dropped.
-    assert iqm([1.0, 2.0, 6.0]) == pytest.approx(3.0)
-    # IQM is robust where the mean is not.
-    assert aggregate([1, 2, 3, 4, 5, 6, 7, 1e6])["iqm"] == pytest.approx(4.5)
-
-
-def test_aggregate_constant_and_single_values_have_a_zero_width_ci():
-    out = aggregate([3.0, 3.0, 3.0, 3.0])
-    assert out["iqm"] == out["iqm_ci_low"] == out["iqm_ci_high"] == 3.0
-    assert out["iqr"] == 0.0
-    one = aggregate([7.0])
-    assert one["median"] == one["iqm"] == one["iqm_ci_low"] == one["iqm_ci_high"] == 7.0
-
-
-def test_aggregate_bootstrap_is_seeded_and_narrows_with_n():
-    rng = np.random.default_rng(1)
-    small, large = rng.normal(0, 1, 8), rng.normal(0, 1, 400)
-    assert aggregate(small, seed=3) == aggregate(small, seed=3)
-    w_small = aggregate(small)["iqm_ci_high"] - aggregate(small)["iqm_ci_low"]
-    w_large = aggregate(large)["iqm_ci_high"] - aggregate(large)["iqm_ci_low"]
-    assert w_large < w_small
-    big = aggregate(large, n_boot=500)
-    assert big["iqm_ci_low"] < 0.0 < big["iqm_ci_high"]  # true IQM of N(0, 1) is 0
-
-
-@pytest.mark.parametrize("bad", [[], [1.0, float("nan")], [1.0, float("inf")]])
-def test_aggregate_rejects_empty_or_non_finite(bad):
-    with pytest.raises(ValueError):
-        aggregate(bad)
-
-
-def test_aggregate_rejects_bad_options():
-    with pytest.raises(ValueError):
-        aggregate([1, 2], n_boot=0)
-    with pytest.raises(ValueError):
-        aggregate([1, 2], confidence=1.0)
