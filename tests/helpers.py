@@ -174,3 +174,9 @@ PLATEAU = [(5, 0, None), (20, 0, None), (50, 0, None), (80, 0, None), (96, 0, No
            (97, 0, None), (99, 0, None), (100, 0, None), (100, 0, None), (90, 0, None)]
 TRAVERSE = [(10, 0, None), (30, 0, None), (80, 0, None), (150, 0, None), (170, 0, None),
             (174, 1, 2.0), (174, 1, 1.8), (50, 0, None), (174, 1, 1.5), (174, 1, 1.6)]
+
+#: ``mjdrive-reproduce`` options: the quick preset as small as it goes (one seed, a few
+#: seconds of training per run, tiny generalisation caps, few bootstrap resamples).
+TINY_QUICK = ["--preset", "quick", "--seeds", "1", "--max-wall-time", "4",
+              "--generalization-seconds", "5", "--generalization-starts", "1",
+              "--bootstrap-reps", "50"]

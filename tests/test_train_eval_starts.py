@@ -9,7 +9,7 @@ from helpers import StandInTrack
 from mjdrive.train import dqn
 from mjdrive.train.checkpoint import load_checkpoint
 from mjdrive.train.config import TrainConfig
-from mjdrive.train.reproduce import summarize_run
+from mjdrive.train.study.summary import summarize_run
 
 from mjdrive import run_folder, seeds
 

@@ -1,0 +1,14 @@
+"""``mjdrive-reproduce``: the fixed-vs-dynamic study over seeds, tracks and machines.
+
+One module per concern: :mod:`.presets` (study configs: the study fields and the trainer
+overrides, named presets), :mod:`.cli` (the command line), :mod:`.launch` (planning the runs,
+their config files, the local backend), :mod:`.ray_backend` (the Ray backend),
+:mod:`.summary` (the numbers of one run), :mod:`.statistics` (rliable aggregates and their
+figures), :mod:`.generalization`, :mod:`.aggregate` (a track's summary) and :mod:`.report`
+(the Markdown report from ``templates/RESULTS.md``).
+"""
+
+from .cli import main
+from .presets import PRESETS, StudyConfig, preset
+
+__all__ = ["main", "PRESETS", "StudyConfig", "preset"]

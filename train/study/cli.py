@@ -1,0 +1,264 @@
+"""``mjdrive-reproduce``: the paper's fixed-vs-dynamic study over seeds (and tracks), one
+command, on this machine or a Ray cluster.
+
+``--preset NAME`` picks a study config (:data:`~mjdrive.train.study.presets.PRESETS`); the
+study options and every ``mjdrive-train`` option (the trainer's own names, ``--lr 1e-4``)
+override it. Each run is trained from its config file ``OUT/runs/<run>.json``, then every track's
+runs are aggregated into ``summary.json``, ``RESULTS.md`` and ``figs/`` (docs/REPRODUCE.md).
+
+Exit codes: 0 every run finished, 1 a run failed (the others are still aggregated), 130
+interrupted (rerun the same command to resume), 2 bad options, or ``--aggregate-only`` without
+runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import difflib
+import json
+import os
+import shlex
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from mjdrive.analysis import stats
+
+from ..config import TrainConfig, add_field_options
+from .aggregate import aggregate_track, find_track_dirs, write_index
+from .launch import EXIT_INTERRUPTED, map_local, now, plan_jobs, run_jobs_local, track_out
+from .presets import PER_RUN_FIELDS, PRESETS, PROTOCOLS, StudyConfig, make_study, preset
+from .report import machine_info
+
+__all__ = ["build_parser", "resolve", "main"]
+
+#: Options of mjdrive-reproduce before 0.2.0, and what says the same now.
+RENAMED = {
+    "--quick": "--preset quick",
+    "--budget-minutes": "--max-wall-time SECONDS (the trainer's field; 20 min = 1200)",
+    "--k-max": "--eps-k-max (the trainer's field)",
+    "--extra-args": "the mjdrive-train options themselves, e.g. --num-envs 2 --save-buffer",
+    "--seed": "--seeds N and --first-seed F",
+    "--start": "--protocols fixed dynamic",
+    "--name": "--out (runs are named <protocol>-s<seed>)",
+    "--runs-dir": "--out",
+}
+STUDY_OPTIONS = ("tracks", "protocols", "seeds", "first_seed", "generalization_seconds",
+                 "generalization_starts", "generalization_randomized")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The parser: study, trainer, backend and report options."""
+    p = argparse.ArgumentParser(
+        prog="mjdrive-reproduce", allow_abbrev=False,
+        description="Train fixed- and dynamic-start DQN runs over several seeds (and tracks), "
+                    "locally or on a Ray cluster, and aggregate them against the paper "
+                    "(docs/REPRODUCE.md).")
+    p.add_argument("--preset", default=None, choices=sorted(PRESETS),
+                   help="the study config to start from (default: paper; with "
+                        "--aggregate-only, the folder's last recorded study); "
+                        "--list-presets shows them")
+    p.add_argument("--list-presets", action="store_true",
+                   help="print every preset as JSON and exit")
+    p.add_argument("--out", default="results", help="output folder (default: results)")
+    s = p.add_argument_group("study (override the preset)")
+    s.add_argument("--tracks", "--track", nargs="+", default=None, metavar="TRACK",
+                   help="tracks, one report each (under OUT/<track>/ when several)")
+    s.add_argument("--protocols", nargs="+", choices=PROTOCOLS, default=None)
+    s.add_argument("--seeds", type=int, default=None, help="seeds per protocol and track")
+    s.add_argument("--first-seed", type=int, default=None,
+                   help="train seeds F..F+N-1, e.g. to add seeds to a study")
+    s.add_argument("--no-generalization", action="store_true",
+                   help="skip the generalisation evaluation of best.pt")
+    s.add_argument("--generalization-seconds", type=float, default=None,
+                   help="sim-time cap of each generalisation episode, s (0: the task's own)")
+    s.add_argument("--generalization-starts", type=int, default=None,
+                   help="unseen start points per generalisation")
+    s.add_argument("--generalization-randomized", type=int, default=None,
+                   help="domain-randomised episodes per generalisation")
+    t = p.add_argument_group(
+        "trainer (mjdrive-train's options; they override the preset in every run)",
+        argument_default=argparse.SUPPRESS)
+    add_field_options(t, exclude=tuple(PER_RUN_FIELDS))
+    b = p.add_argument_group("backend")
+    b.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local: one process per run on this machine (default); ray: one Ray "
+                        "task per run")
+    b.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                   help="runs at once (local), or the CPUs of the local Ray cluster "
+                        "(default: os.cpu_count())")
+    b.add_argument("--address", default=None,
+                   help="ray: join this cluster (auto, HOST:6379 or ray://HOST:10001) instead "
+                        "of starting a local one")
+    b.add_argument("--cpus-per-run", type=float, default=1.0, help="ray: CPUs per run")
+    b.add_argument("--gpus-per-run", type=float, default=0.0,
+                   help="ray: GPUs per run (0.5: two runs share a GPU)")
+    b.add_argument("--max-retries", type=int, default=3,
+                   help="ray: retries of a run whose worker died (it resumes from its "
+                        "checkpoint)")
+    r = p.add_argument_group("report")
+    r.add_argument("--aggregate-only", action="store_true",
+                   help="train nothing; re-aggregate the run folders already in OUT")
+    r.add_argument("--bootstrap-reps", type=int, default=stats.DEFAULT_REPS,
+                   help=f"bootstrap resamples of every interval (default {stats.DEFAULT_REPS})")
+    return p
+
+
+def _renamed_hint(argv: Sequence[str]) -> str | None:
+    for a in argv:
+        opt = a.split("=", 1)[0]
+        if opt in RENAMED:
+            return f"{opt} is gone since 0.2.0; use {RENAMED[opt]}"
+    return None
+
+
+def _unknown_hint(parser: argparse.ArgumentParser, unknown: list[str]) -> str:
+    options = [o for a in parser._actions for o in a.option_strings]
+    bad = [u.split("=", 1)[0] for u in unknown if u.startswith("--")]
+    hints = [f"{u} (did you mean {', '.join(m)}?)" if (m := difflib.get_close_matches(
+        u, options, n=2)) else u for u in bad]
+    return (f"unknown option(s) {', '.join(hints) or ' '.join(unknown)}; trainer options are "
+            "the fields of TrainConfig (mjdrive-train --help)")
+
+
+def _last_study(out: Path) -> dict | None:
+    history = read_history(out)
+    return next((h["study"] for h in reversed(history) if h.get("study")), None)
+
+
+def resolve(argv: Sequence[str]) -> tuple[argparse.Namespace, StudyConfig]:
+    """Parse ``argv`` into the options and the validated study; exit 2 on a bad option,
+    with the trainer's own message for a bad trainer value."""
+    parser = build_parser()
+    hint = _renamed_hint(argv)
+    if hint:
+        parser.error(hint)
+    args, unknown = parser.parse_known_args(list(argv))
+    if unknown:
+        parser.error(_unknown_hint(parser, unknown))
+    if args.list_presets:
+        return args, StudyConfig()
+    names = {f.name for f in dataclasses.fields(TrainConfig)}
+    train = {k: v for k, v in vars(args).items() if k in names}
+    if "hidden" in train:
+        train["hidden"] = tuple(train["hidden"])
+    overrides = {k: getattr(args, k) for k in STUDY_OPTIONS if getattr(args, k) is not None}
+    if args.no_generalization:
+        overrides["generalization"] = False
+    for name, low in (("jobs", 1), ("max_retries", 0), ("bootstrap_reps", 1)):
+        if getattr(args, name) < low:
+            parser.error(f"--{name.replace('_', '-')} must be >= {low}")
+    if not args.cpus_per_run > 0 or args.gpus_per_run < 0:
+        parser.error("--cpus-per-run must be > 0 and --gpus-per-run >= 0")
+    try:
+        recorded = _last_study(Path(args.out)) if args.aggregate_only and not args.preset \
+            else None
+        if recorded:
+            study = make_study(recorded, **overrides, train=train)
+        else:
+            study = preset(args.preset or "paper", **overrides, train=train)
+    except ValueError as exc:
+        parser.error(str(exc))
+    return args, study
+
+
+def read_history(out: Path) -> list[dict]:
+    """The training invocations recorded in ``out/reproduce.json``."""
+    path = out / "reproduce.json"
+    if path.is_file():
+        try:
+            return json.loads(path.read_text(encoding="utf-8")).get("invocations", [])
+        except (OSError, ValueError):
+            return []
+    return []
+
+
+def _record_invocation(out: Path, command: str, study: StudyConfig, backend: str) -> None:
+    history = read_history(out)
+    history.append({"time": now(), "command": command, "cwd": os.getcwd(),
+                    "study": study.to_dict(), "backend": backend, "machine": machine_info()})
+    (out / "reproduce.json").write_text(json.dumps({"invocations": history}, indent=2) + "\n",
+                                        encoding="utf-8")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``mjdrive-reproduce``; returns the exit code (0, 1 a run failed, 130 interrupted)."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args, study = resolve(argv)
+    if args.list_presets:
+        print(json.dumps(PRESETS, indent=2))
+        return 0
+    command = shlex.join(["mjdrive-reproduce", *argv])
+    out = Path(args.out).resolve()  # absolute: the same path on every node
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        stats.iqm([1.0])  # fail before hours of training when rliable is missing
+    except ImportError as exc:
+        print(f"mjdrive-reproduce: error: {exc}", file=sys.stderr)
+        return 2
+    backend = None
+    if args.backend == "ray" and not args.aggregate_only:
+        from .ray_backend import RayBackend
+
+        try:
+            backend = RayBackend(args.address, args.jobs, args.cpus_per_run, args.gpus_per_run,
+                                 args.max_retries)
+        except ValueError as exc:
+            print(f"mjdrive-reproduce: error: {exc}", file=sys.stderr)
+            return 2
+    if backend is None:
+        return _study(args, study, out, command, None)
+    with backend:
+        return _study(args, study, out, command, backend)
+
+
+def _study(args, study: StudyConfig, out: Path, command: str, backend) -> int:
+    jobs = None
+    status = 0
+    if args.aggregate_only:
+        track_dirs = find_track_dirs(out)
+        if not track_dirs:
+            print(f"mjdrive-reproduce: error: no run folders under {out}/runs (or "
+                  f"{out}/<track>/runs)", file=sys.stderr)
+            return 2
+    else:
+        _record_invocation(out, command, study, args.backend)
+        jobs = plan_jobs(study, out)
+        todo = sum(not j.skipped for j in jobs)
+        print(f"[reproduce] {len(jobs)} runs ({todo} to train) on the {args.backend} backend",
+              flush=True)
+        t0 = time.monotonic()
+        finished = backend.run(jobs) if backend else run_jobs_local(jobs, args.jobs)
+        if not finished:
+            print(f"[reproduce] interrupted; resume with: {command}", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        print(f"[reproduce] training done in {time.monotonic() - t0:.0f} s", flush=True)
+        failed = [j for j in jobs if j.returncode not in (None, 0)]
+        if failed:
+            status = 1
+            print("[reproduce] failed runs: " + ", ".join(
+                f"{j.name} (exit {j.returncode}, {j.log})" for j in failed), file=sys.stderr)
+        track_dirs = list(dict.fromkeys(track_out(out, study, t) for t in study.tracks))
+
+    def map_fn(fn, items):
+        return backend.map(fn, items) if backend else map_local(fn, items, args.jobs)
+
+    history = read_history(out)
+    summaries = {}
+    for track_dir in track_dirs:
+        s = aggregate_track(track_dir, study, command=command, history=history, map_fn=map_fn,
+                            jobs=jobs, backend=args.backend, from_runs=args.aggregate_only,
+                            reps=args.bootstrap_reps)
+        summaries[s["settings"]["tracks"][0]] = s
+        print(f"[reproduce] wrote {track_dir / 'RESULTS.md'} and {track_dir / 'summary.json'} "
+              f"({s['compute']['runs']} runs)", flush=True)
+    if len(track_dirs) > 1 or track_dirs[0] != out:
+        write_index(out, summaries, command, reps=args.bootstrap_reps)
+        print(f"[reproduce] wrote {out / 'RESULTS.md'} (all tracks)", flush=True)
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
