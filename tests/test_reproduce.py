@@ -315,3 +315,22 @@ def test_trainer_bootstrap_ignores_a_shadowing_checkout(tmp_path):
     shadowed = subprocess.run([sys.executable, "-c", "import mjdrive"], cwd=tmp_path,
                               capture_output=True, text=True, timeout=120)
     assert "shadow copy" in shadowed.stderr  # what the bootstrap protects against
+
+
+def test_the_ray_backend_without_ray_says_how_to_install_it(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    assert cli.main(["--preset", "quick", "--out", str(tmp_path), "--backend", "ray"]) == 2
+    assert 'pip install "mjdrive[ray]"' in capsys.readouterr().err
+
+
+def test_an_address_where_nothing_answers_is_named(tmp_path, capsys):
+    pytest.importorskip("ray")
+    import socket
+
+    with socket.socket() as s:  # a port that was free a moment ago
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    assert cli.main(["--preset", "quick", "--out", str(tmp_path), "--backend", "ray",
+                     "--address", f"127.0.0.1:{port}"]) == 2
+    err = capsys.readouterr().err
+    assert f"--address 127.0.0.1:{port}: nothing answers" in err and "ray start --head" in err

@@ -14,6 +14,7 @@ runs.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import difflib
 import json
@@ -198,19 +199,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ImportError as exc:
         print(f"mjdrive-reproduce: error: {exc}", file=sys.stderr)
         return 2
-    backend = None
-    if args.backend == "ray" and not args.aggregate_only:
-        from .ray_backend import RayBackend
+    with contextlib.ExitStack() as stack:
+        backend = None
+        if args.backend == "ray" and not args.aggregate_only:
+            from .ray_backend import RayBackend
 
-        try:
-            backend = RayBackend(args.address, args.jobs, args.cpus_per_run, args.gpus_per_run,
-                                 args.max_retries)
-        except ValueError as exc:
-            print(f"mjdrive-reproduce: error: {exc}", file=sys.stderr)
-            return 2
-    if backend is None:
-        return _study(args, study, out, command, None)
-    with backend:
+            try:
+                backend = stack.enter_context(RayBackend(
+                    args.address, args.jobs, args.cpus_per_run, args.gpus_per_run,
+                    args.max_retries))
+            except (ValueError, ConnectionError) as exc:
+                print(f"mjdrive-reproduce: error: {exc}", file=sys.stderr)
+                return 2
         return _study(args, study, out, command, backend)
 
 

@@ -29,7 +29,7 @@ from .launch import (
     report_finish,
 )
 
-__all__ = ["INSTALL_HINT", "import_ray", "train_attempt", "RayBackend"]
+__all__ = ["INSTALL_HINT", "import_ray", "check_reachable", "train_attempt", "RayBackend"]
 
 INSTALL_HINT = 'pip install "mjdrive[ray]"'
 
@@ -42,6 +42,20 @@ def import_ray():
         raise ValueError(f"--backend ray needs Ray, which is not installed here: "
                          f"{INSTALL_HINT} (on every node of the cluster)") from None
     return ray
+
+
+def check_reachable(address: str) -> None:
+    """Raise ValueError when a ``HOST:PORT`` (or ``ray://HOST:PORT``) address does not
+    answer (``ray.init`` would wait for minutes); ``auto`` is left to Ray."""
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host, int(port)), timeout=10).close()
+    except OSError as exc:
+        raise ValueError(f"--address {address}: nothing answers at {host}:{port} ({exc}); "
+                         "start the cluster with `ray start --head` (docs/REPRODUCE.md), or "
+                         "leave --address out to start a local one") from None
 
 
 def train_attempt(job: Job) -> dict:
@@ -82,6 +96,8 @@ class RayBackend:
     def __init__(self, address: str | None, num_cpus: int, cpus_per_run: float = 1.0,
                  gpus_per_run: float = 0.0, max_retries: int = 3) -> None:
         self.ray = import_ray()
+        if address:
+            check_reachable(address)
         self.address, self.num_cpus = address, num_cpus
         self.cpus_per_run, self.gpus_per_run = cpus_per_run, gpus_per_run
         self.max_retries = max_retries
