@@ -334,3 +334,40 @@ def test_an_address_where_nothing_answers_is_named(tmp_path, capsys):
                      "--address", f"127.0.0.1:{port}"]) == 2
     err = capsys.readouterr().err
     assert f"--address 127.0.0.1:{port}: nothing answers" in err and "ray start --head" in err
+
+
+@pytest.mark.slow
+def test_a_study_over_two_tracks_reports_each_and_all(tmp_path):
+    for track in ("oval", "technical"):
+        make_run(tmp_path / track / "runs", "fixed-s0", "fixed", 0, PLATEAU)
+        d = make_run(tmp_path / track / "runs", "dynamic-s0", "dynamic", 0, TRAVERSE)
+        for run in (d, d.with_name("fixed-s0")):
+            cfg = json.loads((run / "config.json").read_text())
+            (run / "config.json").write_text(json.dumps({**cfg, "track": track}))
+    assert cli.main(["--out", str(tmp_path), "--aggregate-only", "--no-generalization",
+                     *REPS]) == 0
+    lengths = {}
+    for track in ("oval", "technical"):
+        s = json.loads((tmp_path / track / "summary.json").read_text())
+        assert s["settings"]["tracks"] == [track] and (tmp_path / track / "RESULTS.md").is_file()
+        lengths[track] = s["track_length_m"]
+    index = json.loads((tmp_path / "summary.json").read_text())
+    # max greedy distance over each track's length: fixed 100 m, dynamic 174 m on both
+    assert index["iqm"]["fixed"]["iqm"] == pytest.approx(
+        np.mean([100 / lengths["oval"], 100 / lengths["technical"]]))
+    assert index["iqm"]["dynamic"]["n"] == 1
+    assert index["improvement"]["p"] == pytest.approx(1.0)
+    md = (tmp_path / "RESULTS.md").read_text()
+    assert "[oval/RESULTS.md](oval/RESULTS.md)" in md and "**1.00**" in md
+
+
+def test_aggregate_only_takes_the_folders_recorded_study(out):
+    """The study of the last training invocation: quick caps, also from before 0.2.0."""
+    (out / "reproduce.json").write_text(json.dumps({"invocations": [
+        {"time": "t", "command": "mjdrive-reproduce --quick", "settings": {
+            "quick": True, "generalization_seconds": 12.0}}]}))
+    args, study = cli.resolve(["--out", str(out), "--aggregate-only"])
+    assert (study.preset, study.generalization_starts, study.generalization_seconds) == (
+        "quick", 2, 12.0)
+    _, explicit = cli.resolve(["--out", str(out), "--aggregate-only", "--preset", "paper"])
+    assert explicit.preset == "paper"

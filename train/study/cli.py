@@ -125,8 +125,19 @@ def _unknown_hint(parser: argparse.ArgumentParser, unknown: list[str]) -> str:
 
 
 def _last_study(out: Path) -> dict | None:
-    history = read_history(out)
-    return next((h["study"] for h in reversed(history) if h.get("study")), None)
+    """The study of the folder's last training invocation (one recorded before 0.2.0 as the
+    preset it matches: quick or paper, with its generalisation cap)."""
+    for h in reversed(read_history(out)):
+        if h.get("study"):
+            return h["study"]
+        old = h.get("settings")
+        if old:
+            name = "quick" if old.get("quick") else "paper"
+            base = {k: v for k, v in PRESETS[name].items() if k != "description"}
+            if old.get("generalization_seconds") is not None:
+                base["generalization_seconds"] = float(old["generalization_seconds"])
+            return {**base, "preset": name}
+    return None
 
 
 def resolve(argv: Sequence[str]) -> tuple[argparse.Namespace, StudyConfig]:

@@ -11,7 +11,6 @@ The local backend runs one trainer process per run, at most ``jobs`` at once.
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import os
 import shlex
 import signal
@@ -263,8 +262,3 @@ def map_local(fn, items: list, n_parallel: int) -> list:
                                  mp_context=mp.get_context("spawn")) as pool:
             return list(pool.map(fn, items))
     return [fn(x) for x in items]
-
-
-def jobs_json(jobs: list[Job]) -> str:
-    """The jobs as JSON (for logs and tests)."""
-    return json.dumps([j.record() for j in jobs], indent=2)
