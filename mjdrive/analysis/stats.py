@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -105,7 +106,7 @@ def aggregate(values, n_boot: int = DEFAULT_REPS, seed: int = 0,
             "iqm_ci_low": est["ci_low"], "iqm_ci_high": est["ci_high"]}
 
 
-def iqm_intervals(scores: Mapping[str, Sequence], n_boot: int = DEFAULT_REPS, seed: int = 0,
+def iqm_intervals(scores: Mapping[str, Any], n_boot: int = DEFAULT_REPS, seed: int = 0,
                   confidence: float = 0.95) -> dict[str, dict]:
     """The IQM of each group's ``(runs, tasks)`` scores with a stratified-bootstrap interval.
 
@@ -120,7 +121,7 @@ def iqm_intervals(scores: Mapping[str, Sequence], n_boot: int = DEFAULT_REPS, se
                 "ci_high": float(ci[k][1, 0])} for k in data}
 
 
-def performance_profile(scores: Mapping[str, Sequence], taus: Sequence[float],
+def performance_profile(scores: Mapping[str, Any], taus: Sequence[float],
                         n_boot: int = DEFAULT_REPS, seed: int = 0,
                         confidence: float = 0.95) -> dict[str, dict]:
     """Score distributions: the fraction of runs (over all tasks) scoring above each tau.
@@ -156,7 +157,7 @@ def probability_of_improvement(x: Sequence, y: Sequence, n_boot: int = DEFAULT_R
             "ci_high": float(ci["xy"][1, 0]), "n_x": len(sx), "n_y": len(sy)}
 
 
-def iqm_curve(curves: Mapping[str, Sequence], n_boot: int = DEFAULT_REPS, seed: int = 0,
+def iqm_curve(curves: Mapping[str, Any], n_boot: int = DEFAULT_REPS, seed: int = 0,
               confidence: float = 0.95) -> dict[str, dict]:
     """IQM at every point of ``(runs, tasks, points)`` curves, with bootstrap bands.
 
