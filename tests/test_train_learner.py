@@ -115,8 +115,10 @@ def test_qnetwork_shapes_and_widths():
 
 # --- Learner -------------------------------------------------------------------------------
 def _cfg(**kw):
+    # 1-step targets and a constant rate unless a test asks for more (the trainer's defaults
+    # are 3-step with a decay)
     base = dict(hidden=(16,), batch_size=8, buffer_size=100, lr=1e-2, gamma=0.9,
-                target_update_interval=3, double_dqn=False)
+                target_update_interval=3, double_dqn=False, n_step=1, lr_decay_steps=0)
     return TrainConfig(**{**base, **kw})
 
 
