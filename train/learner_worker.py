@@ -73,7 +73,8 @@ def learner_loop(
         if req != ctl.get("snapshot_done"):
             out.put(("snapshot", req, _pack(learner, replay)))
             ctl.set("snapshot_done", req)
-        if learner.updates < ctl.get("updates_due"):
+        # never sample a replay that cannot fill a batch (it would kill the learner)
+        if learner.updates < ctl.get("updates_due") and replay.size >= cfg.batch_size:
             learner.update(replay.sample(cfg.batch_size), ctl.get("env_steps"))
             ctl.set("updates_done", learner.updates)
             if learner.updates - published >= every:

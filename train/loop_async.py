@@ -72,7 +72,11 @@ def train_async(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict
         torch.set_num_threads(1)
     actor, replay, state = run.actor, run.replay, run.state
     evaluator, logger, c = run.evaluator, run.logger, run.state.counters
-    budget = UpdateBudget(cfg, due=max(c.get("updates_due", 0), c["updates"]))
+    # updates that were due but not done at the checkpoint stay due if their data is back
+    # (--save-buffer); without the buffer they are dropped, as the synchronous loop never
+    # has them: the learner would wait for a refill the throttled actor could not make
+    carried = max(c.get("updates_due", 0), c["updates"]) if len(replay) else c["updates"]
+    budget = UpdateBudget(cfg, due=carried)
     worker = LearnerWorker(cfg, run.learner, replay, backend=cfg.async_learner)
     actor_wait, actor_cpu0 = 0.0, time.thread_time()
 
