@@ -97,9 +97,11 @@ def machine() -> dict:
 
 def machine_info() -> str:
     m = machine()
-    return (f"machine: {m['platform']} | cpu: {m['cpu']} | cpus: {m['cpus']} | python "
-            f"{m['python']} | mujoco {m['mujoco']} | dm_control {m['dm_control']} | shimmy "
-            f"{m['shimmy']} | gymnasium {m['gymnasium']} | numpy {m['numpy']}")
+    return (
+        f"machine: {m['platform']} | cpu: {m['cpu']} | cpus: {m['cpus']} | python "
+        f"{m['python']} | mujoco {m['mujoco']} | dm_control {m['dm_control']} | shimmy "
+        f"{m['shimmy']} | gymnasium {m['gymnasium']} | numpy {m['numpy']}"
+    )
 
 
 def make_actions(steps: int, seed: int = 0, n_envs: int | None = None) -> np.ndarray:
@@ -111,6 +113,7 @@ def make_actions(steps: int, seed: int = 0, n_envs: int | None = None) -> np.nda
 # ---------------------------------------------------------------------- runners
 # Each ``make_*`` builds its env once (untimed) and returns ``run(actions) -> (wall seconds,
 # CPU seconds of this process, episodes)``; every ``run`` starts from a seeded reset.
+
 
 def make_raw(track: str, seed: int = 0):
     model, data = load_model(track)
@@ -197,7 +200,8 @@ def make_shimmy(track: str, seed: int = 0):
     from shimmy.dm_control_compatibility import DmControlCompatibilityV0
 
     env = DmControlCompatibilityV0(
-        suite.load("track", "fixed_start", task_kwargs={"track": track, "random": seed}))
+        suite.load("track", "fixed_start", task_kwargs={"track": track, "random": seed})
+    )
     return _gym_loop(env, seed)
 
 
@@ -258,8 +262,10 @@ VARIANTS = collections.OrderedDict(
     minimal=("hand-written minimal gymnasium.Env", make_minimal),
     dm_control=("dm_control env (mjdrive.suite.load)", make_dm_control),
     gym=("Gymnasium gymnasium.make('mjdrive/Track-v1')  [main]", make_gym),
-    gym_unwrapped=("Gymnasium env.unwrapped (TrackEnv, no wrappers)",
-                   lambda track, seed=0: make_gym(track, seed, unwrapped=True)),
+    gym_unwrapped=(
+        "Gymnasium env.unwrapped (TrackEnv, no wrappers)",
+        lambda track, seed=0: make_gym(track, seed, unwrapped=True),
+    ),
     shimmy=("Shimmy DmControlCompatibilityV0", make_shimmy),
     sync2=("SyncVectorEnv x2 (env-steps/s)", make_sync2),
     async2=("AsyncVectorEnv x2 (env-steps/s)", make_async2),
@@ -268,8 +274,14 @@ VARIANTS = collections.OrderedDict(
 )
 
 
-def measure(track: str, steps: int = 5000, repeats: int = 3, seed: int = 0,
-            variants=None, vector_envs: int = VECTOR_ENVS) -> dict[str, dict]:
+def measure(
+    track: str,
+    steps: int = 5000,
+    repeats: int = 3,
+    seed: int = 0,
+    variants=None,
+    vector_envs: int = VECTOR_ENVS,
+) -> dict[str, dict]:
     """Best-of-``repeats`` env-steps/s of each variant, repetitions interleaved.
 
     Two clocks: wall time (``perf_counter``) and this process's CPU time (``process_time``).
@@ -313,9 +325,15 @@ def measure(track: str, steps: int = 5000, repeats: int = 3, seed: int = 0,
         for run in runners.values():
             if hasattr(run, "close"):
                 run.close()
-    return {name: {"steps_per_s": max(r), "cpu_steps_per_s": max(cpu_rates[name]), "all": r,
-                   "episodes": episodes[name]}
-            for name, r in rates.items()}
+    return {
+        name: {
+            "steps_per_s": max(r),
+            "cpu_steps_per_s": max(cpu_rates[name]),
+            "all": r,
+            "episodes": episodes[name],
+        }
+        for name, r in rates.items()
+    }
 
 
 # ---------------------------------------------------------------------- profile
@@ -329,9 +347,15 @@ def profile_dm_step(track: str, steps: int = 2000, seed: int = 0) -> dict[str, f
     env = suite.load("track", "fixed_start", task_kwargs={"track": track, "random": seed})
     physics, task = env.physics, env.task
     nsub = env._n_sub_steps
-    keys = ("before_step (action -> ctrl)", "physics.step (substeps + sensors)",
-            "task.after_step (progress, reward terms, diagnostics)", "get_reward",
-            "get_observation (state)", "get_termination + TimeStep", "reset (per episode)")
+    keys = (
+        "before_step (action -> ctrl)",
+        "physics.step (substeps + sensors)",
+        "task.after_step (progress, reward terms, diagnostics)",
+        "get_reward",
+        "get_observation (state)",
+        "get_termination + TimeStep",
+        "reset (per episode)",
+    )
     acc = {k: [] for k in keys}
     pc = time.perf_counter
     env.reset()
@@ -352,19 +376,25 @@ def profile_dm_step(track: str, steps: int = 2000, seed: int = 0) -> dict[str, f
         t5 = pc()
         env._step_count += 1
         discount = 1.0 if env._step_count >= env._step_limit else task.get_termination(physics)
-        ts = dm_env.TimeStep(dm_env.StepType.MID if discount is None else dm_env.StepType.LAST,
-                             reward, 1.0 if discount is None else discount, obs)
+        ts = dm_env.TimeStep(
+            dm_env.StepType.MID if discount is None else dm_env.StepType.LAST,
+            reward,
+            1.0 if discount is None else discount,
+            obs,
+        )
         t6 = pc()
-        for k, v in zip(keys[:-1], (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5),
-                        strict=True):
+        for k, v in zip(
+            keys[:-1], (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5), strict=True
+        ):
             acc[k].append(v)
         if ts.last():
             t7 = pc()
             env.reset()
             acc[keys[-1]].append(pc() - t7)
             n_reset += 1
-    out = {k: (1e6 * sum(v) / steps, 1e6 * float(np.median(v)) if v else 0.0)
-           for k, v in acc.items()}
+    out = {
+        k: (1e6 * sum(v) / steps, 1e6 * float(np.median(v)) if v else 0.0) for k, v in acc.items()
+    }
     out["episodes"] = n_reset
     return out
 
@@ -396,33 +426,43 @@ def micro_costs(track: str, number: int = 2000, seed: int = 0) -> dict[str, floa
     # Physics items run from a fresh reset (timeit's setup, once per repeat), so each
     # variant simulates the same states: ``physics_n`` control steps from the start.
     physics_n = 20
-    physics_items = collections.OrderedDict([
-        ("mujoco: control_step (5 substeps, sensors once) [raw]",
-         lambda: control_step(model, data, nsub, walls)),
-        ("mujoco: Physics.step(nsub) (dm_control wrapper)", lambda: physics.step(nsub)),
-        ("mujoco: one mj_step, sensors on", lambda: mujoco.mj_step(model, data, 1)),
-        ("mujoco: one mj_step, sensors off", mj_step_sensors_off),
-    ])
-    items = collections.OrderedDict([
-        ("  check_invalid_state() context alone",
-         lambda: physics.check_invalid_state().__enter__()),
-        ("Track.project(x, y, s_hint)", lambda: tr.project(x, y, s_hint=s)),
-        ("Track.project(x, y) (no hint, reset)", lambda: tr.project(x, y)),
-        ("Track.forward_distance", lambda: tr.forward_distance(s, s + 0.1)),
-        ("physics.pose()", physics.pose),
-        ("physics.ranges()", physics.ranges),
-        ("physics.wall_contact()", physics.wall_contact),
-        ("physics.apply_action(ACTION_TABLE[0], 0.1)",
-         lambda: physics.apply_action(ACTION_TABLE[0], 0.1)),
-        ("validate_action(np.int64)", lambda: validate_action(np.int64(3))),
-        ("wrap_angle(float)", lambda: wrap_angle(0.3)),
-        ("task._update_diagnostics", lambda: task._update_diagnostics(physics)),
-        ("task.state (observation)", lambda: task.state(physics)),
-        ("task.after_step (whole)", lambda: task.after_step(physics)),
-        ("TrackEnv: dict(diagnostics) copy", lambda: dict(task.diagnostics)),
-        ("env.reset() (dm_control, per episode)", env.reset),
-        ("MinimalTrackEnv.reset()", minimal.reset),
-    ])
+    physics_items = collections.OrderedDict(
+        [
+            (
+                "mujoco: control_step (5 substeps, sensors once) [raw]",
+                lambda: control_step(model, data, nsub, walls),
+            ),
+            ("mujoco: Physics.step(nsub) (dm_control wrapper)", lambda: physics.step(nsub)),
+            ("mujoco: one mj_step, sensors on", lambda: mujoco.mj_step(model, data, 1)),
+            ("mujoco: one mj_step, sensors off", mj_step_sensors_off),
+        ]
+    )
+    items = collections.OrderedDict(
+        [
+            (
+                "  check_invalid_state() context alone",
+                lambda: physics.check_invalid_state().__enter__(),
+            ),
+            ("Track.project(x, y, s_hint)", lambda: tr.project(x, y, s_hint=s)),
+            ("Track.project(x, y) (no hint, reset)", lambda: tr.project(x, y)),
+            ("Track.forward_distance", lambda: tr.forward_distance(s, s + 0.1)),
+            ("physics.pose()", physics.pose),
+            ("physics.ranges()", physics.ranges),
+            ("physics.wall_contact()", physics.wall_contact),
+            (
+                "physics.apply_action(ACTION_TABLE[0], 0.1)",
+                lambda: physics.apply_action(ACTION_TABLE[0], 0.1),
+            ),
+            ("validate_action(np.int64)", lambda: validate_action(np.int64(3))),
+            ("wrap_angle(float)", lambda: wrap_angle(0.3)),
+            ("task._update_diagnostics", lambda: task._update_diagnostics(physics)),
+            ("task.state (observation)", lambda: task.state(physics)),
+            ("task.after_step (whole)", lambda: task.after_step(physics)),
+            ("TrackEnv: dict(diagnostics) copy", lambda: dict(task.diagnostics)),
+            ("env.reset() (dm_control, per episode)", env.reset),
+            ("MinimalTrackEnv.reset()", minimal.reset),
+        ]
+    )
     out = {}
     for name, fn in physics_items.items():
         best = min(timeit.repeat(fn, setup=env.reset, number=physics_n, repeat=5)) / physics_n
@@ -508,10 +548,12 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=5000, help="control steps per repetition")
     p.add_argument("--repeats", type=int, default=3, help="repetitions; the best is reported")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--skip", nargs="*", default=[], choices=list(VARIANTS),
-                   help="variants to leave out")
-    p.add_argument("--vector-envs", type=int, default=VECTOR_ENVS,
-                   help="cars in the mjdrive.vector variants")
+    p.add_argument(
+        "--skip", nargs="*", default=[], choices=list(VARIANTS), help="variants to leave out"
+    )
+    p.add_argument(
+        "--vector-envs", type=int, default=VECTOR_ENVS, help="cars in the mjdrive.vector variants"
+    )
     p.add_argument("--json", metavar="PATH", help="write every figure of the run to PATH")
     args = p.parse_args(argv)
     if args.vector_envs < 1:
@@ -521,24 +563,32 @@ def main(argv=None) -> int:
     print(machine_info())
     model, _ = load_model(args.track)
     nsub = int(round(CONTROL_TIMESTEP / model.opt.timestep))
-    print(f"track {args.track}: {model.ngeom} geoms, {model.nsensor} sensors, timestep "
-          f"{model.opt.timestep} s, {nsub} substeps per {CONTROL_TIMESTEP} s control step | "
-          f"steps {args.steps} x repeats {args.repeats} (best), seed {args.seed}, "
-          f"load avg {os.getloadavg()[0]:.2f}")
+    print(
+        f"track {args.track}: {model.ngeom} geoms, {model.nsensor} sensors, timestep "
+        f"{model.opt.timestep} s, {nsub} substeps per {CONTROL_TIMESTEP} s control step | "
+        f"steps {args.steps} x repeats {args.repeats} (best), seed {args.seed}, "
+        f"load avg {os.getloadavg()[0]:.2f}"
+    )
     names = [n for n in VARIANTS if n not in args.skip]
     results = measure(args.track, args.steps, args.repeats, args.seed, names, args.vector_envs)
 
-    print("\nsteps/s, best of repeats: by this process's CPU time | by wall clock "
-          "[every wall repeat] | mean episode length")
+    print(
+        "\nsteps/s, best of repeats: by this process's CPU time | by wall clock "
+        "[every wall repeat] | mean episode length"
+    )
     for name, res in results.items():
         n = {"sync2": 2, "async2": 2}.get(name, args.vector_envs if "vector" in name else 1)
         n_steps = n * max(1, args.steps // n)
         reps = ", ".join(f"{x:.0f}" for x in res["all"])
         cpu = "   (wall)" if name in WALL_ONLY else f"{res['cpu_steps_per_s']:9.0f}"
-        print(f"  {VARIANTS[name][0]:<54} {cpu} | {res['steps_per_s']:7.0f}  [{reps}]  "
-              f"ep~{n_steps / res['episodes']:.0f} steps")
-    print("\nratios (each target judged on the clock in brackets: CPU time where one thread "
-          "works, robust to other jobs; wall clock where threads or processes work)")
+        print(
+            f"  {VARIANTS[name][0]:<54} {cpu} | {res['steps_per_s']:7.0f}  [{reps}]  "
+            f"ep~{n_steps / res['episodes']:.0f} steps"
+        )
+    print(
+        "\nratios (each target judged on the clock in brackets: CPU time where one thread "
+        "works, robust to other jobs; wall clock where threads or processes work)"
+    )
     lines = ratio_lines(results, args.track)
     print("\n".join(lines))
     missed = [ln.split(" target")[0].strip() for ln in lines if "MISSED" in ln]
@@ -547,15 +597,19 @@ def main(argv=None) -> int:
     eps = prof.pop("episodes")
     total = sum(v[0] for v in prof.values())
     med_total = sum(v[1] for k, v in prof.items() if not k.startswith("reset"))
-    print(f"\nprofile of one dm_control step (perf_counter around the pieces, "
-          f"{min(args.steps, 3000)} steps, {eps} resets)")
+    print(
+        f"\nprofile of one dm_control step (perf_counter around the pieces, "
+        f"{min(args.steps, 3000)} steps, {eps} resets)"
+    )
     print(f"  {'piece':<56} {'mean us':>8}  {'share':>6}  {'median us':>9}  {'share':>6}")
     for k, (mean, med) in prof.items():
         med_share = "" if k.startswith("reset") else f"{100 * med / med_total:5.1f}%"
         print(f"  {k:<56} {mean:8.1f}  {100 * mean / total:5.1f}%  {med:9.1f}  {med_share:>6}")
-    print(f"  {'total (reset amortised in the mean; median: per step)':<56} {total:8.1f}  "
-          f"{'':6}  {med_total:9.1f}   -> {1e6 / total:.0f} (mean), "
-          f"{1e6 / med_total:.0f} (median) steps/s")
+    print(
+        f"  {'total (reset amortised in the mean; median: per step)':<56} {total:8.1f}  "
+        f"{'':6}  {med_total:9.1f}   -> {1e6 / total:.0f} (mean), "
+        f"{1e6 / med_total:.0f} (median) steps/s"
+    )
     print("  (reset median is per reset, not per step)")
 
     print("\nper-call costs of the pieces (timeit, best of 5, us per call)")

@@ -41,8 +41,10 @@ def load_model(track: str):
 def wall_mask(model) -> np.ndarray:
     """Boolean per geom: is it a wall (``wall_left_i`` / ``wall_right_i``)."""
     return np.array(
-        [(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or "").startswith("wall_")
-         for i in range(model.ngeom)]
+        [
+            (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or "").startswith("wall_")
+            for i in range(model.ngeom)
+        ]
     )
 
 

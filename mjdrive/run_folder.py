@@ -37,12 +37,30 @@ TENSORBOARD = "tb"
 #: The five reward terms of eq. 2, as the task reports them.
 REWARD_TERMS = ("r_goal", "r_col", "r_cp", "r_rev", "r_time")
 #: metrics.csv: one row per training episode.
-METRICS_COLUMNS = ["episode", "env_steps", "start_arc_length", "distance", "checkpoints",
-                   "collision", "goal", "return", *REWARD_TERMS,
-                   "sim_time", "epsilon", "wall_time"]
+METRICS_COLUMNS = [
+    "episode",
+    "env_steps",
+    "start_arc_length",
+    "distance",
+    "checkpoints",
+    "collision",
+    "goal",
+    "return",
+    *REWARD_TERMS,
+    "sim_time",
+    "epsilon",
+    "wall_time",
+]
 #: eval.csv: one row per greedy evaluation from the fixed start.
-EVAL_COLUMNS = ["episode", "env_steps", "distance", "completed", "completion_time_min",
-                "return", "wall_time"]
+EVAL_COLUMNS = [
+    "episode",
+    "env_steps",
+    "distance",
+    "completed",
+    "completion_time_min",
+    "return",
+    "wall_time",
+]
 #: eval.csv columns added by ``--eval-starts N`` > 0.
 EVAL_STARTS_COLUMNS = ["starts_distance", "starts_completed"]
 
@@ -116,7 +134,8 @@ class CsvWriter:
             if header != self.columns:
                 raise ValueError(
                     f"{self.path} has the columns {header}, but this run writes {self.columns}; "
-                    "an option that changes them (--eval-starts) cannot change on --resume")
+                    "an option that changes them (--eval-starts) cannot change on --resume"
+                )
         self.f = open(self.path, "a", newline="", encoding="utf-8")  # noqa: SIM115
         self.w = csv.writer(self.f)
         if new:
@@ -234,8 +253,9 @@ def read_rows(path: str | os.PathLike) -> list[dict[str, str]]:
         with open(path, newline="", encoding="utf-8") as f:
             return list(csv.DictReader(f))
     except FileNotFoundError:
-        raise FileNotFoundError(f"{path} not found: give a run folder written by "
-                                "mjdrive-train (it holds metrics.csv)") from None
+        raise FileNotFoundError(
+            f"{path} not found: give a run folder written by mjdrive-train (it holds metrics.csv)"
+        ) from None
 
 
 def read_config(run_dir: str | os.PathLike) -> dict:

@@ -322,8 +322,18 @@ class Track:
     def _near_tables(self):
         a, d, l2 = self._segments
         cum = self.cumulative_s
-        segs = list(zip(a[:, 0].tolist(), a[:, 1].tolist(), d[:, 0].tolist(), d[:, 1].tolist(),
-                        l2.tolist(), np.sqrt(l2).tolist(), cum[:-1].tolist(), strict=True))
+        segs = list(
+            zip(
+                a[:, 0].tolist(),
+                a[:, 1].tolist(),
+                d[:, 0].tolist(),
+                d[:, 1].tolist(),
+                l2.tolist(),
+                np.sqrt(l2).tolist(),
+                cum[:-1].tolist(),
+                strict=True,
+            )
+        )
         return segs, cum[:-1].tolist(), len(segs), float(cum[-1])
 
     def forward_distance(self, s_from: float, s_to: float) -> float:
@@ -484,6 +494,8 @@ MAX_COORDINATE = 1e6
 #: Most arc-length samples :meth:`Track.check_drivable` may take (100 km of track at the 0.5 m
 #: step of a 4 m corridor; the paper track takes 14 000).
 MAX_CHECK_SAMPLES = 200_000
+
+
 def _positive_metres(name: str, value) -> float:
     """``value`` as a finite float > 0, else :class:`TrackError` naming ``name``."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
@@ -502,8 +514,12 @@ def _optional_xy(name: str, value) -> np.ndarray | None:
         xy = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         xy = None
-    if (xy is None or xy.shape != (2,) or not np.all(np.isfinite(xy))
-            or np.max(np.abs(xy)) > MAX_COORDINATE):
+    if (
+        xy is None
+        or xy.shape != (2,)
+        or not np.all(np.isfinite(xy))
+        or np.max(np.abs(xy)) > MAX_COORDINATE
+    ):
         raise TrackError(
             f"{name} must be None or an (x, y) pair in metres within {MAX_COORDINATE:.0e} m of "
             f"the origin, got {value!r}"

@@ -148,12 +148,17 @@ def designs() -> dict[str, Track]:
     """Every shipped track design, by name."""
     return {
         "paper": Track.from_points(
-            paper_points(), 4.0, name="paper", start_xy=(PAPER_START[0], _TOP_Y),
+            paper_points(),
+            4.0,
+            name="paper",
+            start_xy=(PAPER_START[0], _TOP_Y),
             goal_xy=(PAPER_GOAL[0], _TOP_Y),
         ),
         "oval": Track.from_points(oval_points(), 4.0, name="oval", checkpoint_spacing=10.0),
         "paper_mirror": Track.from_points(
-            paper_mirror_points(), 4.0, name="paper_mirror",
+            paper_mirror_points(),
+            4.0,
+            name="paper_mirror",
             start_xy=(PAPER_MAP[0] - PAPER_START[0], _TOP_Y),
             goal_xy=(PAPER_MAP[0] - PAPER_GOAL[0], _TOP_Y),
         ),

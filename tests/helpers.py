@@ -8,7 +8,6 @@ one reaches the goal 60 m away. ``make_run`` writes a run folder with hand-chose
 results, so the study's per-run numbers can be checked against values worked out by hand.
 """
 
-
 from __future__ import annotations
 
 import csv
@@ -29,8 +28,7 @@ DT = 0.25
 V_MAX = 2.0
 # action -> (speed m/s, yaw rate rad/s): straight, brake, straight+left, straight+right,
 # turn left in place, turn right in place, reverse
-ACTIONS = [(2.0, 0.0), (0.0, 0.0), (2.0, 0.6), (2.0, -0.6), (0.0, 1.2), (0.0, -1.2),
-           (-1.0, 0.0)]
+ACTIONS = [(2.0, 0.0), (0.0, 0.0), (2.0, 0.6), (2.0, -0.6), (0.0, 1.2), (0.0, -1.2), (-1.0, 0.0)]
 
 
 class StandInTrack(gym.Env):
@@ -38,8 +36,13 @@ class StandInTrack(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, start: str = "fixed", seed: int = 0, start_period: int = 1,
-                 time_limit_steps: int = 200) -> None:
+    def __init__(
+        self,
+        start: str = "fixed",
+        seed: int = 0,
+        start_period: int = 1,
+        time_limit_steps: int = 200,
+    ) -> None:
         self.start = start
         self.start_period = start_period
         self.time_limit_steps = time_limit_steps
@@ -77,12 +80,20 @@ class StandInTrack(gym.Env):
     def _info(self, terms: dict | None = None) -> dict:
         terms = terms or dict.fromkeys(("r_goal", "r_col", "r_cp", "r_rev", "r_time"), 0.0)
         return {
-            "arc_length": self.s, "start_arc_length": self._start_s,
+            "arc_length": self.s,
+            "start_arc_length": self._start_s,
             "distance": max(self.s_max - self._start_s, 0.0),
-            "checkpoint": self.next_cp, "checkpoints_passed": self.cps,
-            "collision": self.collision, "goal": self.goal, "diverged": False,
-            "sim_time": self.t * DT, "speed": abs(self.v), **terms,
-            "x": self.s, "y": self.y, "yaw": self.h,
+            "checkpoint": self.next_cp,
+            "checkpoints_passed": self.cps,
+            "collision": self.collision,
+            "goal": self.goal,
+            "diverged": False,
+            "sim_time": self.t * DT,
+            "speed": abs(self.v),
+            **terms,
+            "x": self.s,
+            "y": self.y,
+            "yaw": self.h,
         }
 
     def reset(self, *, seed=None, options=None):
@@ -150,33 +161,86 @@ def make_run(runs: Path, name: str, start: str, seed: int, evals: list[tuple]) -
     """
     d = runs / name
     d.mkdir(parents=True)
-    (d / "config.json").write_text(json.dumps({
-        "name": name, "start": start, "seed": seed, "track": "oval",
-        "exploration_episodes": 20}), encoding="utf-8")
+    (d / "config.json").write_text(
+        json.dumps(
+            {
+                "name": name,
+                "start": start,
+                "seed": seed,
+                "track": "oval",
+                "exploration_episodes": 20,
+            }
+        ),
+        encoding="utf-8",
+    )
     metrics = []
     for ep in range(1, 101):
         row = dict.fromkeys(METRICS_COLUMNS, 0)
-        row.update(episode=ep, env_steps=10 * ep, distance=2.0 if ep <= 20 else 10.0,
-                   epsilon=1.0, wall_time=float(ep))
+        row.update(
+            episode=ep,
+            env_steps=10 * ep,
+            distance=2.0 if ep <= 20 else 10.0,
+            epsilon=1.0,
+            wall_time=float(ep),
+        )
         metrics.append(row)
     write_csv(d / "metrics.csv", METRICS_COLUMNS, metrics)
     rows = []
     for i, (dist, done, t) in enumerate(evals):
         ep = 10 * (i + 1)
-        rows.append({"episode": ep, "env_steps": 10 * ep, "distance": dist,
-                     "completed": int(done), "completion_time_min": t if done else None,
-                     "return": 0.0, "wall_time": float(ep) + 0.5})
+        rows.append(
+            {
+                "episode": ep,
+                "env_steps": 10 * ep,
+                "distance": dist,
+                "completed": int(done),
+                "completion_time_min": t if done else None,
+                "return": 0.0,
+                "wall_time": float(ep) + 0.5,
+            }
+        )
     write_csv(d / "eval.csv", EVAL_COLUMNS, rows)
     return d
 
 
-PLATEAU = [(5, 0, None), (20, 0, None), (50, 0, None), (80, 0, None), (96, 0, None),
-           (97, 0, None), (99, 0, None), (100, 0, None), (100, 0, None), (90, 0, None)]
-TRAVERSE = [(10, 0, None), (30, 0, None), (80, 0, None), (150, 0, None), (170, 0, None),
-            (174, 1, 2.0), (174, 1, 1.8), (50, 0, None), (174, 1, 1.5), (174, 1, 1.6)]
+PLATEAU = [
+    (5, 0, None),
+    (20, 0, None),
+    (50, 0, None),
+    (80, 0, None),
+    (96, 0, None),
+    (97, 0, None),
+    (99, 0, None),
+    (100, 0, None),
+    (100, 0, None),
+    (90, 0, None),
+]
+TRAVERSE = [
+    (10, 0, None),
+    (30, 0, None),
+    (80, 0, None),
+    (150, 0, None),
+    (170, 0, None),
+    (174, 1, 2.0),
+    (174, 1, 1.8),
+    (50, 0, None),
+    (174, 1, 1.5),
+    (174, 1, 1.6),
+]
 
 #: ``mjdrive-reproduce`` options: the quick preset as small as it goes (one seed, a few
 #: seconds of training per run, tiny generalisation caps, few bootstrap resamples).
-TINY_QUICK = ["--preset", "quick", "--seeds", "1", "--max-wall-time", "4",
-              "--generalization-seconds", "5", "--generalization-starts", "1",
-              "--bootstrap-reps", "50"]
+TINY_QUICK = [
+    "--preset",
+    "quick",
+    "--seeds",
+    "1",
+    "--max-wall-time",
+    "4",
+    "--generalization-seconds",
+    "5",
+    "--generalization-starts",
+    "1",
+    "--bootstrap-reps",
+    "50",
+]

@@ -17,7 +17,7 @@ def test_the_car_achieves_less_than_the_controller_asks(limits):
     assert 4.0 < limits.lateral_acceleration <= LATERAL_ACCELERATION * 1.02
     assert limits.from_speed == pytest.approx(12.0, abs=0.6)
     # a stop from v at the mean deceleration covers about v^2 / (2 a)
-    expected = limits.from_speed ** 2 / (2 * limits.deceleration)
+    expected = limits.from_speed**2 / (2 * limits.deceleration)
     assert limits.stopping_distance == pytest.approx(expected, rel=0.3)
 
 

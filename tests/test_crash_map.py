@@ -14,8 +14,13 @@ from mjdrive.track import load_track
 
 
 def _row(start, distance, collision=0, r_col=0.0, episode=1):
-    return {"episode": str(episode), "start_arc_length": str(start), "distance": str(distance),
-            "collision": str(collision), "r_col": str(r_col)}
+    return {
+        "episode": str(episode),
+        "start_arc_length": str(start),
+        "distance": str(distance),
+        "collision": str(collision),
+        "r_col": str(r_col),
+    }
 
 
 def test_counts_entries_crashes_stalls_and_wraps_around_the_loop():
@@ -55,8 +60,10 @@ def test_cli_reports_a_run_and_refuses_a_folder_without_metrics(tmp_path, capsys
     run = tmp_path / "oval-dynamic-s0"
     run.mkdir()
     (run / "config.json").write_text(json.dumps({"track": "oval"}))
-    rows = [_row(s, 30.0 + s % 50, collision=int(s % 3 == 0), r_col=-100 * (s % 3 == 0),
-                 episode=i + 1) for i, s in enumerate(range(0, 174, 7))]
+    rows = [
+        _row(s, 30.0 + s % 50, collision=int(s % 3 == 0), r_col=-100 * (s % 3 == 0), episode=i + 1)
+        for i, s in enumerate(range(0, 174, 7))
+    ]
     with open(run / "metrics.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
@@ -90,9 +97,13 @@ def test_bad_bin_length_is_refused():
 def test_numeric_fields_count_like_csv_strings():
     track = load_track("oval")
     as_text = cmap.crash_map([_row(0.0, 60.0), _row(0.0, 30.0, 1, -100)], track)
-    as_numbers = cmap.crash_map([
-        {"start_arc_length": 0.0, "distance": 60.0, "collision": 0, "r_col": 0.0},
-        {"start_arc_length": 0.0, "distance": 30.0, "collision": 1, "r_col": -100.0}], track)
+    as_numbers = cmap.crash_map(
+        [
+            {"start_arc_length": 0.0, "distance": 60.0, "collision": 0, "r_col": 0.0},
+            {"start_arc_length": 0.0, "distance": 30.0, "collision": 1, "r_col": -100.0},
+        ],
+        track,
+    )
     assert as_numbers.crashes.tolist() == as_text.crashes.tolist() == [0, 1, 0, 0, 0, 0, 0]
 
 
@@ -105,15 +116,33 @@ def test_crash_side_is_inner_or_outer_wall_of_the_turn():
 
     def crash(offset, speed):
         x, y = centre + offset * left
-        return {"x": x, "y": y, "collision": 1, "speed": speed, "start_arc_length": 0.0,
-                "distance": s, "r_col": -100.0}
+        return {
+            "x": x,
+            "y": y,
+            "collision": 1,
+            "speed": speed,
+            "start_arc_length": 0.0,
+            "distance": s,
+            "r_col": -100.0,
+        }
 
-    rows = [crash(1.5, 6.0), crash(1.5, 8.0), crash(-1.5, 10.0),
-            {**crash(0.0, 1.0), "collision": 0}]  # a stall: no side, no speed
+    rows = [
+        crash(1.5, 6.0),
+        crash(1.5, 8.0),
+        crash(-1.5, 10.0),
+        {**crash(0.0, 1.0), "collision": 0},
+    ]  # a stall: no side, no speed
     m = cmap.crash_map(rows, track, bin_m=25.0)
     sides = cmap.crash_sides(rows, track, m)
-    assert sides == {"hairpin": {"inner": 2, "outer": 1, "collisions": 3,
-                                "mean_speed": pytest.approx(8.0), "max_speed": 10.0}}
+    assert sides == {
+        "hairpin": {
+            "inner": 2,
+            "outer": 1,
+            "collisions": 3,
+            "mean_speed": pytest.approx(8.0),
+            "max_speed": 10.0,
+        }
+    }
 
 
 def test_greedy_episodes_are_crash_map_rows():

@@ -19,14 +19,22 @@ from mjdrive.analysis.generalization import (
 @pytest.fixture(scope="module")
 def table():
     return evaluate_generalization(
-        range_heuristic_policy, train_track="oval", held_out=("technical",), n_starts=2,
-        n_randomized=2, seed=0, max_episode_seconds=20.0,
+        range_heuristic_policy,
+        train_track="oval",
+        held_out=("technical",),
+        n_starts=2,
+        n_randomized=2,
+        seed=0,
+        max_episode_seconds=20.0,
     )
 
 
 def test_table_has_one_row_per_cell(table):
     assert [r["cell"] for r in table] == [
-        "train_fixed", "train_unseen_starts", "held_out:technical", "train_randomized",
+        "train_fixed",
+        "train_unseen_starts",
+        "held_out:technical",
+        "train_randomized",
     ]
     assert [r["track"] for r in table] == ["oval", "oval", "technical", "oval"]
     assert [r["episodes"] for r in table] == [1, 2, 1, 2]
@@ -52,7 +60,11 @@ def test_rates_and_distances_are_in_range(table):
 def test_time_cap_bounds_the_episodes():
     """20 s at most 20 m/s: no episode can get further than 400 m."""
     rows = evaluate_generalization(
-        lambda obs: 0, train_track="oval", held_out=(), n_starts=0, n_randomized=0,
+        lambda obs: 0,
+        train_track="oval",
+        held_out=(),
+        n_starts=0,
+        n_randomized=0,
         max_episode_seconds=2.0,
     )
     assert len(rows) == 1 and rows[0]["mean_distance"] <= 2.0 * 20.0
@@ -60,12 +72,21 @@ def test_time_cap_bounds_the_episodes():
 
 def test_cells_can_be_skipped_and_randomisation_overridden():
     rows = evaluate_generalization(
-        range_heuristic_policy, train_track="oval", held_out=(), n_starts=0,
-        randomization={"range_noise": 0.1}, n_randomized=1, max_episode_seconds=3.0,
+        range_heuristic_policy,
+        train_track="oval",
+        held_out=(),
+        n_starts=0,
+        randomization={"range_noise": 0.1},
+        n_randomized=1,
+        max_episode_seconds=3.0,
     )
     assert [r["cell"] for r in rows] == ["train_fixed", "train_randomized"]
     assert set(DEFAULT_RANDOMIZATION) == {
-        "range_noise", "friction_range", "motor_gain_range", "lateral_jitter", "yaw_jitter",
+        "range_noise",
+        "friction_range",
+        "motor_gain_range",
+        "lateral_jitter",
+        "yaw_jitter",
     }
 
 
@@ -80,13 +101,15 @@ def test_policy_reset_is_called_per_episode():
             assert obs.shape == (10,)
             return 1
 
-    evaluate_generalization(Policy(), "oval", held_out=(), n_starts=2, n_randomized=0,
-                            max_episode_seconds=1.0)
+    evaluate_generalization(
+        Policy(), "oval", held_out=(), n_starts=2, n_randomized=0, max_episode_seconds=1.0
+    )
     assert Policy.resets == 3
 
 
-@pytest.mark.parametrize("kwargs", [{"n_starts": -1}, {"max_episode_seconds": 0.0},
-                                    {"n_randomized": 1.5}])
+@pytest.mark.parametrize(
+    "kwargs", [{"n_starts": -1}, {"max_episode_seconds": 0.0}, {"n_randomized": 1.5}]
+)
 def test_bad_arguments_raise(kwargs):
     with pytest.raises(ValueError):
         evaluate_generalization(lambda obs: 0, "oval", held_out=(), **kwargs)

@@ -10,8 +10,9 @@ from mjdrive.analysis import lap_bound
 
 def test_straight_from_rest_accelerates_then_cruises():
     ds = 0.01
-    v = lap_bound.speed_profile(np.zeros(10_001), ds, top_speed=20, acceleration=5,
-                                deceleration=8, lateral_acceleration=6)  # 100 m straight
+    v = lap_bound.speed_profile(
+        np.zeros(10_001), ds, top_speed=20, acceleration=5, deceleration=8, lateral_acceleration=6
+    )  # 100 m straight
     s = np.arange(v.size) * ds
     assert v[0] == 0 and v[-1] == pytest.approx(20)
     assert v[2000] == pytest.approx(np.sqrt(2 * 5 * 20), rel=1e-3)  # v^2 = 2 a s
@@ -24,8 +25,9 @@ def test_brakes_in_time_for_a_corner():
     ds = 0.01
     k = np.zeros(10_001)
     k[8000:] = 1 / 3  # an r = 3 m turn from 80 m on
-    v = lap_bound.speed_profile(k, ds, top_speed=20, acceleration=5, deceleration=8,
-                                lateral_acceleration=6)
+    v = lap_bound.speed_profile(
+        k, ds, top_speed=20, acceleration=5, deceleration=8, lateral_acceleration=6
+    )
     assert v[8000:].max() == pytest.approx(np.sqrt(6 * 3))  # corner speed sqrt(a_lat r)
     # braking from 20 m/s to sqrt(18) at 8 m/s^2 takes (400 - 18) / 16 = 23.9 m
     assert v[8000 - 2390 - 20] == pytest.approx(20)

@@ -69,8 +69,20 @@ def test_traversal_run(out):
 
 
 def test_aggregate_only_writes_reports(out, capsys):
-    assert cli.main(["--out", str(out), "--aggregate-only", "--no-generalization",
-                     "--tracks", "oval", *REPS]) == 0
+    assert (
+        cli.main(
+            [
+                "--out",
+                str(out),
+                "--aggregate-only",
+                "--no-generalization",
+                "--tracks",
+                "oval",
+                *REPS,
+            ]
+        )
+        == 0
+    )
     s = json.loads((out / "summary.json").read_text())
     dyn = s["aggregate"]["dynamic"]
     assert dyn["n_runs"] == 2 and dyn["traversed"] == 1
@@ -79,8 +91,12 @@ def test_aggregate_only_writes_reports(out, capsys):
     assert dyn["lap_time_reduction_pct"]["median"] == pytest.approx(25.0)
     assert dyn["max_distance"]["median"] == pytest.approx(137.0)
     assert s["aggregate"]["fixed"]["stall_episode"]["median"] == 50
-    assert s["compute"] == {"runs": 3, "env_steps": 3000, "episodes": 300,
-                            "wall_time_s": pytest.approx(301.5)}
+    assert s["compute"] == {
+        "runs": 3,
+        "env_steps": 3000,
+        "episodes": 300,
+        "wall_time_s": pytest.approx(301.5),
+    }
     assert [r["run"] for r in s["runs"]] == ["fixed-s0", "dynamic-s0", "dynamic-s1"]
     assert s["machine"]["cpu_count"] == os.cpu_count()
     # rliable over the max greedy distances: dynamic 174 and 100 m, fixed 100 m
@@ -89,22 +105,34 @@ def test_aggregate_only_writes_reports(out, capsys):
     assert st["improvement"]["p"] == pytest.approx(0.75)  # 174 > 100, and a tie (1/2)
     fixed_profile = st["profile"]["fixed"]
     assert fixed_profile["tau"][0] == 0 and fixed_profile["tau"][-1] == pytest.approx(
-        s["track_length_m"])
-    assert [f for t, f in zip(fixed_profile["tau"], fixed_profile["fraction"], strict=True)
-            if t < 100] == [1.0] * sum(t < 100 for t in fixed_profile["tau"])
+        s["track_length_m"]
+    )
+    assert [
+        f for t, f in zip(fixed_profile["tau"], fixed_profile["fraction"], strict=True) if t < 100
+    ] == [1.0] * sum(t < 100 for t in fixed_profile["tau"])
     # the curve ends at the shortest run that did not complete: 1000 env steps
     curve = st["curve"]
     assert curve["env_steps"][-1] == pytest.approx(1000.0)
     assert curve["dynamic"]["iqm"][-1] == pytest.approx(137.0)  # best so far: 174 and 100
     assert curve["fixed"]["iqm"][-1] == pytest.approx(100.0)
     md = (out / "RESULTS.md").read_text()
-    for text in ("≈ 960 m", "53 000-54 000", "11.0 min -> 6.2 min", "1 of 2 seeds",
-                 "2.00 min -> 1.50 min (-25 %)", "| dynamic-s0 | dynamic | 0 |",
-                 "mjdrive-reproduce --out", "figs/distance.png", "Compute",
-                 "## Where the runs fail", "- (a bin never entered)",
-                 "## Statistics over seeds (rliable)", "P(dynamic > fixed), max greedy "
-                 "distance: **0.75**", "![performance profile](figs/performance_profile.png)",
-                 "![sample efficiency](figs/sample_efficiency.png)"):
+    for text in (
+        "≈ 960 m",
+        "53 000-54 000",
+        "11.0 min -> 6.2 min",
+        "1 of 2 seeds",
+        "2.00 min -> 1.50 min (-25 %)",
+        "| dynamic-s0 | dynamic | 0 |",
+        "mjdrive-reproduce --out",
+        "figs/distance.png",
+        "Compute",
+        "## Where the runs fail",
+        "- (a bin never entered)",
+        "## Statistics over seeds (rliable)",
+        "P(dynamic > fixed), max greedy distance: **0.75**",
+        "![performance profile](figs/performance_profile.png)",
+        "![sample efficiency](figs/sample_efficiency.png)",
+    ):
         assert text in md, text
     assert "$" not in md  # every template field was filled
     for fig in ("distance.png", "performance_profile.png", "sample_efficiency.png"):
@@ -120,8 +148,20 @@ def test_a_folder_of_runs_with_different_settings_says_which(out):
     cfg = json.loads(cfg_path.read_text())
     cfg.update(loss="mse", max_wall_time=3600.0)
     cfg_path.write_text(json.dumps(cfg))
-    assert cli.main(["--out", str(out), "--aggregate-only", "--no-generalization",
-                     "--tracks", "oval", *REPS]) == 0
+    assert (
+        cli.main(
+            [
+                "--out",
+                str(out),
+                "--aggregate-only",
+                "--no-generalization",
+                "--tracks",
+                "oval",
+                *REPS,
+            ]
+        )
+        == 0
+    )
     s = json.loads((out / "summary.json").read_text())
     assert summary.differing_settings(s["runs"]) == ["loss", "max_wall_time"]
     assert s["runs"][0]["train_settings"]["loss"] == "huber"  # no "loss" key
@@ -164,8 +204,20 @@ def _run_file(job) -> dict:
 
 
 def test_plan_jobs_fresh_resume_skip(tmp_path):
-    args, study = cli.resolve(["--out", str(tmp_path), "--seeds", "3", "--protocols",
-                               "dynamic", "--max-wall-time", "120", "--num-envs", "2"])
+    args, study = cli.resolve(
+        [
+            "--out",
+            str(tmp_path),
+            "--seeds",
+            "3",
+            "--protocols",
+            "dynamic",
+            "--max-wall-time",
+            "120",
+            "--num-envs",
+            "2",
+        ]
+    )
     runs = tmp_path / "runs"
     (runs / "dynamic-s1").mkdir(parents=True)
     (runs / "dynamic-s1" / "checkpoint.pt").write_bytes(b"x")
@@ -177,14 +229,31 @@ def test_plan_jobs_fresh_resume_skip(tmp_path):
     # every run starts from its config file: the paper preset, the options on top
     cfg = _run_file(fresh)
     assert TrainConfig.from_dict(cfg).validate().to_dict() == cfg
-    want = {"name": "dynamic-s0", "runs_dir": str(runs), "track": "paper", "start": "dynamic",
-            "seed": 0, "max_wall_time": 120.0, "num_envs": 2, "max_episodes": 0,
-            "fine_tune_episodes": 5000, "progress": False, "torch_threads": 1,
-            "n_step": 3, "lr": 3e-4, "loss": "mse", "lr_decay_start": 650_000}
+    want = {
+        "name": "dynamic-s0",
+        "runs_dir": str(runs),
+        "track": "paper",
+        "start": "dynamic",
+        "seed": 0,
+        "max_wall_time": 120.0,
+        "num_envs": 2,
+        "max_episodes": 0,
+        "fine_tune_episodes": 5000,
+        "progress": False,
+        "torch_threads": 1,
+        "n_step": 3,
+        "lr": 3e-4,
+        "loss": "mse",
+        "lr_decay_start": 650_000,
+    }
     assert {k: cfg[k] for k in want} == want
     assert launch.attempt_argv(fresh) == ["--config", str(fresh.config_file)]
-    assert launch.attempt_argv(resumed) == ["--config", str(resumed.config_file), "--resume",
-                                            str(runs / "dynamic-s1")]
+    assert launch.attempt_argv(resumed) == [
+        "--config",
+        str(resumed.config_file),
+        "--resume",
+        str(runs / "dynamic-s1"),
+    ]
     assert resumed.resumed and done.skipped
     # a folder without checkpoint.pt is moved aside before a fresh start
     (runs / "dynamic-s0").mkdir()
@@ -194,7 +263,8 @@ def test_plan_jobs_fresh_resume_skip(tmp_path):
 
 
 def test_a_trainer_option_reaches_every_run_and_a_bad_value_gets_the_trainers_error(
-        tmp_path, capsys):
+    tmp_path, capsys
+):
     _, study = cli.resolve(["--out", str(tmp_path), "--seeds", "1", "--loss", "huber"])
     assert {_run_file(j)["loss"] for j in launch.plan_jobs(study, tmp_path)} == {"huber"}
     with pytest.raises(SystemExit) as exc:
@@ -204,10 +274,17 @@ def test_a_trainer_option_reaches_every_run_and_a_bad_value_gets_the_trainers_er
     assert exc.value.code == 2 and str(trainer.value) in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("flag, value", [("--n-step", "0"), ("--lr", "0"),
-                                         ("--target-update-interval", "0"),
-                                         ("--lr-decay-steps", "-1"), ("--lr-final", "1"),
-                                         ("--eps-k-max", "10")])
+@pytest.mark.parametrize(
+    "flag, value",
+    [
+        ("--n-step", "0"),
+        ("--lr", "0"),
+        ("--target-update-interval", "0"),
+        ("--lr-decay-steps", "-1"),
+        ("--lr-final", "1"),
+        ("--eps-k-max", "10"),
+    ],
+)
 def test_a_bad_trainer_value_gets_the_trainers_own_error(flag, value, capsys):
     with pytest.raises(SystemExit) as exc:
         cli.resolve([flag, value])
@@ -224,16 +301,19 @@ def dqn_error(argv, capsys) -> str:
     return capsys.readouterr().err.removeprefix("mjdrive-train: error: ").strip()
 
 
-@pytest.mark.parametrize("argv, text", [
-    (["--n-steps", "3"], "--n-steps (did you mean --n-step"),
-    (["--budget-minutes", "20"], "--max-wall-time SECONDS"),
-    (["--quick"], "--preset quick"),
-    (["--seed", "3"], "--seeds N and --first-seed F"),
-    (["--extra-args", "--num-envs 2"], "mjdrive-train options themselves"),
-    (["--preset", "fast"], "invalid choice: 'fast'"),
-    (["--seeds", "0"], "'seeds'=0 must be an integer >= 1"),
-    (["--tracks", "nowhere.csv"], "nowhere.csv"),
-])
+@pytest.mark.parametrize(
+    "argv, text",
+    [
+        (["--n-steps", "3"], "--n-steps (did you mean --n-step"),
+        (["--budget-minutes", "20"], "--max-wall-time SECONDS"),
+        (["--quick"], "--preset quick"),
+        (["--seed", "3"], "--seeds N and --first-seed F"),
+        (["--extra-args", "--num-envs 2"], "mjdrive-train options themselves"),
+        (["--preset", "fast"], "invalid choice: 'fast'"),
+        (["--seeds", "0"], "'seeds'=0 must be an integer >= 1"),
+        (["--tracks", "nowhere.csv"], "nowhere.csv"),
+    ],
+)
 def test_a_wrong_option_name_is_named_with_the_fix(argv, text, capsys):
     with pytest.raises(SystemExit) as exc:
         cli.resolve(argv)
@@ -241,8 +321,19 @@ def test_a_wrong_option_name_is_named_with_the_fix(argv, text, capsys):
 
 
 def test_first_seed_shifts_the_seed_range(tmp_path):
-    _, study = cli.resolve(["--out", str(tmp_path), "--seeds", "2", "--first-seed", "3",
-                            "--protocols", "fixed", "dynamic"])
+    _, study = cli.resolve(
+        [
+            "--out",
+            str(tmp_path),
+            "--seeds",
+            "2",
+            "--first-seed",
+            "3",
+            "--protocols",
+            "fixed",
+            "dynamic",
+        ]
+    )
     jobs = launch.plan_jobs(study, tmp_path)
     assert [j.name for j in jobs] == ["fixed-s3", "fixed-s4", "dynamic-s3", "dynamic-s4"]
     assert all(_run_file(j)["seed"] == j.seed for j in jobs)
@@ -250,31 +341,58 @@ def test_first_seed_shifts_the_seed_range(tmp_path):
 
 
 def test_several_tracks_get_a_folder_each(tmp_path):
-    _, study = cli.resolve(["--out", str(tmp_path), "--preset", "quick", "--tracks", "oval",
-                            "technical", "--seeds", "1"])
+    _, study = cli.resolve(
+        [
+            "--out",
+            str(tmp_path),
+            "--preset",
+            "quick",
+            "--tracks",
+            "oval",
+            "technical",
+            "--seeds",
+            "1",
+        ]
+    )
     jobs = launch.plan_jobs(study, tmp_path)
     assert [(j.track, j.run_dir.relative_to(tmp_path).as_posix()) for j in jobs] == [
-        ("oval", "oval/runs/fixed-s0"), ("oval", "oval/runs/dynamic-s0"),
-        ("technical", "technical/runs/fixed-s0"), ("technical", "technical/runs/dynamic-s0")]
+        ("oval", "oval/runs/fixed-s0"),
+        ("oval", "oval/runs/dynamic-s0"),
+        ("technical", "technical/runs/fixed-s0"),
+        ("technical", "technical/runs/dynamic-s0"),
+    ]
     assert _run_file(jobs[2])["track"] == "technical"
 
 
 def test_generalization_helpers():
     assert gen.held_out_tracks("paper") == ["paper_mirror", "spiral", "technical"]
     assert "oval" not in gen.held_out_tracks("oval")
-    rows = [{"protocol": "dynamic", "cell": "train_fixed", "completion_rate": c,
-             "mean_distance_fraction": f} for c, f in ((1.0, 1.0), (0.0, 0.2), (1.0, 0.9))]
+    rows = [
+        {
+            "protocol": "dynamic",
+            "cell": "train_fixed",
+            "completion_rate": c,
+            "mean_distance_fraction": f,
+        }
+        for c, f in ((1.0, 1.0), (0.0, 0.2), (1.0, 0.9))
+    ]
     m = gen.generalization_matrix(rows)
-    assert m["dynamic"]["train_fixed"] == {"n": 3, "completion_rate": 1.0,
-                                           "distance_fraction": 0.9}
+    assert m["dynamic"]["train_fixed"] == {"n": 3, "completion_rate": 1.0, "distance_fraction": 0.9}
 
 
 def _reproduce(args, cwd, timeout):
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)}
-    return subprocess.run([sys.executable, "-m", "mjdrive.train.reproduce", *args],
-                          capture_output=True, text=True, timeout=timeout, env=env,
-                          cwd=str(cwd))
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p),
+    }
+    return subprocess.run(
+        [sys.executable, "-m", "mjdrive.train.reproduce", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+        cwd=str(cwd),
+    )
 
 
 @pytest.mark.slow
@@ -288,10 +406,19 @@ def test_quick_smoke_run(tmp_path):
             assert (run / f).is_file(), f"{name}/{f}"
         assert (out / "runs" / f"{name}.log").is_file()
         assert json.loads((run / "config.json").read_text()) == json.loads(
-            (out / "runs" / f"{name}.json").read_text())  # trained from its config file
-    for f in ("summary.json", "RESULTS.md", "reproduce.json", "generalization.csv",
-              "figs/distance.png", "figs/epsilon.png", "figs/completion_time.png",
-              "figs/performance_profile.png", "figs/sample_efficiency.png"):
+            (out / "runs" / f"{name}.json").read_text()
+        )  # trained from its config file
+    for f in (
+        "summary.json",
+        "RESULTS.md",
+        "reproduce.json",
+        "generalization.csv",
+        "figs/distance.png",
+        "figs/epsilon.png",
+        "figs/completion_time.png",
+        "figs/performance_profile.png",
+        "figs/sample_efficiency.png",
+    ):
         assert (out / f).is_file(), f
     s = json.loads((out / "summary.json").read_text())
     assert {r["run"] for r in s["runs"]} == {"fixed-s0", "dynamic-s0"}
@@ -308,12 +435,23 @@ def test_trainer_bootstrap_ignores_a_shadowing_checkout(tmp_path):
     (tmp_path / "mjdrive").mkdir()
     (tmp_path / "mjdrive" / "__init__.py").write_text("raise ImportError('shadow copy')\n")
     probe = launch.TRAINER_BOOTSTRAP.replace("sys.exit(main())", "print(main.__module__)")
-    r = subprocess.run([sys.executable, "-c", probe], cwd=tmp_path, env=launch.child_env(),
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-c", probe],
+        cwd=tmp_path,
+        env=launch.child_env(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "mjdrive.train.dqn"
-    shadowed = subprocess.run([sys.executable, "-c", "import mjdrive"], cwd=tmp_path,
-                              capture_output=True, text=True, timeout=120)
+    shadowed = subprocess.run(
+        [sys.executable, "-c", "import mjdrive"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert "shadow copy" in shadowed.stderr  # what the bootstrap protects against
 
 
@@ -330,8 +468,21 @@ def test_an_address_where_nothing_answers_is_named(tmp_path, capsys):
     with socket.socket() as s:  # a port that was free a moment ago
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    assert cli.main(["--preset", "quick", "--out", str(tmp_path), "--backend", "ray",
-                     "--address", f"127.0.0.1:{port}"]) == 2
+    assert (
+        cli.main(
+            [
+                "--preset",
+                "quick",
+                "--out",
+                str(tmp_path),
+                "--backend",
+                "ray",
+                "--address",
+                f"127.0.0.1:{port}",
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert f"--address 127.0.0.1:{port}: nothing answers" in err and "ray start --head" in err
 
@@ -344,8 +495,7 @@ def test_a_study_over_two_tracks_reports_each_and_all(tmp_path):
         for run in (d, d.with_name("fixed-s0")):
             cfg = json.loads((run / "config.json").read_text())
             (run / "config.json").write_text(json.dumps({**cfg, "track": track}))
-    assert cli.main(["--out", str(tmp_path), "--aggregate-only", "--no-generalization",
-                     *REPS]) == 0
+    assert cli.main(["--out", str(tmp_path), "--aggregate-only", "--no-generalization", *REPS]) == 0
     lengths = {}
     for track in ("oval", "technical"):
         s = json.loads((tmp_path / track / "summary.json").read_text())
@@ -354,7 +504,8 @@ def test_a_study_over_two_tracks_reports_each_and_all(tmp_path):
     index = json.loads((tmp_path / "summary.json").read_text())
     # max greedy distance over each track's length: fixed 100 m, dynamic 174 m on both
     assert index["iqm"]["fixed"]["iqm"] == pytest.approx(
-        np.mean([100 / lengths["oval"], 100 / lengths["technical"]]))
+        np.mean([100 / lengths["oval"], 100 / lengths["technical"]])
+    )
     assert index["iqm"]["dynamic"]["n"] == 1
     assert index["improvement"]["p"] == pytest.approx(1.0)
     md = (tmp_path / "RESULTS.md").read_text()
@@ -363,11 +514,24 @@ def test_a_study_over_two_tracks_reports_each_and_all(tmp_path):
 
 def test_aggregate_only_takes_the_folders_recorded_study(out):
     """The study of the last training invocation: quick caps, also from before 0.2.0."""
-    (out / "reproduce.json").write_text(json.dumps({"invocations": [
-        {"time": "t", "command": "mjdrive-reproduce --quick", "settings": {
-            "quick": True, "generalization_seconds": 12.0}}]}))
+    (out / "reproduce.json").write_text(
+        json.dumps(
+            {
+                "invocations": [
+                    {
+                        "time": "t",
+                        "command": "mjdrive-reproduce --quick",
+                        "settings": {"quick": True, "generalization_seconds": 12.0},
+                    }
+                ]
+            }
+        )
+    )
     args, study = cli.resolve(["--out", str(out), "--aggregate-only"])
     assert (study.preset, study.generalization_starts, study.generalization_seconds) == (
-        "quick", 2, 12.0)
+        "quick",
+        2,
+        12.0,
+    )
     _, explicit = cli.resolve(["--out", str(out), "--aggregate-only", "--preset", "paper"])
     assert explicit.preset == "paper"

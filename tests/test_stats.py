@@ -80,8 +80,10 @@ def test_performance_profile_is_the_fraction_above_each_threshold():
     prof = performance_profile({"a": [10, 20, 30, 40]}, [0, 15, 25, 40], n_boot=REPS)["a"]
     assert prof["tau"] == [0, 15, 25, 40]
     assert prof["fraction"] == pytest.approx([1.0, 0.75, 0.5, 0.0])  # strictly above tau
-    assert all(lo <= f <= hi for lo, f, hi in zip(prof["ci_low"], prof["fraction"],
-                                                  prof["ci_high"], strict=True))
+    assert all(
+        lo <= f <= hi
+        for lo, f, hi in zip(prof["ci_low"], prof["fraction"], prof["ci_high"], strict=True)
+    )
 
 
 def test_iqm_curve_is_the_iqm_at_every_point():
@@ -89,8 +91,9 @@ def test_iqm_curve_is_the_iqm_at_every_point():
     curves = np.array([[[i * 1.0, i * 10.0, i * 100.0]] for i in range(4)])
     out = iqm_curve({"a": curves}, n_boot=REPS)["a"]
     assert out["iqm"] == pytest.approx([1.5, 15.0, 150.0])
-    assert all(lo <= v <= hi for lo, v, hi in zip(out["ci_low"], out["iqm"], out["ci_high"],
-                                                  strict=True))
+    assert all(
+        lo <= v <= hi for lo, v, hi in zip(out["ci_low"], out["iqm"], out["ci_high"], strict=True)
+    )
 
 
 @pytest.mark.parametrize("bad", [[], [1.0, float("nan")], [1.0, float("inf")]])

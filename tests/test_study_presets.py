@@ -11,9 +11,17 @@ from mjdrive.train.study.presets import PRESETS, StudyConfig, make_study, preset
 
 #: The learner of docs/RESULTS.md's "Three seeds per protocol with the MSE loss".
 PAPER_TRACK_LEARNER = {
-    "loss": "mse", "n_step": 3, "lr": 3e-4, "lr_decay_start": 650_000,
-    "lr_decay_steps": 650_000, "lr_final": 3e-5, "target_update_interval": 1000,
-    "exploration_episodes": 100, "eps_k_max": 3000, "eps_power": 2.0, "eval_every": 50,
+    "loss": "mse",
+    "n_step": 3,
+    "lr": 3e-4,
+    "lr_decay_start": 650_000,
+    "lr_decay_steps": 650_000,
+    "lr_final": 3e-5,
+    "target_update_interval": 1000,
+    "exploration_episodes": 100,
+    "eps_k_max": 3000,
+    "eps_power": 2.0,
+    "eval_every": 50,
 }
 
 
@@ -33,14 +41,32 @@ def test_mjdrive_train_defaults_are_the_learner_that_drove_the_paper_track():
 
 def test_paper_plain_is_the_papers_plain_learner():
     plain = preset("paper-plain").run_config("paper", "dynamic", 0, "runs")
-    assert (plain.loss, plain.n_step, plain.lr, plain.lr_decay_steps,
-            plain.exploration_episodes, plain.eps_k_max) == ("huber", 1, 1e-4, 0, 1000, 40_000)
+    assert (
+        plain.loss,
+        plain.n_step,
+        plain.lr,
+        plain.lr_decay_steps,
+        plain.exploration_episodes,
+        plain.eps_k_max,
+    ) == ("huber", 1, 1e-4, 0, 1000, 40_000)
     paper = preset("paper").run_config("paper", "dynamic", 0, "runs")
-    differ = {f.name for f in dataclasses.fields(TrainConfig)
-              if getattr(plain, f.name) != getattr(paper, f.name)}
-    assert differ == {"loss", "n_step", "lr", "lr_decay_steps", "lr_decay_start", "lr_final",
-                      "target_update_interval", "exploration_episodes", "eps_k_max",
-                      "eval_every"}
+    differ = {
+        f.name
+        for f in dataclasses.fields(TrainConfig)
+        if getattr(plain, f.name) != getattr(paper, f.name)
+    }
+    assert differ == {
+        "loss",
+        "n_step",
+        "lr",
+        "lr_decay_steps",
+        "lr_decay_start",
+        "lr_final",
+        "target_update_interval",
+        "exploration_episodes",
+        "eps_k_max",
+        "eval_every",
+    }
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
@@ -58,10 +84,20 @@ def test_every_preset_run_round_trips_through_mjdrive_train_config(name, tmp_pat
 
 
 def test_a_run_trained_from_its_config_file_saves_that_config(tmp_path):
-    study = preset("quick", train={"max_wall_time": 0.0, "max_env_steps": 240,
-                                   "num_envs": 2, "hidden": (16,), "learning_starts": 64,
-                                   "batch_size": 16, "buffer_size": 1000, "eval_every": 2,
-                                   "tensorboard": False})
+    study = preset(
+        "quick",
+        train={
+            "max_wall_time": 0.0,
+            "max_env_steps": 240,
+            "num_envs": 2,
+            "hidden": (16,),
+            "learning_starts": 64,
+            "batch_size": 16,
+            "buffer_size": 1000,
+            "eval_every": 2,
+            "tensorboard": False,
+        },
+    )
     cfg = study.run_config("oval", "dynamic", 0, str(tmp_path))
     path = tmp_path / "run.json"
     path.write_text(json.dumps(cfg.to_dict()))
@@ -77,16 +113,19 @@ def test_a_partial_config_file_takes_the_defaults(tmp_path):
     assert given == {"lr", "hidden", "start"}
 
 
-@pytest.mark.parametrize("text, match", [
-    ('{"learning_rate": 0.001}', r"unknown config field\(s\) \['learning_rate'\]"),
-    ('{"lr": "fast"}', "'lr'='fast' must be a number"),
-    ('{"n_step": 2.5}', "'n_step'=2.5 must be an integer"),
-    ('{"double_dqn": 1}', "'double_dqn'=1 must be true or false"),
-    ('{"hidden": [64, "x"]}', "'hidden'.*list of integers"),
-    ('{"lr": -1}', "'lr'=-1.0 must be a positive learning rate"),
-    ("[1, 2]", "must hold a JSON object"),
-    ("{not json", "not a readable JSON file"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ('{"learning_rate": 0.001}', r"unknown config field\(s\) \['learning_rate'\]"),
+        ('{"lr": "fast"}', "'lr'='fast' must be a number"),
+        ('{"n_step": 2.5}', "'n_step'=2.5 must be an integer"),
+        ('{"double_dqn": 1}', "'double_dqn'=1 must be true or false"),
+        ('{"hidden": [64, "x"]}', "'hidden'.*list of integers"),
+        ('{"lr": -1}', "'lr'=-1.0 must be a positive learning rate"),
+        ("[1, 2]", "must hold a JSON object"),
+        ("{not json", "not a readable JSON file"),
+    ],
+)
 def test_a_bad_config_file_gets_a_clear_error(tmp_path, text, match, capsys):
     path = tmp_path / "bad.json"
     path.write_text(text)
@@ -102,23 +141,29 @@ def test_resuming_an_old_run_keeps_the_learner_it_was_trained_with(tmp_path):
     """A config.json from before --loss and --n-step existed: Huber, 1-step, no decay."""
     run = tmp_path / "old"
     run.mkdir()
-    old = {k: v for k, v in TrainConfig(name="old", runs_dir=str(tmp_path)).to_dict().items()
-           if k not in ("loss", "n_step", "lr_decay_steps", "lr_decay_start", "lr_final")}
+    old = {
+        k: v
+        for k, v in TrainConfig(name="old", runs_dir=str(tmp_path)).to_dict().items()
+        if k not in ("loss", "n_step", "lr_decay_steps", "lr_decay_start", "lr_final")
+    }
     (run / "config.json").write_text(json.dumps(old))
     cfg, _, _ = parse_args(["--resume", str(run)])
     assert (cfg.loss, cfg.n_step, cfg.lr_decay_steps) == ("huber", 1, 0)
 
 
-@pytest.mark.parametrize("overrides, match", [
-    ({"train": {"seed": 3}}, r"\['seed'\] are set per run.*--seeds"),
-    ({"train": {"track": "oval"}}, "--tracks for track"),
-    ({"train": {"learning_rate": 1.0}}, "unknown config field"),
-    ({"train": {"lr": 0.0}}, "'lr'=0.0 must be a positive learning rate"),
-    ({"seeds": 0}, "'seeds'=0"),
-    ({"protocols": ("random",)}, "'protocols'"),
-    ({"tracks": ("nowhere",)}, "'nowhere' is neither a shipped track"),
-    ({"budget": 3}, r"unknown study field\(s\) \['budget'\]"),
-])
+@pytest.mark.parametrize(
+    "overrides, match",
+    [
+        ({"train": {"seed": 3}}, r"\['seed'\] are set per run.*--seeds"),
+        ({"train": {"track": "oval"}}, "--tracks for track"),
+        ({"train": {"learning_rate": 1.0}}, "unknown config field"),
+        ({"train": {"lr": 0.0}}, "'lr'=0.0 must be a positive learning rate"),
+        ({"seeds": 0}, "'seeds'=0"),
+        ({"protocols": ("random",)}, "'protocols'"),
+        ({"tracks": ("nowhere",)}, "'nowhere' is neither a shipped track"),
+        ({"budget": 3}, r"unknown study field\(s\) \['budget'\]"),
+    ],
+)
 def test_a_study_override_that_cannot_be_is_named(overrides, match):
     with pytest.raises(ValueError, match=match):
         preset("quick", **overrides)

@@ -20,17 +20,28 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _start(args, cwd):
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p), "RAY_AUTH_MODE": "disabled"}
-    return subprocess.Popen([sys.executable, "-m", "mjdrive.train.reproduce", *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env=env, cwd=str(cwd))
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p),
+        "RAY_AUTH_MODE": "disabled",
+    }
+    return subprocess.Popen(
+        [sys.executable, "-m", "mjdrive.train.reproduce", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+        cwd=str(cwd),
+    )
 
 
 def _files(out: Path) -> set[str]:
     """Every file under ``out``, TensorBoard event files by their folder only."""
-    return {re.sub(r"tb/events\.out\.tfevents\..*", "tb/<events>",
-                   p.relative_to(out).as_posix()) for p in out.rglob("*") if p.is_file()}
+    return {
+        re.sub(r"tb/events\.out\.tfevents\..*", "tb/<events>", p.relative_to(out).as_posix())
+        for p in out.rglob("*")
+        if p.is_file()
+    }
 
 
 def _headings(md: str) -> list[str]:
@@ -42,18 +53,25 @@ def test_the_ray_backend_writes_the_same_report_files_as_the_local_one(tmp_path)
     outs = {}
     for backend in ("local", "ray"):
         out = tmp_path / backend
-        p = _start([*TINY_QUICK, "--out", str(out), "--jobs", "2", "--backend", backend],
-                   tmp_path)
+        p = _start([*TINY_QUICK, "--out", str(out), "--jobs", "2", "--backend", backend], tmp_path)
         log, _ = p.communicate(timeout=400)
         assert p.returncode == 0, log
         outs[backend] = out
     local, ray = outs["local"], outs["ray"]
     assert _files(local) == _files(ray)
-    for f in ("RESULTS.md", "summary.json", "generalization.csv", "figs/performance_profile.png",
-              "figs/sample_efficiency.png", "runs/fixed-s0/DONE", "runs/dynamic-s0/best.pt"):
+    for f in (
+        "RESULTS.md",
+        "summary.json",
+        "generalization.csv",
+        "figs/performance_profile.png",
+        "figs/sample_efficiency.png",
+        "runs/fixed-s0/DONE",
+        "runs/dynamic-s0/best.pt",
+    ):
         assert (ray / f).is_file(), f
     assert _headings((local / "RESULTS.md").read_text()) == _headings(
-        (ray / "RESULTS.md").read_text())
+        (ray / "RESULTS.md").read_text()
+    )
     s_local, s_ray = (json.loads((o / "summary.json").read_text()) for o in (local, ray))
     assert set(s_local) == set(s_ray)
     assert s_ray["settings"]["backend"] == "ray"
@@ -71,12 +89,43 @@ def test_a_killed_ray_worker_is_retried_and_its_run_resumes_from_the_checkpoint(
     out = tmp_path / "out"
     run = out / "runs" / "dynamic-s0"
     log = out / "runs" / "dynamic-s0.log"
-    p = _start(["--preset", "quick", "--seeds", "1", "--protocols", "dynamic", "--out",
-                str(out), "--jobs", "2", "--backend", "ray", "--no-generalization",
-                "--bootstrap-reps", "50", "--max-wall-time", "0", "--max-env-steps", "5000",
-                "--learning-starts", "300", "--buffer-size", "20000", "--batch-size", "32",
-                "--hidden", "32", "32", "--checkpoint-every", "4", "--eval-every", "4"],
-               tmp_path)
+    p = _start(
+        [
+            "--preset",
+            "quick",
+            "--seeds",
+            "1",
+            "--protocols",
+            "dynamic",
+            "--out",
+            str(out),
+            "--jobs",
+            "2",
+            "--backend",
+            "ray",
+            "--no-generalization",
+            "--bootstrap-reps",
+            "50",
+            "--max-wall-time",
+            "0",
+            "--max-env-steps",
+            "5000",
+            "--learning-starts",
+            "300",
+            "--buffer-size",
+            "20000",
+            "--batch-size",
+            "32",
+            "--hidden",
+            "32",
+            "32",
+            "--checkpoint-every",
+            "4",
+            "--eval-every",
+            "4",
+        ],
+        tmp_path,
+    )
     pid = killed_at = None
     deadline = time.time() + 300
     while time.time() < deadline and p.poll() is None:
@@ -94,8 +143,11 @@ def test_a_killed_ray_worker_is_retried_and_its_run_resumes_from_the_checkpoint(
     output, _ = p.communicate(timeout=400)
     assert p.returncode == 0, output
     text = log.read_text()
-    resumed = re.findall(r"resume \(ray, [^,]+, pid (\d+)\): mjdrive-train --config \S+ "
-                         r"--resume \S+", text)
+    resumed = re.findall(
+        r"resume \(ray, [^,]+, pid (\d+)\): mjdrive-train --config \S+ "
+        r"--resume \S+",
+        text,
+    )
     assert len(resumed) == 1 and int(resumed[0]) != pid, text  # a new worker resumed it
     rows = _rows(run / "metrics.csv")
     episodes = [int(r["episode"]) for r in rows]
@@ -103,8 +155,7 @@ def test_a_killed_ray_worker_is_retried_and_its_run_resumes_from_the_checkpoint(
     assert len(rows) > killed_at // 2
     steps = [int(r["env_steps"]) for r in rows]
     assert steps == sorted(steps)  # counted on from the checkpoint (lockstep envs may tie)
-    (stop,) = re.findall(r"stopped \(max_env_steps\) after (\d+) episodes, (\d+) env steps",
-                         text)
+    (stop,) = re.findall(r"stopped \(max_env_steps\) after (\d+) episodes, (\d+) env steps", text)
     assert int(stop[0]) == len(rows) and int(stop[1]) >= 5000  # the budget counted on
     evals = [int(r["episode"]) for r in _rows(run / "eval.csv")]
     assert evals == sorted(set(evals))

@@ -369,8 +369,15 @@ def test_domain_randomisation_changes_physics_per_episode():
 def test_action_table_matches_eq_3():
     names = domain.ACTION_NAMES
     table = domain.ACTION_TABLE  # (forward speed, curvature, yaw rate)
-    assert names == ("straight", "brake", "straight_left", "straight_right", "turn_left",
-                     "turn_right", "reverse")
+    assert names == (
+        "straight",
+        "brake",
+        "straight_left",
+        "straight_right",
+        "turn_left",
+        "turn_right",
+        "reverse",
+    )
     assert table[0, 0] > 0 and table[0, 1] == table[0, 2] == 0
     assert np.all(table[1] == 0)
     assert table[2, 0] > 0 and table[2, 1] > 0 and table[3, 1] == -table[2, 1]

@@ -12,9 +12,30 @@ import pytest
 
 pytest.importorskip("mjdrive.suite")
 
-TINY = ["--track", "oval", "--num-envs", "2", "--hidden", "32", "32", "--learning-starts", "50",
-        "--batch-size", "16", "--buffer-size", "2000", "--exploration-episodes", "2",
-        "--eps-k-max", "10", "--eval-every", "3", "--checkpoint-every", "3", "--no-progress"]
+TINY = [
+    "--track",
+    "oval",
+    "--num-envs",
+    "2",
+    "--hidden",
+    "32",
+    "32",
+    "--learning-starts",
+    "50",
+    "--batch-size",
+    "16",
+    "--buffer-size",
+    "2000",
+    "--exploration-episodes",
+    "2",
+    "--eps-k-max",
+    "10",
+    "--eval-every",
+    "3",
+    "--checkpoint-every",
+    "3",
+    "--no-progress",
+]
 
 
 def _episodes(path):
@@ -24,13 +45,33 @@ def _episodes(path):
 
 @pytest.mark.slow
 def test_cli_run_writes_every_file_of_the_run_folder(tmp_path):
-    cmd = [sys.executable, "-m", "mjdrive.train.dqn", *TINY, "--runs-dir", str(tmp_path),
-           "--name", "cli", "--max-episodes", "6", "--seed", "1", "--video-every", "2"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "mjdrive.train.dqn",
+        *TINY,
+        "--runs-dir",
+        str(tmp_path),
+        "--name",
+        "cli",
+        "--max-episodes",
+        "6",
+        "--seed",
+        "1",
+        "--video-every",
+        "2",
+    ]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
     assert out.returncode == 0, out.stderr
     run = tmp_path / "cli"
-    for name in ("config.json", "metrics.csv", "eval.csv", "checkpoint.pt", "best.pt",
-                 "eval_trajectory_best.npz"):
+    for name in (
+        "config.json",
+        "metrics.csv",
+        "eval.csv",
+        "checkpoint.pt",
+        "best.pt",
+        "eval_trajectory_best.npz",
+    ):
         assert (run / name).is_file(), name
     assert any(p.name.startswith("events.out.tfevents") for p in (run / "tb").iterdir())
     cfg = json.loads((run / "config.json").read_text())
@@ -57,9 +98,22 @@ def test_cli_run_writes_every_file_of_the_run_folder(tmp_path):
     assert len(traj["x"]) == len(traj["y"]) == len(traj["arc_length"]) > 1
     # the eval CLI loads the best model and prints the three metrics
     trace = tmp_path / "trace" / "eval.csv"
-    ev = subprocess.run([sys.executable, "-m", "mjdrive.train.evaluate", "--checkpoint",
-                         str(run / "best.pt"), "--episodes", "2", "--trace", str(trace)],
-                        capture_output=True, text=True, timeout=120)
+    ev = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mjdrive.train.evaluate",
+            "--checkpoint",
+            str(run / "best.pt"),
+            "--episodes",
+            "2",
+            "--trace",
+            str(trace),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert ev.returncode == 0, ev.stderr
     assert "distance" in ev.stdout and "traversal" in ev.stdout and "completion time" in ev.stdout
     # the trace: one row per state, the greedy action is the argmax of the recorded Q-values
@@ -79,9 +133,21 @@ def test_cli_run_writes_every_file_of_the_run_folder(tmp_path):
 
 @pytest.mark.slow
 def test_cli_sigterm_checkpoints_and_resume_appends(tmp_path):
-    cmd = [sys.executable, "-m", "mjdrive.train.dqn", *TINY, "--runs-dir", str(tmp_path),
-           "--name", "sig", "--max-episodes", "100000", "--checkpoint-every", "100000",
-           "--no-tensorboard"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "mjdrive.train.dqn",
+        *TINY,
+        "--runs-dir",
+        str(tmp_path),
+        "--name",
+        "sig",
+        "--max-episodes",
+        "100000",
+        "--checkpoint-every",
+        "100000",
+        "--no-tensorboard",
+    ]
     metrics = tmp_path / "sig" / "metrics.csv"
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
@@ -95,9 +161,20 @@ def test_cli_sigterm_checkpoints_and_resume_appends(tmp_path):
     assert "--resume" in out
     k = len(_episodes(metrics))
     assert _episodes(metrics) == list(range(1, k + 1))
-    r = subprocess.run([sys.executable, "-m", "mjdrive.train.dqn", "--resume",
-                        str(tmp_path / "sig"), "--max-episodes", str(k + 3)],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mjdrive.train.dqn",
+            "--resume",
+            str(tmp_path / "sig"),
+            "--max-episodes",
+            str(k + 3),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert _episodes(metrics) == list(range(1, k + 4))
     saved = json.loads((tmp_path / "sig" / "config.json").read_text())
@@ -108,9 +185,27 @@ def test_cli_sigterm_checkpoints_and_resume_appends(tmp_path):
 def test_eval_cli_scripted_video(tmp_path):
     pytest.importorskip("mjdrive.render")
     out = tmp_path / "pp.mp4"
-    r = subprocess.run([sys.executable, "-m", "mjdrive.train.evaluate", "--scripted", "--track",
-                        "oval", "--video", str(out), "--width", "64", "--height", "48",
-                        "--frame-skip", "10"], capture_output=True, text=True, timeout=180)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mjdrive.train.evaluate",
+            "--scripted",
+            "--track",
+            "oval",
+            "--video",
+            str(out),
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "--frame-skip",
+            "10",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     if r.returncode != 0 and ("GL" in r.stderr or "EGL" in r.stderr):
         pytest.skip(f"no offscreen GL here: {r.stderr[-300:]}")
     assert r.returncode == 0, r.stderr
@@ -121,8 +216,21 @@ def test_eval_cli_scripted_video(tmp_path):
 @pytest.mark.slow
 def test_eval_cli_trace_of_the_scripted_driver(tmp_path):
     out = tmp_path / "pp.csv"
-    r = subprocess.run([sys.executable, "-m", "mjdrive.train.evaluate", "--scripted", "--track",
-                        "oval", "--trace", str(out)], capture_output=True, text=True, timeout=180)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mjdrive.train.evaluate",
+            "--scripted",
+            "--track",
+            "oval",
+            "--trace",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     assert r.returncode == 0, r.stderr
     assert "traversal yes" in r.stdout and "trace:" in r.stdout
     from mjdrive.analysis.trace import TRACE_COLUMNS, read_trace
@@ -133,9 +241,21 @@ def test_eval_cli_trace_of_the_scripted_driver(tmp_path):
     assert np.all(np.diff(t["sim_time"]) > 0) and t["arc_length"][-1] > t["arc_length"][0]
     with open(out) as f:
         assert f.readline().strip().split(",") == TRACE_COLUMNS
-    bad = subprocess.run([sys.executable, "-m", "mjdrive.train.evaluate", "--scripted",
-                          "--track", "oval", "--trace", str(out / "x.csv")],
-                         capture_output=True, text=True, timeout=60)
+    bad = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mjdrive.train.evaluate",
+            "--scripted",
+            "--track",
+            "oval",
+            "--trace",
+            str(out / "x.csv"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert bad.returncode == 2 and "cannot write --trace" in bad.stderr
     other = tmp_path / "other.csv"
     other.write_text("a,b\n1,2\n")
@@ -155,8 +275,15 @@ def test_crash_approaches_reads_where_the_wall_first_showed(tmp_path):
         w.writeheader()
         for i, (front, v) in enumerate(zip(fronts, speeds, strict=True)):
             row = dict.fromkeys(TRACE_COLUMNS, 0)
-            row.update(episode=1, step=i, speed=v, arc_length=100.0 + i, range_0=front,
-                       collision=int(i == 5), action="" if i == 5 else 0)
+            row.update(
+                episode=1,
+                step=i,
+                speed=v,
+                arc_length=100.0 + i,
+                range_0=front,
+                collision=int(i == 5),
+                action="" if i == 5 else 0,
+            )
             w.writerow(row)
     (rec,) = crash_approaches(read_trace(path))
     assert rec["sighted_range"] == 14.0 and rec["sighted_speed"] == 12.0
@@ -191,8 +318,20 @@ def test_eval_cli_smooth_video_has_5x_the_frames(tmp_path, capsys):
     counts = {}
     for fps in ("10", "50"):
         out = tmp_path / f"{fps}.mp4"
-        argv = ["--scripted", "--track", "oval", "--video", str(out), "--width", "64",
-                "--height", "48", "--fps", fps, "--json"]
+        argv = [
+            "--scripted",
+            "--track",
+            "oval",
+            "--video",
+            str(out),
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "--fps",
+            fps,
+            "--json",
+        ]
         try:
             code = main(argv)
         except GLBackendError as exc:

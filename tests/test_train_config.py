@@ -11,33 +11,47 @@ from mjdrive.train.checkpoint import CheckpointError, load_checkpoint
 from mjdrive.train.config import TrainConfig, build_parser, field_docs, parse_args
 from mjdrive.train.evaluate import load_policy
 
-TINY = dict(num_envs=2, hidden=(16,), buffer_size=2000, learning_starts=64, batch_size=32,
-            exploration_episodes=2, eps_k_max=10, max_episodes=4, eval_every=2,
-            checkpoint_every=2, progress=False, tensorboard=False)
+TINY = dict(
+    num_envs=2,
+    hidden=(16,),
+    buffer_size=2000,
+    learning_starts=64,
+    batch_size=32,
+    exploration_episodes=2,
+    eps_k_max=10,
+    max_episodes=4,
+    eval_every=2,
+    checkpoint_every=2,
+    progress=False,
+    tensorboard=False,
+)
 
 
-@pytest.mark.parametrize("field,value,match", [
-    ("lr", -1e-3, "'lr'.*positive"),
-    ("lr", float("nan"), "'lr'"),
-    ("eps_min", 1.5, "'eps_min'"),
-    ("eps_start", -0.1, "'eps_start'"),
-    ("start", "random", "'start'.*fixed.*dynamic"),
-    ("batch_size", 5000, "'batch_size'.*buffer_size"),
-    ("gamma", 1.2, "'gamma'"),
-    ("tau", 0.0, "'tau'"),
-    ("num_envs", 0, "'num_envs'.*positive"),
-    ("hidden", (), "'hidden'"),
-    ("hidden", (64, -1), "'hidden'"),
-    ("eps_k_max", 500, "'eps_k_max'.*exploration_episodes"),
-    ("eps_power", 0.0, "'eps_power'"),
-    ("device", "tpu", "'device'"),
-    ("fine_tune_eps", 2.0, "'fine_tune_eps'"),
-    ("eps_unit", "minute", "'eps_unit'"),
-    ("max_wall_time", -5.0, "'max_wall_time'"),
-    ("lr_decay_steps", -1, "'lr_decay_steps'.*>= 0"),
-    ("lr_decay_start", -10, "'lr_decay_start'.*>= 0"),
-    ("loss", "l1", "'loss'.*huber.*mse"),
-])
+@pytest.mark.parametrize(
+    "field,value,match",
+    [
+        ("lr", -1e-3, "'lr'.*positive"),
+        ("lr", float("nan"), "'lr'"),
+        ("eps_min", 1.5, "'eps_min'"),
+        ("eps_start", -0.1, "'eps_start'"),
+        ("start", "random", "'start'.*fixed.*dynamic"),
+        ("batch_size", 5000, "'batch_size'.*buffer_size"),
+        ("gamma", 1.2, "'gamma'"),
+        ("tau", 0.0, "'tau'"),
+        ("num_envs", 0, "'num_envs'.*positive"),
+        ("hidden", (), "'hidden'"),
+        ("hidden", (64, -1), "'hidden'"),
+        ("eps_k_max", 500, "'eps_k_max'.*exploration_episodes"),
+        ("eps_power", 0.0, "'eps_power'"),
+        ("device", "tpu", "'device'"),
+        ("fine_tune_eps", 2.0, "'fine_tune_eps'"),
+        ("eps_unit", "minute", "'eps_unit'"),
+        ("max_wall_time", -5.0, "'max_wall_time'"),
+        ("lr_decay_steps", -1, "'lr_decay_steps'.*>= 0"),
+        ("lr_decay_start", -10, "'lr_decay_start'.*>= 0"),
+        ("loss", "l1", "'loss'.*huber.*mse"),
+    ],
+)
 def test_bad_values_raise_clear_error(field, value, match):
     cfg = TrainConfig(buffer_size=1000, exploration_episodes=1000)
     setattr(cfg, field, value)
@@ -60,8 +74,8 @@ def test_loss_option_is_the_loss_the_learner_uses(tmp_path):
         dqn.train(cfg, env_fn=make_standin)
         weights[name] = load_checkpoint(tmp_path / name / "checkpoint.pt")["q_net"]
     a, b, c = weights.values()
-    assert all(torch.equal(a[k], c[k]) for k in a)        # huber twice: identical
-    assert not all(torch.equal(a[k], b[k]) for k in a)    # mse: a different update
+    assert all(torch.equal(a[k], c[k]) for k in a)  # huber twice: identical
+    assert not all(torch.equal(a[k], b[k]) for k in a)  # mse: a different update
     assert json.loads((tmp_path / "mse-1" / "config.json").read_text())["loss"] == "mse"
 
 
@@ -82,10 +96,20 @@ def test_every_field_documented_and_in_cli():
 
 
 def test_cli_parsing_and_json_round_trip(tmp_path):
-    cfg, resume, given = parse_args(["--start", "dynamic", "--task-kwargs",
-                                     '{"start_period": 10, "lateral_jitter": 0.5}',
-                                     "--hidden", "64", "32", "--no-double-dqn",
-                                     "--runs-dir", str(tmp_path)])
+    cfg, resume, given = parse_args(
+        [
+            "--start",
+            "dynamic",
+            "--task-kwargs",
+            '{"start_period": 10, "lateral_jitter": 0.5}',
+            "--hidden",
+            "64",
+            "32",
+            "--no-double-dqn",
+            "--runs-dir",
+            str(tmp_path),
+        ]
+    )
     assert cfg.start == "dynamic" and cfg.task() == "dynamic_start"
     assert cfg.task_kwargs == {"start_period": 10, "lateral_jitter": 0.5}
     assert cfg.hidden == (64, 32) and cfg.double_dqn is False and resume is None
@@ -124,8 +148,9 @@ def test_corrupt_and_mismatched_checkpoints(tmp_path):
     data = ckpt.read_bytes()
     ckpt.write_bytes(data[: len(data) // 2])
     with pytest.raises(CheckpointError, match=r"checkpoint\.pt is corrupt or truncated.*delete"):
-        dqn.train(TrainConfig(**{**cfg.to_dict(), "max_episodes": 8}), resume=True,
-                  env_fn=make_standin)
+        dqn.train(
+            TrainConfig(**{**cfg.to_dict(), "max_episodes": 8}), resume=True, env_fn=make_standin
+        )
     with pytest.raises(CheckpointError, match="corrupt"):
         load_policy(ckpt)
     # not a checkpoint at all
@@ -146,6 +171,19 @@ def test_corrupt_and_mismatched_checkpoints(tmp_path):
 def test_cuda_without_gpu_is_a_clear_error(capsys):
     if torch.cuda.is_available():
         pytest.skip("a GPU is present")
-    assert dqn.main(["--device", "cuda", "--track", "oval", "--max-episodes", "1",
-                     "--runs-dir", "/nonexistent-never-created"]) == 2
+    assert (
+        dqn.main(
+            [
+                "--device",
+                "cuda",
+                "--track",
+                "oval",
+                "--max-episodes",
+                "1",
+                "--runs-dir",
+                "/nonexistent-never-created",
+            ]
+        )
+        == 2
+    )
     assert "torch.cuda.is_available() is False" in capsys.readouterr().err

@@ -13,9 +13,21 @@ from mjdrive.train.study.summary import summarize_run
 
 from mjdrive import run_folder, seeds
 
-TINY = dict(num_envs=2, hidden=(16,), buffer_size=3000, learning_starts=64, batch_size=32,
-            exploration_episodes=2, eps_k_max=12, max_episodes=16, eval_every=4,
-            checkpoint_every=4, progress=False, tensorboard=False, seed=5)
+TINY = dict(
+    num_envs=2,
+    hidden=(16,),
+    buffer_size=3000,
+    learning_starts=64,
+    batch_size=32,
+    exploration_episodes=2,
+    eps_k_max=12,
+    max_episodes=16,
+    eval_every=4,
+    checkpoint_every=4,
+    progress=False,
+    tensorboard=False,
+    seed=5,
+)
 
 
 def _rows(path):
@@ -25,6 +37,7 @@ def _rows(path):
 
 def _recording_env_fn(starts_log: list):
     """The stand-in, where the --eval-starts env logs the start of every episode."""
+
     def env_fn(start, seed):
         env = StandInTrack(start, seed)
         if seed == TINY["seed"] + seeds.EVAL_STARTS:
@@ -35,8 +48,10 @@ def _recording_env_fn(starts_log: list):
                 out = reset(**kw)
                 starts_log.append(env._start_s)
                 return out
+
             env.reset = logged_reset
         return env
+
     return env_fn
 
 
@@ -47,8 +62,8 @@ def test_eval_starts_are_the_same_points_every_evaluation(tmp_path):
     rows = _rows(tmp_path / "r" / "eval.csv")
     assert len(rows) == 4 and len(log) == 4 * 3
     per_eval = np.array(log).reshape(4, 3)
-    assert (per_eval == per_eval[0]).all()            # rewound before each evaluation
-    assert len(set(per_eval[0])) == 3                 # three different points
+    assert (per_eval == per_eval[0]).all()  # rewound before each evaluation
+    assert len(set(per_eval[0])) == 3  # three different points
     for r in rows:
         assert 0.0 <= float(r["starts_distance"]) <= 60.0
         assert 0 <= int(r["starts_completed"]) <= 3
@@ -59,21 +74,26 @@ def test_eval_starts_are_the_same_points_every_evaluation(tmp_path):
 
 
 def test_eval_starts_off_keeps_the_old_eval_csv(tmp_path):
-    dqn.train(TrainConfig(name="r", runs_dir=str(tmp_path), **TINY),
-              env_fn=_recording_env_fn([]))
+    dqn.train(TrainConfig(name="r", runs_dir=str(tmp_path), **TINY), env_fn=_recording_env_fn([]))
     with open(tmp_path / "r" / "eval.csv") as f:
         assert next(csv.reader(f)) == run_folder.EVAL_COLUMNS
 
 
 def test_best_by_starts_keeps_the_eval_with_the_best_drives(tmp_path):
-    cfg = TrainConfig(name="r", runs_dir=str(tmp_path), eval_starts=3, best_by="starts",
-                      **{**TINY, "max_episodes": 40})
+    cfg = TrainConfig(
+        name="r",
+        runs_dir=str(tmp_path),
+        eval_starts=3,
+        best_by="starts",
+        **{**TINY, "max_episodes": 40},
+    )
     dqn.train(cfg, env_fn=_recording_env_fn([]))
     rows = _rows(tmp_path / "r" / "eval.csv")
 
     def key(r):
         mean = (float(r["distance"]) + 3 * float(r["starts_distance"])) / 4
         return (int(r["completed"]), int(r["starts_completed"]), mean)
+
     top = max(rows, key=key)
     best = load_checkpoint(tmp_path / "r" / "best.pt")["eval"]
     assert best["episode"] == int(top["episode"])
@@ -87,15 +107,18 @@ def test_changing_eval_starts_on_resume_is_a_clear_error(tmp_path):
     with pytest.raises(ValueError, match="eval.csv.*--eval-starts.*--resume"):
         dqn.train(cfg, resume=True, env_fn=_recording_env_fn([]))
     saved = json.loads((tmp_path / "r" / "config.json").read_text())
-    assert saved["eval_starts"] == 0          # the refused resume left the run as it was
+    assert saved["eval_starts"] == 0  # the refused resume left the run as it was
 
 
-@pytest.mark.parametrize("kw,match", [
-    (dict(best_by="median"), "'best_by'.*fixed.*starts"),
-    (dict(best_by="starts"), "'best_by'.*--eval-starts"),
-    (dict(best_by="starts", eval_starts=3, eval_every=0), "'best_by'.*--eval-every"),
-    (dict(eval_starts=-1), "'eval_starts'.*>= 0"),
-])
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        (dict(best_by="median"), "'best_by'.*fixed.*starts"),
+        (dict(best_by="starts"), "'best_by'.*--eval-starts"),
+        (dict(best_by="starts", eval_starts=3, eval_every=0), "'best_by'.*--eval-every"),
+        (dict(eval_starts=-1), "'eval_starts'.*>= 0"),
+    ],
+)
 def test_bad_eval_starts_settings(kw, match):
     with pytest.raises(ValueError, match=match):
         TrainConfig(**kw).validate()

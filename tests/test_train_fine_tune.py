@@ -10,9 +10,20 @@ from mjdrive.train.schedules import linear_lr
 
 # num_envs == train_freq: one gradient step after every lockstep env step, so the last
 # update saw the run's final env-step count.
-TINY = dict(num_envs=2, train_freq=2, hidden=(16,), buffer_size=2000, learning_starts=64,
-            batch_size=32, exploration_episodes=2, eps_k_max=10, eval_every=2,
-            checkpoint_every=2, progress=False, tensorboard=False)
+TINY = dict(
+    num_envs=2,
+    train_freq=2,
+    hidden=(16,),
+    buffer_size=2000,
+    learning_starts=64,
+    batch_size=32,
+    exploration_episodes=2,
+    eps_k_max=10,
+    eval_every=2,
+    checkpoint_every=2,
+    progress=False,
+    tensorboard=False,
+)
 
 
 def _lr(run):
@@ -20,20 +31,37 @@ def _lr(run):
 
 
 def test_lr_decay_sets_the_rate_from_env_steps(tmp_path):
-    mid = TrainConfig(name="mid", runs_dir=str(tmp_path), max_episodes=6, lr=1e-3,
-                      lr_final=1e-4, lr_decay_start=50, lr_decay_steps=100_000, **TINY)
+    mid = TrainConfig(
+        name="mid",
+        runs_dir=str(tmp_path),
+        max_episodes=6,
+        lr=1e-3,
+        lr_final=1e-4,
+        lr_decay_start=50,
+        lr_decay_steps=100_000,
+        **TINY,
+    )
     r = dqn.train(mid, env_fn=make_standin)
     want = linear_lr(r["env_steps"], lr=1e-3, lr_final=1e-4, start=50, steps=100_000)
     assert 1e-4 < want < 1e-3
     assert _lr(tmp_path / "mid") == pytest.approx(want)
 
-    end = TrainConfig(name="end", runs_dir=str(tmp_path), max_episodes=6, lr=1e-3,
-                      lr_final=1e-4, lr_decay_start=0, lr_decay_steps=10, **TINY)
+    end = TrainConfig(
+        name="end",
+        runs_dir=str(tmp_path),
+        max_episodes=6,
+        lr=1e-3,
+        lr_final=1e-4,
+        lr_decay_start=0,
+        lr_decay_steps=10,
+        **TINY,
+    )
     dqn.train(end, env_fn=make_standin)
     assert _lr(tmp_path / "end") == pytest.approx(1e-4)
 
-    const = TrainConfig(name="const", runs_dir=str(tmp_path), max_episodes=6, lr=1e-3,
-                        lr_decay_steps=0, **TINY)
+    const = TrainConfig(
+        name="const", runs_dir=str(tmp_path), max_episodes=6, lr=1e-3, lr_decay_steps=0, **TINY
+    )
     dqn.train(const, env_fn=make_standin)
     assert _lr(tmp_path / "const") == pytest.approx(1e-3)
 
@@ -44,9 +72,14 @@ def test_init_from_starts_with_the_given_weights(tmp_path):
     weights = load_checkpoint(tmp_path / "src" / "best.pt")["q_net"]
 
     # no gradient step (learning_starts beyond the run): the weights must come through as is
-    ft = TrainConfig(name="ft", runs_dir=str(tmp_path), max_episodes=2, seed=2,
-                     init_from=str(tmp_path / "src" / "best.pt"),
-                     **{**TINY, "learning_starts": 10**6})
+    ft = TrainConfig(
+        name="ft",
+        runs_dir=str(tmp_path),
+        max_episodes=2,
+        seed=2,
+        init_from=str(tmp_path / "src" / "best.pt"),
+        **{**TINY, "learning_starts": 10**6},
+    )
     r = dqn.train(ft, env_fn=make_standin)
     assert r["updates"] == 0
     got = load_checkpoint(tmp_path / "ft" / "checkpoint.pt")
@@ -54,8 +87,13 @@ def test_init_from_starts_with_the_given_weights(tmp_path):
         assert torch.equal(got["q_net"][name], tensor)
         assert torch.equal(got["q_net_target"][name], tensor)
 
-    fresh = TrainConfig(name="fresh", runs_dir=str(tmp_path), max_episodes=2, seed=2,
-                        **{**TINY, "learning_starts": 10**6})
+    fresh = TrainConfig(
+        name="fresh",
+        runs_dir=str(tmp_path),
+        max_episodes=2,
+        seed=2,
+        **{**TINY, "learning_starts": 10**6},
+    )
     dqn.train(fresh, env_fn=make_standin)
     other = load_checkpoint(tmp_path / "fresh" / "checkpoint.pt")["q_net"]
     assert any(not torch.equal(other[n], t) for n, t in weights.items())
@@ -64,25 +102,41 @@ def test_init_from_starts_with_the_given_weights(tmp_path):
 def test_init_from_other_widths_is_a_clear_error(tmp_path):
     src = TrainConfig(name="src", runs_dir=str(tmp_path), max_episodes=2, **TINY)
     dqn.train(src, env_fn=make_standin)
-    bad = TrainConfig(name="bad", runs_dir=str(tmp_path), max_episodes=2,
-                      init_from=str(tmp_path / "src" / "best.pt"), **{**TINY, "hidden": (8,)})
+    bad = TrainConfig(
+        name="bad",
+        runs_dir=str(tmp_path),
+        max_episodes=2,
+        init_from=str(tmp_path / "src" / "best.pt"),
+        **{**TINY, "hidden": (8,)},
+    )
     with pytest.raises(CheckpointError, match="hidden"):
         dqn.train(bad, env_fn=make_standin)
 
 
 def test_init_from_a_missing_file_is_a_clear_error_and_resume_does_not_need_it(tmp_path):
-    missing = TrainConfig(name="m", runs_dir=str(tmp_path), max_episodes=2,
-                          init_from=str(tmp_path / "nope.pt"), **TINY)
+    missing = TrainConfig(
+        name="m",
+        runs_dir=str(tmp_path),
+        max_episodes=2,
+        init_from=str(tmp_path / "nope.pt"),
+        **TINY,
+    )
     with pytest.raises(CheckpointError, match="nope.pt does not exist"):
         dqn.train(missing, env_fn=make_standin)
 
     src = TrainConfig(name="src", runs_dir=str(tmp_path), max_episodes=2, **TINY)
     dqn.train(src, env_fn=make_standin)
     (tmp_path / "copy.pt").write_bytes((tmp_path / "src" / "best.pt").read_bytes())
-    ft = TrainConfig(name="ft", runs_dir=str(tmp_path), max_episodes=2,
-                     init_from=str(tmp_path / "copy.pt"), **TINY)
+    ft = TrainConfig(
+        name="ft",
+        runs_dir=str(tmp_path),
+        max_episodes=2,
+        init_from=str(tmp_path / "copy.pt"),
+        **TINY,
+    )
     dqn.train(ft, env_fn=make_standin)
     (tmp_path / "copy.pt").unlink()  # the resumed run has its own weights
-    r = dqn.train(TrainConfig(**{**ft.to_dict(), "max_episodes": 4}), resume=True,
-                  env_fn=make_standin)
+    r = dqn.train(
+        TrainConfig(**{**ft.to_dict(), "max_episodes": 4}), resume=True, env_fn=make_standin
+    )
     assert r["episodes"] == 4

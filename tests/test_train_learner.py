@@ -16,8 +16,13 @@ from torch import nn
 
 def _add(buf, values):
     v = np.asarray(values, dtype=np.float32)
-    buf.add(np.repeat(v[:, None], buf.obs_dim, 1), v.astype(np.uint8), v,
-            np.repeat(v[:, None] + 0.5, buf.obs_dim, 1), v % 2 == 0)
+    buf.add(
+        np.repeat(v[:, None], buf.obs_dim, 1),
+        v.astype(np.uint8),
+        v,
+        np.repeat(v[:, None] + 0.5, buf.obs_dim, 1),
+        v % 2 == 0,
+    )
 
 
 def test_replay_wraparound_keeps_newest():
@@ -117,18 +122,29 @@ def test_qnetwork_shapes_and_widths():
 def _cfg(**kw):
     # 1-step targets and a constant rate unless a test asks for more (the trainer's defaults
     # are 3-step with a decay)
-    base = dict(hidden=(16,), batch_size=8, buffer_size=100, lr=1e-2, gamma=0.9,
-                target_update_interval=3, double_dqn=False, n_step=1, lr_decay_steps=0)
+    base = dict(
+        hidden=(16,),
+        batch_size=8,
+        buffer_size=100,
+        lr=1e-2,
+        gamma=0.9,
+        target_update_interval=3,
+        double_dqn=False,
+        n_step=1,
+        lr_decay_steps=0,
+    )
     return TrainConfig(**{**base, **kw})
 
 
 def _batch(seed=0, n=8, reward=1.0):
     rng = np.random.default_rng(seed)
-    return {"obs": rng.random((n, 4), dtype=np.float32),
-            "actions": rng.integers(0, 3, n).astype(np.int64),
-            "rewards": np.full(n, reward, dtype=np.float32),
-            "next_obs": rng.random((n, 4), dtype=np.float32),
-            "dones": (rng.random(n) < 0.3).astype(np.float32)}
+    return {
+        "obs": rng.random((n, 4), dtype=np.float32),
+        "actions": rng.integers(0, 3, n).astype(np.int64),
+        "rewards": np.full(n, reward, dtype=np.float32),
+        "next_obs": rng.random((n, 4), dtype=np.float32),
+        "dones": (rng.random(n) < 0.3).astype(np.float32),
+    }
 
 
 @pytest.mark.parametrize("loss", ["huber", "mse"])
@@ -138,8 +154,9 @@ def test_learner_update_returns_the_configured_td_loss(loss):
     b = _batch(reward=30.0)  # TD errors far beyond Huber's delta of 1
     t = {k: torch.from_numpy(v) for k, v in b.items()}
     with torch.no_grad():
-        y = td_target(learner.q_net, learner.q_net_target, t["rewards"], t["next_obs"],
-                      t["dones"], 0.9, False)
+        y = td_target(
+            learner.q_net, learner.q_net_target, t["rewards"], t["next_obs"], t["dones"], 0.9, False
+        )
         q = learner.q_net(t["obs"]).gather(1, t["actions"][:, None]).squeeze(1)
     want = (F.smooth_l1_loss if loss == "huber" else F.mse_loss)(q, y)
     stats = learner.update(b)
@@ -164,9 +181,13 @@ def test_learner_syncs_the_target_every_interval():
     learner = Learner(_cfg(target_update_interval=3), 4, 3)
 
     def same():
-        return all(torch.equal(a, b) for a, b in zip(learner.q_net.parameters(),
-                                                      learner.q_net_target.parameters(),
-                                                      strict=True))
+        return all(
+            torch.equal(a, b)
+            for a, b in zip(
+                learner.q_net.parameters(), learner.q_net_target.parameters(), strict=True
+            )
+        )
+
     assert same()
     for k in range(1, 7):
         learner.update(_batch(k))
@@ -174,8 +195,7 @@ def test_learner_syncs_the_target_every_interval():
 
 
 def test_learner_lr_follows_the_decay_in_env_steps():
-    learner = Learner(_cfg(lr=1e-2, lr_final=1e-3, lr_decay_start=100, lr_decay_steps=1000),
-                      4, 3)
+    learner = Learner(_cfg(lr=1e-2, lr_final=1e-3, lr_decay_start=100, lr_decay_steps=1000), 4, 3)
     for steps in (0, 100, 600, 1100, 5000):
         learner.update(_batch(), env_steps=steps)
         want = linear_lr(steps, lr=1e-2, lr_final=1e-3, start=100, steps=1000)
@@ -206,8 +226,7 @@ def test_learner_state_dict_round_trip_continues_identically():
 
 # --- UpdateBudget --------------------------------------------------------------------------
 def test_update_budget_holds_the_ratio_whatever_the_batching():
-    cfg = _cfg(learning_starts=17, batch_size=8, train_freq=4, gradient_steps=3,
-               buffer_size=1000)
+    cfg = _cfg(learning_starts=17, batch_size=8, train_freq=4, gradient_steps=3, buffer_size=1000)
 
     def run(n_envs):
         budget, steps, dues = UpdateBudget(cfg), 0, {}
@@ -216,8 +235,9 @@ def test_update_budget_holds_the_ratio_whatever_the_batching():
             budget.add(n_envs, steps, replay_size=steps)
             dues[steps] = budget.due
         return dues
+
     one, four = run(1), run(4)
-    assert one[16] == 0 and one[19] == 0       # nothing before learning_starts + a round
+    assert one[16] == 0 and one[19] == 0  # nothing before learning_starts + a round
     assert one[20] == four[20] == 3 and one[120] == four[120] == 3 * ((120 - 16) // 4)
     assert all(one[s] == four[s] for s in four)
     assert UpdateBudget(cfg, due=7).due == 7
@@ -225,5 +245,5 @@ def test_update_budget_holds_the_ratio_whatever_the_batching():
 
 def test_update_budget_waits_for_a_batch_in_the_replay():
     budget = UpdateBudget(_cfg(learning_starts=0, batch_size=8, train_freq=1))
-    assert budget.add(4, 4, replay_size=4) == 0    # fewer transitions than a batch
+    assert budget.add(4, 4, replay_size=4) == 0  # fewer transitions than a batch
     assert budget.add(4, 8, replay_size=8) == 4

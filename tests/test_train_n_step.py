@@ -49,19 +49,41 @@ def test_one_step_is_identity():
 
 @pytest.mark.slow
 def test_trainer_with_n_step_and_reward_scale_reaches_goal(tmp_path):
-    cfg = TrainConfig(name="ns", runs_dir=str(tmp_path), track="standin", seed=0, n_step=3,
-                      reward_scale=0.1, num_envs=4, hidden=(64, 64), lr=1e-3,
-                      lr_decay_steps=0, loss="huber", gamma=0.95,
-                      buffer_size=50_000, learning_starts=500, batch_size=64, train_freq=2,
-                      target_update_interval=250, exploration_episodes=20, eps_k_max=200,
-                      eps_min=0.02, max_episodes=0, max_env_steps=12_000, eval_every=20,
-                      checkpoint_every=100, progress=False, tensorboard=False)
+    cfg = TrainConfig(
+        name="ns",
+        runs_dir=str(tmp_path),
+        track="standin",
+        seed=0,
+        n_step=3,
+        reward_scale=0.1,
+        num_envs=4,
+        hidden=(64, 64),
+        lr=1e-3,
+        lr_decay_steps=0,
+        loss="huber",
+        gamma=0.95,
+        buffer_size=50_000,
+        learning_starts=500,
+        batch_size=64,
+        train_freq=2,
+        target_update_interval=250,
+        exploration_episodes=20,
+        eps_k_max=200,
+        eps_min=0.02,
+        max_episodes=0,
+        max_env_steps=12_000,
+        eval_every=20,
+        checkpoint_every=100,
+        progress=False,
+        tensorboard=False,
+    )
     result = dqn.train(cfg, env_fn=make_standin)
     assert result["best_eval"]["completed"]
 
 
-@pytest.mark.parametrize("field, value", [("n_step", 0), ("reward_scale", 0.0),
-                                          ("reward_scale", float("nan"))])
+@pytest.mark.parametrize(
+    "field, value", [("n_step", 0), ("reward_scale", 0.0), ("reward_scale", float("nan"))]
+)
 def test_bad_values_are_named(field, value):
     with pytest.raises(ValueError, match=field):
         TrainConfig(**{field: value}).validate()

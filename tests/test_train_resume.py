@@ -15,9 +15,22 @@ from mjdrive.train import dqn
 from mjdrive.train.checkpoint import load_checkpoint
 from mjdrive.train.config import TrainConfig
 
-BASE = dict(num_envs=3, hidden=(32, 32), buffer_size=5000, learning_starts=100, batch_size=32,
-            exploration_episodes=5, eps_k_max=40, train_freq=2, target_update_interval=50,
-            eval_every=5, checkpoint_every=5, progress=False, tensorboard=True, seed=3)
+BASE = dict(
+    num_envs=3,
+    hidden=(32, 32),
+    buffer_size=5000,
+    learning_starts=100,
+    batch_size=32,
+    exploration_episodes=5,
+    eps_k_max=40,
+    train_freq=2,
+    target_update_interval=50,
+    eval_every=5,
+    checkpoint_every=5,
+    progress=False,
+    tensorboard=True,
+    seed=3,
+)
 
 
 def _rows(path):
@@ -57,11 +70,14 @@ def test_resume_continues_without_gaps_or_duplicates(tmp_path):
 
 def test_same_seed_same_run(tmp_path):
     def run(name):
-        cfg = TrainConfig(name=name, runs_dir=str(tmp_path), max_episodes=12,
-                          **{**BASE, "tensorboard": False})
+        cfg = TrainConfig(
+            name=name, runs_dir=str(tmp_path), max_episodes=12, **{**BASE, "tensorboard": False}
+        )
         dqn.train(cfg, env_fn=make_standin)
-        return [{k: v for k, v in r.items() if k != "wall_time"}
-                for r in _rows(tmp_path / name / "metrics.csv")]
+        return [
+            {k: v for k, v in r.items() if k != "wall_time"}
+            for r in _rows(tmp_path / name / "metrics.csv")
+        ]
 
     assert run("a") == run("b")
 
@@ -85,8 +101,9 @@ SCRIPT = textwrap.dedent("""
 def test_sigint_writes_final_checkpoint_then_resumes(tmp_path):
     script = tmp_path / "run.py"
     base = {**BASE, "checkpoint_every": 100000, "tensorboard": False}
-    script.write_text(SCRIPT.format(tests=str(Path(__file__).parent), runs=str(tmp_path),
-                                    base=base))
+    script.write_text(
+        SCRIPT.format(tests=str(Path(__file__).parent), runs=str(tmp_path), base=base)
+    )
     metrics = tmp_path / "sig" / "metrics.csv"
     p = subprocess.Popen([sys.executable, str(script)])
     deadline = time.time() + 60
@@ -103,4 +120,3 @@ def test_sigint_writes_final_checkpoint_then_resumes(tmp_path):
     # resume to k + 5
     assert subprocess.run([sys.executable, str(script), str(k + 5)], timeout=120).returncode == 0
     assert [int(r["episode"]) for r in _rows(metrics)] == list(range(1, k + 6))
-

@@ -51,6 +51,7 @@ __all__ = [
 #: bumped when the checkpoint layout changes incompatibly.
 CHECKPOINT_FORMAT = 1
 
+
 class CheckpointError(ValueError):
     """A checkpoint file is missing, unreadable, or does not match this run."""
 
@@ -68,8 +69,15 @@ class CheckpointSchedule:
         clock: the clock, monotonic seconds (tests pass a fake one).
     """
 
-    def __init__(self, every_episodes: int, every_seconds: float = 0.0, *, episodes: int = 0,
-                 now: float | None = None, clock=time.monotonic) -> None:
+    def __init__(
+        self,
+        every_episodes: int,
+        every_seconds: float = 0.0,
+        *,
+        episodes: int = 0,
+        now: float | None = None,
+        clock=time.monotonic,
+    ) -> None:
         if every_episodes <= 0:
             raise ValueError(f"every_episodes must be > 0, got {every_episodes!r}")
         if not (every_seconds >= 0 and every_seconds < float("inf")):
@@ -118,18 +126,25 @@ def prepare_run_folder(run_dir: str | os.PathLike, resume: bool) -> bool:
     ckpt = run_dir / CHECKPOINT
     if ckpt.is_file():
         if not resume:
-            raise ValueError(f"run folder {run_dir} already holds a run (checkpoint.pt); "
-                             f"continue it with --resume {run_dir} or choose another --name")
+            raise ValueError(
+                f"run folder {run_dir} already holds a run (checkpoint.pt); "
+                f"continue it with --resume {run_dir} or choose another --name"
+            )
         return True
     if resume and not (run_dir / CONFIG).is_file():
-        raise CheckpointError(f"cannot resume: {ckpt} does not exist; start a fresh run "
-                              "(drop --resume) or pass the right run folder")
+        raise CheckpointError(
+            f"cannot resume: {ckpt} does not exist; start a fresh run "
+            "(drop --resume) or pass the right run folder"
+        )
     truncate_csv(run_dir / METRICS, 0)
     truncate_csv(run_dir / EVAL, 0)
     if resume:
-        warnings.warn(f"{run_dir} has no checkpoint.pt yet (the run stopped before its first "
-                      "checkpoint): starting it over from episode 0", RuntimeWarning,
-                      stacklevel=2)
+        warnings.warn(
+            f"{run_dir} has no checkpoint.pt yet (the run stopped before its first "
+            "checkpoint): starting it over from episode 0",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     return False
 
 
@@ -216,13 +231,20 @@ def load_checkpoint(path: str | os.PathLike) -> dict:
     return _from_storable(raw)
 
 
-def check_compatible(path: str | os.PathLike, ckpt: dict, *, obs_dim: int, n_actions: int,
-                     hidden) -> None:
+def check_compatible(
+    path: str | os.PathLike, ckpt: dict, *, obs_dim: int, n_actions: int, hidden
+) -> None:
     """Raise :class:`CheckpointError` if ``ckpt`` was made for other dims / widths."""
-    want = {"obs_dim": int(obs_dim), "n_actions": int(n_actions),
-            "hidden": [int(h) for h in hidden]}
-    got = {"obs_dim": ckpt.get("obs_dim"), "n_actions": ckpt.get("n_actions"),
-           "hidden": list(ckpt.get("hidden") or [])}
+    want = {
+        "obs_dim": int(obs_dim),
+        "n_actions": int(n_actions),
+        "hidden": [int(h) for h in hidden],
+    }
+    got = {
+        "obs_dim": ckpt.get("obs_dim"),
+        "n_actions": ckpt.get("n_actions"),
+        "hidden": list(ckpt.get("hidden") or []),
+    }
     bad = [k for k in want if want[k] != got[k]]
     if bad:
         details = ", ".join(f"{k}: checkpoint {got[k]} vs run {want[k]}" for k in bad)

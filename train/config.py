@@ -3,6 +3,10 @@
 The CLI is generated from the dataclass: every field becomes ``--field-name`` (underscores to
 dashes), its help text is the field's docstring (read from this file's source), booleans take
 ``--flag`` / ``--no-flag``, tuples take several values, dicts take a JSON object.
+
+Why one module of ~500 lines: the dataclass *is* the vocabulary (CLI flags, config.json keys,
+study overrides), and each of its ~60 fields carries its docstring and its check; splitting
+the fields would split the one list a user reads.
 """
 
 from __future__ import annotations
@@ -19,8 +23,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 __all__ = [
-    "TrainConfig", "field_docs", "build_parser", "add_field_options", "parse_args",
-    "read_config_file", "check_fields", "BEFORE_FIELD",
+    "TrainConfig",
+    "field_docs",
+    "build_parser",
+    "add_field_options",
+    "parse_args",
+    "read_config_file",
+    "check_fields",
+    "BEFORE_FIELD",
 ]
 
 START_CHOICES = ("fixed", "dynamic")
@@ -238,24 +248,50 @@ class TrainConfig:
             bad("best_by", "'starts' needs --eval-starts N > 0 and --eval-every > 0")
         if self.eps_unit not in ("episode", "step"):
             bad("eps_unit", "is unknown; use 'episode' or 'step'")
-        if not (self.device == "auto" or self.device == "cpu" or self.device.startswith("cuda")
-                or self.device == "mps"):
+        if not (
+            self.device == "auto"
+            or self.device == "cpu"
+            or self.device.startswith("cuda")
+            or self.device == "mps"
+        ):
             bad("device", f"is unknown; use {DEVICE_CHOICES_HINT}")
         if not self.track:
             bad("track", "is empty; give a shipped track name ('paper', 'oval') or a CSV path")
         for name in ("task_kwargs", "environment_kwargs"):
             if not isinstance(getattr(self, name), dict):
                 bad(name, "must be a JSON object (dict), e.g. '{}'")
-        positive = ["num_envs", "batch_size", "buffer_size", "train_freq", "gradient_steps",
-                    "target_update_interval", "eval_episodes", "checkpoint_every",
-                    "video_frame_skip", "n_step", "weight_sync_every", "max_update_lag"]
+        positive = [
+            "num_envs",
+            "batch_size",
+            "buffer_size",
+            "train_freq",
+            "gradient_steps",
+            "target_update_interval",
+            "eval_episodes",
+            "checkpoint_every",
+            "video_frame_skip",
+            "n_step",
+            "weight_sync_every",
+            "max_update_lag",
+        ]
         for name in positive:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
                 bad(name, "must be a positive integer")
-        nonneg = ["exploration_episodes", "learning_starts", "max_episodes", "max_env_steps",
-                  "eval_every", "seed", "torch_threads", "video_every", "lr_decay_steps",
-                  "lr_decay_start", "eval_starts", "env_threads"]
+        nonneg = [
+            "exploration_episodes",
+            "learning_starts",
+            "max_episodes",
+            "max_env_steps",
+            "eval_every",
+            "seed",
+            "torch_threads",
+            "video_every",
+            "lr_decay_steps",
+            "lr_decay_start",
+            "eval_starts",
+            "env_threads",
+        ]
         for name in nonneg:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 0:
@@ -264,8 +300,9 @@ class TrainConfig:
             bad("hidden", "must be one or more positive layer widths, e.g. --hidden 256 256")
         if not (math.isfinite(self.lr) and self.lr > 0):
             bad("lr", "must be a positive learning rate, e.g. 1e-4")
-        if self.lr_decay_steps > 0 and not (math.isfinite(self.lr_final)
-                                            and 0 <= self.lr_final <= self.lr):
+        if self.lr_decay_steps > 0 and not (
+            math.isfinite(self.lr_final) and 0 <= self.lr_final <= self.lr
+        ):
             bad("lr_final", f"must be in [0, lr={self.lr}] for a decay, e.g. --lr-final 3e-5")
         if not (math.isfinite(self.reward_scale) and self.reward_scale > 0):
             bad("reward_scale", "must be a positive factor, e.g. 0.01 (1 = unscaled)")
@@ -290,17 +327,27 @@ class TrainConfig:
             bad("fine_tune_episodes", "must be -1 (off) or >= 0")
         if self.max_wall_time < 0:
             bad("max_wall_time", "must be >= 0 seconds (0: no limit)")
-        if not (math.isfinite(self.checkpoint_every_seconds)
-                and self.checkpoint_every_seconds >= 0):
-            bad("checkpoint_every_seconds", "must be >= 0 seconds (0: by episodes only), "
-                "e.g. 120")
+        if not (
+            math.isfinite(self.checkpoint_every_seconds) and self.checkpoint_every_seconds >= 0
+        ):
+            bad("checkpoint_every_seconds", "must be >= 0 seconds (0: by episodes only), e.g. 120")
         if self.batch_size > self.buffer_size:
-            bad("batch_size", f"must be <= buffer_size={self.buffer_size}; lower --batch-size "
-                "or raise --buffer-size")
-        if (self.max_episodes == 0 and self.max_env_steps == 0 and self.max_wall_time == 0
-                and self.fine_tune_episodes < 0):
-            bad("max_episodes", "is 0 and no other stop (max_env_steps, max_wall_time, "
-                "fine_tune_episodes) is set; the run would never end")
+            bad(
+                "batch_size",
+                f"must be <= buffer_size={self.buffer_size}; lower --batch-size "
+                "or raise --buffer-size",
+            )
+        if (
+            self.max_episodes == 0
+            and self.max_env_steps == 0
+            and self.max_wall_time == 0
+            and self.fine_tune_episodes < 0
+        ):
+            bad(
+                "max_episodes",
+                "is 0 and no other stop (max_env_steps, max_wall_time, "
+                "fine_tune_episodes) is set; the run would never end",
+            )
         return self
 
 
@@ -308,9 +355,17 @@ class TrainConfig:
 #: option existed (every config.json holds every field of its day). A resume fills them in,
 #: so that changed defaults never change a resumed run.
 BEFORE_FIELD: dict[str, Any] = {
-    "lr_decay_steps": 0, "lr_decay_start": 0, "lr_final": 0.0, "init_from": "",
-    "loss": "huber", "n_step": 1, "reward_scale": 1.0, "eval_starts": 0, "best_by": "fixed",
-    "video_every": 0, "video_frame_skip": 2,
+    "lr_decay_steps": 0,
+    "lr_decay_start": 0,
+    "lr_final": 0.0,
+    "init_from": "",
+    "loss": "huber",
+    "n_step": 1,
+    "reward_scale": 1.0,
+    "eval_starts": 0,
+    "best_by": "fixed",
+    "video_every": 0,
+    "video_frame_skip": 2,
 }
 
 
@@ -346,7 +401,8 @@ def _coerce(name: str, value: Any, default: Any) -> Any:
         return value
     if isinstance(default, tuple):
         if not isinstance(value, (list, tuple)) or not all(
-                isinstance(v, int) and not isinstance(v, bool) for v in value):
+            isinstance(v, int) and not isinstance(v, bool) for v in value
+        ):
             raise bad("a list of integers, e.g. [256, 256]")
         return tuple(value)
     if isinstance(default, dict):
@@ -370,8 +426,10 @@ def read_config_file(path: str) -> dict:
     except (OSError, json.JSONDecodeError) as exc:
         raise ValueError(f"--config {path}: not a readable JSON file ({exc})") from None
     if not isinstance(data, dict):
-        raise ValueError(f"--config {path}: must hold a JSON object of TrainConfig fields, "
-                         'e.g. {"lr": 0.0003, "n_step": 3}')
+        raise ValueError(
+            f"--config {path}: must hold a JSON object of TrainConfig fields, "
+            'e.g. {"lr": 0.0003, "n_step": 3}'
+        )
     try:
         check_fields(data)
     except ValueError as exc:
@@ -389,9 +447,13 @@ def field_docs(cls: type = TrainConfig) -> dict[str, str]:
     body = ast.parse(src).body[0].body  # type: ignore[attr-defined]
     docs: dict[str, str] = {}
     for node, nxt in zip(body, body[1:], strict=False):
-        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
-                and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
-                and isinstance(nxt.value.value, str)):
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(node.target, ast.Name)
+            and isinstance(nxt, ast.Expr)
+            and isinstance(nxt.value, ast.Constant)
+            and isinstance(nxt.value.value, str)
+        ):
             docs[node.target.id] = " ".join(nxt.value.value.split())
     return docs
 
@@ -419,14 +481,16 @@ def build_parser(prog: str = "mjdrive-train") -> argparse.ArgumentParser:
         argument_default=argparse.SUPPRESS,
     )
     parser.add_argument(
-        "--resume", metavar="RUN_DIR",
+        "--resume",
+        metavar="RUN_DIR",
         help="continue the run in RUN_DIR (its config.json + checkpoint.pt); options given "
         "here override the saved config, e.g. a larger --max-episodes",
     )
     parser.add_argument(
-        "--config", metavar="FILE",
+        "--config",
+        metavar="FILE",
         help="start from this JSON object of config fields (a run's config.json, or any "
-        "subset, e.g. {\"lr\": 0.0003}); options given here override it, and it overrides "
+        'subset, e.g. {"lr": 0.0003}); options given here override it, and it overrides '
         "the saved config of --resume",
     )
     add_field_options(parser)
@@ -488,8 +552,10 @@ def parse_args(argv: list[str] | None = None) -> tuple[TrainConfig, str | None, 
     if resume:
         path = os.path.join(resume, "config.json")
         if not os.path.isfile(path):
-            raise ValueError(f"--resume {resume}: {path} not found; pass a run folder written "
-                             "by mjdrive-train (runs/<name>)")
+            raise ValueError(
+                f"--resume {resume}: {path} not found; pass a run folder written "
+                "by mjdrive-train (runs/<name>)"
+            )
         with open(path, encoding="utf-8") as f:
             fields = {**BEFORE_FIELD, **json.load(f)}
     fields.update(given)

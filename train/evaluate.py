@@ -41,8 +41,14 @@ __all__ = [
 #: ``load_policy("pretrained:paper-dynamic")`` loads a policy shipped in mjdrive.pretrained.
 PRETRAINED_PREFIX = "pretrained:"
 
-def make_env(track: str, start: str = "fixed", task_kwargs: dict | None = None,
-             environment_kwargs: dict | None = None, seed: int | None = None):
+
+def make_env(
+    track: str,
+    start: str = "fixed",
+    task_kwargs: dict | None = None,
+    environment_kwargs: dict | None = None,
+    seed: int | None = None,
+):
     """Build one environment for protocol ``start`` (``"fixed"`` / ``"dynamic"``).
 
     Args:
@@ -64,8 +70,9 @@ def make_env(track: str, start: str = "fixed", task_kwargs: dict | None = None,
     kw = dict(task_kwargs or {})
     if seed is not None:
         kw["random"] = int(seed)
-    return TrackEnv(f"{start}_start", track, task_kwargs=kw,
-                    environment_kwargs=dict(environment_kwargs or {}))
+    return TrackEnv(
+        f"{start}_start", track, task_kwargs=kw, environment_kwargs=dict(environment_kwargs or {})
+    )
 
 
 def resolve_device(device: str = "auto") -> torch.device:
@@ -80,8 +87,10 @@ def resolve_device(device: str = "auto") -> torch.device:
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     dev = torch.device(device)
     if dev.type == "cuda" and not torch.cuda.is_available():
-        raise ValueError(f"device={device!r} but torch.cuda.is_available() is False; "
-                         "use --device cpu (or auto), or install a CUDA build of torch")
+        raise ValueError(
+            f"device={device!r} but torch.cuda.is_available() is False; "
+            "use --device cpu (or auto), or install a CUDA build of torch"
+        )
     return dev
 
 
@@ -91,8 +100,9 @@ class GreedyPolicy:
     Calling it with one observation returns an ``int``; :meth:`act_batch` takes ``(n, obs_dim)``.
     """
 
-    def __init__(self, q_net: QNetwork, device: torch.device | str = "cpu",
-                 meta: dict | None = None) -> None:
+    def __init__(
+        self, q_net: QNetwork, device: torch.device | str = "cpu", meta: dict | None = None
+    ) -> None:
         import torch
 
         self.device = torch.device(device)
@@ -140,7 +150,7 @@ def load_policy(checkpoint_path: str | os.PathLike, device: str = "cpu") -> Gree
     if path.startswith(PRETRAINED_PREFIX):
         from .ship import pretrained_q_network
 
-        q_net, meta = pretrained_q_network(path[len(PRETRAINED_PREFIX):])
+        q_net, meta = pretrained_q_network(path[len(PRETRAINED_PREFIX) :])
         return GreedyPolicy(q_net, resolve_device(device), meta)
     if os.path.isdir(path):
         for name in ("best.pt", "checkpoint.pt"):
@@ -154,9 +164,10 @@ def load_policy(checkpoint_path: str | os.PathLike, device: str = "cpu") -> Gree
     except RuntimeError as exc:
         from .checkpoint import CheckpointError
 
-        raise CheckpointError(f"checkpoint {path}: weights do not fit the recorded network "
-                              f"({exc}); the file is damaged, retrain or use another copy"
-                              ) from exc
+        raise CheckpointError(
+            f"checkpoint {path}: weights do not fit the recorded network "
+            f"({exc}); the file is damaged, retrain or use another copy"
+        ) from exc
     meta = {k: ckpt.get(k) for k in ("config", "counters", "eval")}
     meta["path"] = path
     return GreedyPolicy(q_net, resolve_device(device), meta)
@@ -206,8 +217,11 @@ def evaluate_policy(
             if hasattr(policy_fn, "reset"):
                 policy_fn.reset()
             obs, info = env.reset()
-            xs, ys, ss = [info.get("x", np.nan)], [info.get("y", np.nan)], \
-                [info.get("arc_length", np.nan)]
+            xs, ys, ss = (
+                [info.get("x", np.nan)],
+                [info.get("y", np.nan)],
+                [info.get("arc_length", np.nan)],
+            )
             if on_step is not None:
                 on_step(env, 0)
             ret, steps, done = 0.0, 0, False
@@ -236,8 +250,11 @@ def evaluate_policy(
                 "stalled": bool(info.get("stalled", False)),
             }
             if trajectory:
-                res.update(x=np.asarray(xs, dtype=np.float64), y=np.asarray(ys, dtype=np.float64),
-                           arc_length=np.asarray(ss, dtype=np.float64))
+                res.update(
+                    x=np.asarray(xs, dtype=np.float64),
+                    y=np.asarray(ys, dtype=np.float64),
+                    arc_length=np.asarray(ss, dtype=np.float64),
+                )
             results.append(res)
     finally:
         if own:
@@ -281,39 +298,74 @@ def _parser() -> argparse.ArgumentParser:
     )
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--checkpoint", help="best.pt / checkpoint.pt, or a run folder")
-    src.add_argument("--pretrained", metavar="NAME",
-                     help="a policy shipped with mjdrive (mjdrive.pretrained.names(), e.g. "
-                     "paper-dynamic); runs in numpy, no torch needed")
-    src.add_argument("--scripted", action="store_true",
-                     help="drive with mjdrive.controllers.PurePursuitController instead")
-    p.add_argument("--start", choices=("fixed", "dynamic"), default="fixed",
-                   help="start protocol of the evaluation episodes (default: fixed)")
+    src.add_argument(
+        "--pretrained",
+        metavar="NAME",
+        help="a policy shipped with mjdrive (mjdrive.pretrained.names(), e.g. "
+        "paper-dynamic); runs in numpy, no torch needed",
+    )
+    src.add_argument(
+        "--scripted",
+        action="store_true",
+        help="drive with mjdrive.controllers.PurePursuitController instead",
+    )
+    p.add_argument(
+        "--start",
+        choices=("fixed", "dynamic"),
+        default="fixed",
+        help="start protocol of the evaluation episodes (default: fixed)",
+    )
     p.add_argument("--episodes", type=int, default=1, help="number of episodes (default: 1)")
-    p.add_argument("--track", default=None,
-                   help="track name or CSV (default: the checkpoint's track, else 'paper')")
-    p.add_argument("--task-kwargs", type=json.loads, default=None,
-                   help="task kwargs JSON (default: the checkpoint's)")
-    p.add_argument("--environment-kwargs", type=json.loads, default=None,
-                   help="environment kwargs JSON (default: the checkpoint's)")
+    p.add_argument(
+        "--track",
+        default=None,
+        help="track name or CSV (default: the checkpoint's track, else 'paper')",
+    )
+    p.add_argument(
+        "--task-kwargs",
+        type=json.loads,
+        default=None,
+        help="task kwargs JSON (default: the checkpoint's)",
+    )
+    p.add_argument(
+        "--environment-kwargs",
+        type=json.loads,
+        default=None,
+        help="environment kwargs JSON (default: the checkpoint's)",
+    )
     p.add_argument("--seed", type=int, default=0, help="task seed (default: 0)")
     p.add_argument("--device", default="cpu", help="torch device (default: cpu)")
-    p.add_argument("--video", default=None, metavar="OUT.mp4",
-                   help="write a video of the episodes to this file")
-    p.add_argument("--camera", choices=("chase", "top"), default="chase",
-                   help="video camera (default: chase)")
+    p.add_argument(
+        "--video",
+        default=None,
+        metavar="OUT.mp4",
+        help="write a video of the episodes to this file",
+    )
+    p.add_argument(
+        "--camera", choices=("chase", "top"), default="chase", help="video camera (default: chase)"
+    )
     p.add_argument("--width", type=int, default=320, help="video width (default: 320)")
     p.add_argument("--height", type=int, default=240, help="video height (default: 240)")
-    p.add_argument("--frame-skip", type=int, default=1,
-                   help="record every K-th control step (default: 1)")
-    p.add_argument("--fps", type=float, default=None,
-                   help="video frames per second of sim time (default: the control rate over "
-                   "--frame-skip, one frame per step); above the control rate the extra frames "
-                   "come from the physics sub-steps: 50 (smooth, 5x the frames) with the "
-                   "default 0.1 s control step and 0.02 s physics step")
+    p.add_argument(
+        "--frame-skip", type=int, default=1, help="record every K-th control step (default: 1)"
+    )
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=None,
+        help="video frames per second of sim time (default: the control rate over "
+        "--frame-skip, one frame per step); above the control rate the extra frames "
+        "come from the physics sub-steps: 50 (smooth, 5x the frames) with the "
+        "default 0.1 s control step and 0.02 s physics step",
+    )
     p.add_argument("--rays", action="store_true", help="draw the range-sensor rays in the video")
-    p.add_argument("--trace", default=None, metavar="OUT.csv",
-                   help="write one row per control step: state, observation, action and "
-                   "Q-values (columns: mjdrive.analysis.trace.TRACE_COLUMNS)")
+    p.add_argument(
+        "--trace",
+        default=None,
+        metavar="OUT.csv",
+        help="write one row per control step: state, observation, action and "
+        "Q-values (columns: mjdrive.analysis.trace.TRACE_COLUMNS)",
+    )
     p.add_argument("--json", action="store_true", help="print the results as JSON lines")
     return p
 
@@ -322,8 +374,10 @@ def main(argv: list[str] | None = None) -> int:
     """``mjdrive-eval``; returns the exit code."""
     args = _parser().parse_args(argv)
     if args.episodes <= 0 or args.frame_skip <= 0 or args.width <= 0 or args.height <= 0:
-        print("mjdrive-eval: error: --episodes, --frame-skip, --width and --height must be > 0",
-              file=sys.stderr)
+        print(
+            "mjdrive-eval: error: --episodes, --frame-skip, --width and --height must be > 0",
+            file=sys.stderr,
+        )
         return 2
     cfg: dict = {}
     policy = None
@@ -345,8 +399,11 @@ def main(argv: list[str] | None = None) -> int:
         cfg = policy.meta.get("config") or {}
     track = args.track or cfg.get("track", "paper")
     task_kwargs = args.task_kwargs if args.task_kwargs is not None else cfg.get("task_kwargs", {})
-    env_kwargs = (args.environment_kwargs if args.environment_kwargs is not None
-                  else cfg.get("environment_kwargs", {}))
+    env_kwargs = (
+        args.environment_kwargs
+        if args.environment_kwargs is not None
+        else cfg.get("environment_kwargs", {})
+    )
     env = make_env(track, args.start, task_kwargs, env_kwargs, args.seed)
     if args.scripted:
         policy = _ScriptedPolicy(env, track)
@@ -356,8 +413,10 @@ def main(argv: list[str] | None = None) -> int:
     smooth: Any = contextlib.nullcontext()
     if args.fps is not None and not args.video:
         env.close()
-        print("mjdrive-eval: error: --fps sets the frame rate of --video; add --video OUT.mp4",
-              file=sys.stderr)
+        print(
+            "mjdrive-eval: error: --fps sets the frame rate of --video; add --video OUT.mp4",
+            file=sys.stderr,
+        )
         return 2
     if args.video:
         from mjdrive.render import VideoWriter, frames_per_step, render_frame, substep_frames
@@ -367,10 +426,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.fps is not None:
             try:
                 if args.frame_skip != 1:
-                    raise ValueError(f"give --fps or --frame-skip, not both (--fps {args.fps:g}, "
-                                     f"--frame-skip {args.frame_skip})")
-                per_step = frames_per_step(args.fps, env.control_timestep,
-                                           env.physics.timestep())
+                    raise ValueError(
+                        f"give --fps or --frame-skip, not both (--fps {args.fps:g}, "
+                        f"--frame-skip {args.frame_skip})"
+                    )
+                per_step = frames_per_step(args.fps, env.control_timestep, env.physics.timestep())
             except ValueError as exc:
                 env.close()
                 print(f"mjdrive-eval: error: {exc}", file=sys.stderr)
@@ -378,17 +438,30 @@ def main(argv: list[str] | None = None) -> int:
             fps = args.fps
         writer = VideoWriter(args.video, fps)
         writer.__enter__()
-        label = ("scripted" if args.scripted else args.pretrained
-                 or os.path.basename(str(args.checkpoint)))
+        label = (
+            "scripted"
+            if args.scripted
+            else args.pretrained or os.path.basename(str(args.checkpoint))
+        )
 
         def frame(e, dt: float) -> None:
             """One frame; ``dt``: sim seconds since the last control step (sub-step frames)."""
             d = e.task.diagnostics
-            text = (f"{label}  t={d.get('sim_time', 0.0) + dt:6.1f}s  "
-                    f"s={d.get('distance', 0.0):7.1f}m  v={d.get('speed', 0.0):4.1f}m/s")
-            writer.append(render_frame(e.physics, camera=args.camera, width=args.width,
-                                       height=args.height, fast=True, rays=args.rays,
-                                       text=text))
+            text = (
+                f"{label}  t={d.get('sim_time', 0.0) + dt:6.1f}s  "
+                f"s={d.get('distance', 0.0):7.1f}m  v={d.get('speed', 0.0):4.1f}m/s"
+            )
+            writer.append(
+                render_frame(
+                    e.physics,
+                    camera=args.camera,
+                    width=args.width,
+                    height=args.height,
+                    fast=True,
+                    rays=args.rays,
+                    text=text,
+                )
+            )
 
         def on_step(e, t):
             if t % args.frame_skip == 0:
@@ -406,8 +479,11 @@ def main(argv: list[str] | None = None) -> int:
                 pass
         except OSError as exc:
             env.close()
-            print(f"mjdrive-eval: error: cannot write --trace {args.trace}: {exc}; "
-                  "choose a writable path", file=sys.stderr)
+            print(
+                f"mjdrive-eval: error: cannot write --trace {args.trace}: {exc}; "
+                "choose a writable path",
+                file=sys.stderr,
+            )
             return 2
 
         tracer = TracingPolicy(policy)
@@ -420,8 +496,9 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         with smooth:
-            results = evaluate_policy(policy, track, args.start, args.episodes, env=env,
-                                      trajectory=False, on_step=on_step)
+            results = evaluate_policy(
+                policy, track, args.start, args.episodes, env=env, trajectory=False, on_step=on_step
+            )
     finally:
         if writer is not None:
             writer.__exit__(None, None, None)
@@ -432,15 +509,19 @@ def main(argv: list[str] | None = None) -> int:
         if args.json:
             print(json.dumps({"episode": i, **r}))
         else:
-            t = (f"{r['completion_time_min']:.2f} min" if r["completed"] else "-")
-            print(f"episode {i}: distance {r['distance']:.1f} m, "
-                  f"traversal {'yes' if r['completed'] else 'no'}, completion time {t}, "
-                  f"return {r['return']:.1f}, start {r['start_arc_length']:.1f} m")
+            t = f"{r['completion_time_min']:.2f} min" if r["completed"] else "-"
+            print(
+                f"episode {i}: distance {r['distance']:.1f} m, "
+                f"traversal {'yes' if r['completed'] else 'no'}, completion time {t}, "
+                f"return {r['return']:.1f}, start {r['start_arc_length']:.1f} m"
+            )
     s = summarize(results)
     if not args.json:
         t = f"{s['completion_time_min']:.2f} min" if s["completed"] else "-"
-        print(f"mean distance {s['distance']:.1f} m, traversal "
-              f"{'yes' if s['completed'] else 'no'}, completion time {t}")
+        print(
+            f"mean distance {s['distance']:.1f} m, traversal "
+            f"{'yes' if s['completed'] else 'no'}, completion time {t}"
+        )
         if args.video:
             print(f"video: {args.video}")
         if args.trace:

@@ -27,8 +27,9 @@ class NStepAccumulator:
         self.n, self.gamma = int(n), float(gamma)
         self.queues = [deque() for _ in range(n_envs)]
 
-    def push(self, i: int, obs, action: int, reward: float, next_obs, terminated: bool,
-             truncated: bool) -> list[tuple]:
+    def push(
+        self, i: int, obs, action: int, reward: float, next_obs, terminated: bool, truncated: bool
+    ) -> list[tuple]:
         """Adds env ``i``'s step; returns the transitions that are now complete."""
         q = self.queues[i]
         q.append((np.array(obs, dtype=np.float32), int(action), float(reward)))

@@ -46,8 +46,9 @@ class ReplayBuffer:
     @property
     def nbytes(self) -> int:
         """Bytes held by the preallocated arrays (independent of how full it is)."""
-        return sum(a.nbytes for a in (self.obs, self.next_obs, self.actions, self.rewards,
-                                      self.dones))
+        return sum(
+            a.nbytes for a in (self.obs, self.next_obs, self.actions, self.rewards, self.dones)
+        )
 
     def __len__(self) -> int:
         return self.size
@@ -66,10 +67,13 @@ class ReplayBuffer:
         n = obs.shape[0]
         if n > self.capacity:  # keep only the newest `capacity`
             sl = slice(n - self.capacity, n)
-            return self.add(obs[sl], np.asarray(action).reshape(-1)[sl],
-                            np.asarray(reward).reshape(-1)[sl],
-                            np.asarray(next_obs).reshape(-1, self.obs_dim)[sl],
-                            np.asarray(done).reshape(-1)[sl])
+            return self.add(
+                obs[sl],
+                np.asarray(action).reshape(-1)[sl],
+                np.asarray(reward).reshape(-1)[sl],
+                np.asarray(next_obs).reshape(-1, self.obs_dim)[sl],
+                np.asarray(done).reshape(-1)[sl],
+            )
         idx = (self.pos + np.arange(n)) % self.capacity
         self.obs[idx] = obs
         self.next_obs[idx] = np.asarray(next_obs, dtype=np.float32).reshape(-1, self.obs_dim)

@@ -45,9 +45,12 @@ class CarLimits:
 
 
 def _open_floor_env():
-    env = suite.load("track", "fixed_start",
-                     task_kwargs={"track": "oval", "stall_time": 0.0},
-                     environment_kwargs={"time_limit": 600.0})
+    env = suite.load(
+        "track",
+        "fixed_start",
+        task_kwargs={"track": "oval", "stall_time": 0.0},
+        environment_kwargs={"time_limit": 600.0},
+    )
     env.reset()
     model = env.physics.model
     walls = env.physics._wall_mask
@@ -78,8 +81,13 @@ def straight_run(from_speed: float = 12.0) -> dict:
         xy.append(ph.pose()[:2])
         if braking and speeds[-1] < 0.05:
             break
-    return {"dt": dt, "speed": np.array(speeds), "pitch": np.array(pitch),
-            "braking": np.array(phase), "xy": np.array(xy)}
+    return {
+        "dt": dt,
+        "speed": np.array(speeds),
+        "pitch": np.array(pitch),
+        "braking": np.array(phase),
+        "xy": np.array(xy),
+    }
 
 
 def cornering_run(seconds: float = 8.0) -> dict:
@@ -92,8 +100,12 @@ def cornering_run(seconds: float = 8.0) -> dict:
         speed.append(ph.speed())
         yaw_rate.append(ph.yaw_rate())
         pitch.append(_pitch_deg(ph))
-    return {"dt": dt, "speed": np.array(speed), "yaw_rate": np.array(yaw_rate),
-            "pitch": np.array(pitch)}
+    return {
+        "dt": dt,
+        "speed": np.array(speed),
+        "yaw_rate": np.array(yaw_rate),
+        "pitch": np.array(pitch),
+    }
 
 
 def measure(from_speed: float = 12.0) -> CarLimits:
@@ -104,13 +116,15 @@ def measure(from_speed: float = 12.0) -> CarLimits:
     v_brake = float(v[k - 1])
     accel = v_brake / (k * dt)
     decel = v_brake / ((len(v) - k) * dt)
-    path = np.linalg.norm(np.diff(s["xy"][k - 1:], axis=0), axis=1).sum()
+    path = np.linalg.norm(np.diff(s["xy"][k - 1 :], axis=0), axis=1).sum()
     c = cornering_run()
     lateral = c["speed"] * np.abs(c["yaw_rate"])
-    steady = lateral[len(lateral) // 2:]  # past the spin-up
+    steady = lateral[len(lateral) // 2 :]  # past the spin-up
     return CarLimits(
-        acceleration=float(accel), deceleration=float(decel),
-        stopping_distance=float(path), from_speed=v_brake,
+        acceleration=float(accel),
+        deceleration=float(decel),
+        stopping_distance=float(path),
+        from_speed=v_brake,
         lateral_acceleration=float(np.median(steady)),
         max_pitch_deg=float(max(np.abs(s["pitch"]).max(), np.abs(c["pitch"]).max())),
     )
@@ -118,20 +132,28 @@ def measure(from_speed: float = 12.0) -> CarLimits:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--from-speed", type=float, default=12.0,
-                   help="speed at which the braking test begins, m/s (default 12)")
+    p.add_argument(
+        "--from-speed",
+        type=float,
+        default=12.0,
+        help="speed at which the braking test begins, m/s (default 12)",
+    )
     a = p.parse_args(argv)
     try:
         lim = measure(a.from_speed)
     except ValueError as exc:
         print(f"car_limits: error: {exc}", file=sys.stderr)
         return 2
-    print(f"asked (drive controller): acceleration {ACCELERATION:g}, braking {DECELERATION:g}, "
-          f"lateral {LATERAL_ACCELERATION:g} m/s^2")
-    print(f"achieved: acceleration {lim.acceleration:.2f} m/s^2 (0 -> {lim.from_speed:.1f} m/s), "
-          f"braking {lim.deceleration:.2f} m/s^2, stopping distance {lim.stopping_distance:.1f} m "
-          f"from {lim.from_speed:.1f} m/s, lateral {lim.lateral_acceleration:.2f} m/s^2, "
-          f"max |pitch| {lim.max_pitch_deg:.2f} deg")
+    print(
+        f"asked (drive controller): acceleration {ACCELERATION:g}, braking {DECELERATION:g}, "
+        f"lateral {LATERAL_ACCELERATION:g} m/s^2"
+    )
+    print(
+        f"achieved: acceleration {lim.acceleration:.2f} m/s^2 (0 -> {lim.from_speed:.1f} m/s), "
+        f"braking {lim.deceleration:.2f} m/s^2, stopping distance {lim.stopping_distance:.1f} m "
+        f"from {lim.from_speed:.1f} m/s, lateral {lim.lateral_acceleration:.2f} m/s^2, "
+        f"max |pitch| {lim.max_pitch_deg:.2f} deg"
+    )
     print({k: round(v, 3) for k, v in asdict(lim).items()})
     return 0
 

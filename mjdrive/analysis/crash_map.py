@@ -33,8 +33,15 @@ import numpy as np
 from mjdrive.run_folder import read_rows
 from mjdrive.track import Track, TrackError, load_track
 
-__all__ = ["FEATURES", "CrashMap", "feature_labels", "crash_map", "greedy_episodes",
-           "crash_sides", "main"]
+__all__ = [
+    "FEATURES",
+    "CrashMap",
+    "feature_labels",
+    "crash_map",
+    "greedy_episodes",
+    "crash_sides",
+    "main",
+]
 
 #: Bin labels by the total absolute heading change of the centerline within the bin plus
 #: ``LABEL_MARGIN_M`` on each side (so a hairpin on a bin edge labels both bins).
@@ -59,13 +66,12 @@ class CrashMap:
     def hazard(self) -> np.ndarray:
         """Failures (collision or stall) per entry, per bin; NaN where nothing entered."""
         with np.errstate(invalid="ignore", divide="ignore"):
-            return np.where(self.entries > 0, (self.crashes + self.stalls) / self.entries,
-                            np.nan)
+            return np.where(self.entries > 0, (self.crashes + self.stalls) / self.entries, np.nan)
 
     def traversal_probability(self, until_m: float) -> float:
         """Product of (1 - hazard) over the bins in [0, until_m); NaN if a bin has no data."""
         n = int(np.searchsorted(self.edges, until_m, side="left"))
-        h = self.hazard[:max(n, 1)]
+        h = self.hazard[: max(n, 1)]
         if np.isnan(h).any():
             return math.nan
         return float(np.prod(1.0 - h))
@@ -147,8 +153,9 @@ def crash_map(episodes: list[dict[str, str]], track: Track, bin_m: float = 25.0)
     return CrashMap(bin_m, edges, labels, turns, entries, crashes, stalls, len(episodes))
 
 
-def greedy_episodes(policy_fn, track: str, n: int, *, seed: int = 0,
-                    task_kwargs: dict | None = None) -> list[dict]:
+def greedy_episodes(
+    policy_fn, track: str, n: int, *, seed: int = 0, task_kwargs: dict | None = None
+) -> list[dict]:
     """``n`` greedy episodes of ``policy_fn`` from dynamic starts, as crash-map rows.
 
     Each row has the fields :func:`crash_map` reads (``r_col`` is -1 for a collision or a
@@ -172,10 +179,19 @@ def greedy_episodes(policy_fn, track: str, n: int, *, seed: int = 0,
         for _ in range(n):
             r = evaluate_policy(policy_fn, env=env, episodes=1, on_step=record)[0]
             failed = r["collision"] or r["stalled"]
-            rows.append({"start_arc_length": r["start_arc_length"], "distance": r["distance"],
-                         "collision": int(r["collision"]), "r_col": -1.0 if failed else 0.0,
-                         "completed": int(r["completed"]), "stalled": int(r["stalled"]),
-                         "x": float(r["x"][-1]), "y": float(r["y"][-1]), "speed": speeds[0]})
+            rows.append(
+                {
+                    "start_arc_length": r["start_arc_length"],
+                    "distance": r["distance"],
+                    "collision": int(r["collision"]),
+                    "r_col": -1.0 if failed else 0.0,
+                    "completed": int(r["completed"]),
+                    "stalled": int(r["stalled"]),
+                    "x": float(r["x"][-1]),
+                    "y": float(r["y"][-1]),
+                    "speed": speeds[0],
+                }
+            )
     finally:
         env.close()
     return rows
@@ -202,15 +218,15 @@ def crash_sides(rows: list[dict], track: Track, cm: CrashMap) -> dict[str, dict]
         entry["speeds"].append(float(row["speed"]))
     for entry in out.values():
         sp = entry.pop("speeds")
-        entry.update(collisions=len(sp), mean_speed=float(np.mean(sp)),
-                     max_speed=float(np.max(sp)))
+        entry.update(collisions=len(sp), mean_speed=float(np.mean(sp)), max_speed=float(np.max(sp)))
     return out
 
 
 def _run_config(run: Path) -> tuple[dict, Track]:
     """A run folder's saved config (empty if none) and the track it trained on."""
-    config = json.loads((run / "config.json").read_text()) if (run / "config.json").is_file() \
-        else {}
+    config = (
+        json.loads((run / "config.json").read_text()) if (run / "config.json").is_file() else {}
+    )
     return config, load_track(config.get("track", "paper"))
 
 
@@ -219,43 +235,68 @@ def _report_greedy(run: Path, n: int, seed: int, bin_m: float, top: int) -> dict
 
     config, track = _run_config(run)
     policy = load_policy(run)
-    rows = greedy_episodes(policy, config.get("track", "paper"), n, seed=seed,
-                           task_kwargs=config.get("task_kwargs") or {})
+    rows = greedy_episodes(
+        policy,
+        config.get("track", "paper"),
+        n,
+        seed=seed,
+        task_kwargs=config.get("task_kwargs") or {},
+    )
     cm = crash_map(rows, track, bin_m)
     goal = track.goal_s or track.length
     fails = cm.crashes + cm.stalls
-    print(f"{run.name}: best.pt greedy from {n} dynamic starts (seed {seed}) on "
-          f"{track.name!r}, bins of {bin_m:g} m")
+    print(
+        f"{run.name}: best.pt greedy from {n} dynamic starts (seed {seed}) on "
+        f"{track.name!r}, bins of {bin_m:g} m"
+    )
     done = sum(r["completed"] for r in rows)
-    print(f"  episodes reaching the goal without a collision: {done}; failures: "
-          f"{int(cm.crashes.sum())} collisions, {int(cm.stalls.sum())} stalls; mean distance "
-          f"{np.mean([float(r['distance']) for r in rows]):.0f} m")
+    print(
+        f"  episodes reaching the goal without a collision: {done}; failures: "
+        f"{int(cm.crashes.sum())} collisions, {int(cm.stalls.sum())} stalls; mean distance "
+        f"{np.mean([float(r['distance']) for r in rows]):.0f} m"
+    )
     p = cm.traversal_probability(goal)
     known = cm.entries[: int(np.searchsorted(cm.edges, goal, side="left"))] > 0
-    print(f"  P(traversal from the fixed start) ~ {p:.3g}"
-          + ("" if known.all() else f" (- : {int((~known).sum())} bins never entered)"))
+    print(
+        f"  P(traversal from the fixed start) ~ {p:.3g}"
+        + ("" if known.all() else f" (- : {int((~known).sum())} bins never entered)")
+    )
     feats = cm.by_feature()
     sides = crash_sides(rows, track, cm)
-    print("  feature   bins  failures  share  mean hazard  collisions: inner / outer wall, "
-          "impact speed mean / max (m/s)")
+    print(
+        "  feature   bins  failures  share  mean hazard  collisions: inner / outer wall, "
+        "impact speed mean / max (m/s)"
+    )
     for name, f in feats.items():
         sd = sides.get(name, {})
-        side = (f"{sd.get('inner', 0)} / {sd.get('outer', 0)}" if name != "straight" else "-")
-        speed = (f"{sd['mean_speed']:.1f} / {sd['max_speed']:.1f}" if sd else "-")
-        print(f"  {name:<9} {f['bins']:>4}  {f['failures']:>8}  {f['failure_share']:>5.0%}  "
-              f"{f['mean_hazard']:>11.3f}  {side:>11}  {speed}")
+        side = f"{sd.get('inner', 0)} / {sd.get('outer', 0)}" if name != "straight" else "-"
+        speed = f"{sd['mean_speed']:.1f} / {sd['max_speed']:.1f}" if sd else "-"
+        print(
+            f"  {name:<9} {f['bins']:>4}  {f['failures']:>8}  {f['failure_share']:>5.0%}  "
+            f"{f['mean_hazard']:>11.3f}  {side:>11}  {speed}"
+        )
     h = np.where(cm.entries >= 3, np.nan_to_num(cm.hazard, nan=-1.0), -1.0)
     order = [i for i in np.argsort(-h)[:top] if fails[i] > 0]
     print("  the most dangerous bins entered >= 3 times: arc length (m), label, entries, hazard")
     for i in order:
-        print(f"    {cm.edges[i]:7.0f}-{cm.edges[i + 1]:<7.0f} {cm.labels[i]:<9} "
-              f"{cm.entries[i]:6d}  {cm.hazard[i]:.3f}")
-    return {"run": run.name, "track": track.name, "greedy_episodes": n, "seed": seed,
-            "traversal_probability": p, "features": feats, "crash_sides": sides}
+        print(
+            f"    {cm.edges[i]:7.0f}-{cm.edges[i + 1]:<7.0f} {cm.labels[i]:<9} "
+            f"{cm.entries[i]:6d}  {cm.hazard[i]:.3f}"
+        )
+    return {
+        "run": run.name,
+        "track": track.name,
+        "greedy_episodes": n,
+        "seed": seed,
+        "traversal_probability": p,
+        "features": feats,
+        "crash_sides": sides,
+    }
 
 
-def _report(run: Path, last: int, bin_m: float, top: int,
-            episodes: tuple[int, int] | None = None) -> dict:
+def _report(
+    run: Path, last: int, bin_m: float, top: int, episodes: tuple[int, int] | None = None
+) -> dict:
     _, track = _run_config(run)
     rows = read_rows(run / "metrics.csv")
     if not rows:
@@ -271,58 +312,96 @@ def _report(run: Path, last: int, bin_m: float, top: int,
     goal = track.goal_s or track.length
     p = cm.traversal_probability(goal)
     first_ep, last_ep = rows[0].get("episode", "?"), rows[-1].get("episode", "?")
-    print(f"{run.name}: track {track.name!r} ({goal:.0f} m to the goal), training episodes "
-          f"{first_ep}-{last_ep} ({cm.episodes}), bins of {bin_m:g} m")
-    print(f"  failures: {int(cm.crashes.sum())} collisions, {int(cm.stalls.sum())} stalls; "
-          f"P(one episode from the fixed start reaches the goal) ~ {p:.3g}")
+    print(
+        f"{run.name}: track {track.name!r} ({goal:.0f} m to the goal), training episodes "
+        f"{first_ep}-{last_ep} ({cm.episodes}), bins of {bin_m:g} m"
+    )
+    print(
+        f"  failures: {int(cm.crashes.sum())} collisions, {int(cm.stalls.sum())} stalls; "
+        f"P(one episode from the fixed start reaches the goal) ~ {p:.3g}"
+    )
     print("  feature   bins  failures  share  mean hazard  survival of all such bins")
     feats = cm.by_feature()
     for name, f in feats.items():
-        print(f"  {name:<9} {f['bins']:>4}  {f['failures']:>8}  {f['failure_share']:>5.0%}  "
-              f"{f['mean_hazard']:>11.3f}  {f['survival']:.3g}")
+        print(
+            f"  {name:<9} {f['bins']:>4}  {f['failures']:>8}  {f['failure_share']:>5.0%}  "
+            f"{f['mean_hazard']:>11.3f}  {f['survival']:.3g}"
+        )
     h = np.nan_to_num(cm.hazard, nan=-1.0)
     order = np.argsort(-h)[:top]
-    print(f"  the {top} most dangerous bins: arc length (m), label, turn (deg), entries, "
-          "hazard")
+    print(f"  the {top} most dangerous bins: arc length (m), label, turn (deg), entries, hazard")
     for i in order:
-        print(f"    {cm.edges[i]:7.0f}-{cm.edges[i + 1]:<7.0f} {cm.labels[i]:<9} "
-              f"{cm.turn_deg[i]:5.0f}  {cm.entries[i]:6d}  {cm.hazard[i]:.3f}")
+        print(
+            f"    {cm.edges[i]:7.0f}-{cm.edges[i + 1]:<7.0f} {cm.labels[i]:<9} "
+            f"{cm.turn_deg[i]:5.0f}  {cm.entries[i]:6d}  {cm.hazard[i]:.3f}"
+        )
     ev = read_rows(run / "eval.csv") if (run / "eval.csv").is_file() else []
     # the evaluations made during the same training episodes
     first = float(rows[0].get("episode") or 0)
     final = float(rows[-1].get("episode") or math.inf)
-    ends = [float(r["distance"]) for r in ev
-            if r.get("completed") in ("0", "False") and first <= float(r["episode"]) <= final + 1]
+    ends = [
+        float(r["distance"])
+        for r in ev
+        if r.get("completed") in ("0", "False") and first <= float(r["episode"]) <= final + 1
+    ]
     greedy = {}
     if ends:
         labs = [cm.labels[min(int(x // bin_m), len(cm.labels) - 1)] for x in ends]
         greedy = {name: labs.count(name) for name, _ in FEATURES}
-        print(f"  greedy fixed-start evaluations in these episodes that ended short of the goal: "
-              f"{len(ends)}; "
-              "where: " + ", ".join(f"{k} {v}" for k, v in greedy.items()))
-        bins, counts = np.unique([min(int(x // bin_m), len(cm.labels) - 1) for x in ends],
-                                 return_counts=True)
+        print(
+            f"  greedy fixed-start evaluations in these episodes that ended short of the goal: "
+            f"{len(ends)}; "
+            "where: " + ", ".join(f"{k} {v}" for k, v in greedy.items())
+        )
+        bins, counts = np.unique(
+            [min(int(x // bin_m), len(cm.labels) - 1) for x in ends], return_counts=True
+        )
         common = sorted(zip(counts, bins, strict=True), reverse=True)[:3]
-        print("  their most common end bins: " + ", ".join(
-            f"{cm.edges[b]:.0f}-{cm.edges[b + 1]:.0f} m ({cm.labels[b]}) x{c}"
-            for c, b in common))
-    return {"run": run.name, "track": track.name, "episodes": cm.episodes,
-            "traversal_probability": p, "features": feats, "greedy_ends": greedy}
+        print(
+            "  their most common end bins: "
+            + ", ".join(
+                f"{cm.edges[b]:.0f}-{cm.edges[b + 1]:.0f} m ({cm.labels[b]}) x{c}"
+                for c, b in common
+            )
+        )
+    return {
+        "run": run.name,
+        "track": track.name,
+        "episodes": cm.episodes,
+        "traversal_probability": p,
+        "features": feats,
+        "greedy_ends": greedy,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+", type=Path, help="run folders (runs/<name>)")
-    p.add_argument("--last-episodes", type=int, default=2000,
-                   help="use only the last N training episodes (0: all; default 2000)")
-    p.add_argument("--episodes", type=int, nargs=2, metavar=("FIRST", "LAST"), default=None,
-                   help="use training episodes FIRST..LAST instead of the last N")
+    p.add_argument(
+        "--last-episodes",
+        type=int,
+        default=2000,
+        help="use only the last N training episodes (0: all; default 2000)",
+    )
+    p.add_argument(
+        "--episodes",
+        type=int,
+        nargs=2,
+        metavar=("FIRST", "LAST"),
+        default=None,
+        help="use training episodes FIRST..LAST instead of the last N",
+    )
     p.add_argument("--bin", type=float, default=25.0, help="bin length, m (default 25)")
     p.add_argument("--top", type=int, default=8, help="most dangerous bins to list")
     p.add_argument("--json", type=Path, default=None, help="also write the figures here")
-    p.add_argument("--greedy", type=int, default=0, metavar="N",
-                   help="map N greedy episodes of the run's best.pt from dynamic starts "
-                   "instead of the training episodes")
+    p.add_argument(
+        "--greedy",
+        type=int,
+        default=0,
+        metavar="N",
+        help="map N greedy episodes of the run's best.pt from dynamic starts "
+        "instead of the training episodes",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the --greedy starts")
     a = p.parse_args(argv)
     if a.last_episodes < 0 or not a.bin > 0 or a.top < 0 or a.greedy < 0:

@@ -45,9 +45,18 @@ DEFAULT_RANDOMIZATION = {
 DEFAULT_HELD_OUT = ("paper_mirror", "spiral", "technical")
 
 ROW_KEYS = (
-    "cell", "track", "task", "episodes", "completed", "completion_rate", "mean_distance",
-    "mean_distance_fraction", "mean_progress_fraction", "mean_completion_time_min",
-    "collisions", "distances",
+    "cell",
+    "track",
+    "task",
+    "episodes",
+    "completed",
+    "completion_rate",
+    "mean_distance",
+    "mean_distance_fraction",
+    "mean_progress_fraction",
+    "mean_completion_time_min",
+    "collisions",
+    "distances",
 )
 
 
@@ -96,18 +105,29 @@ def evaluate_generalization(
 
     cells = [("train_fixed", train_track, "fixed_start", 1, {"random": int(seed)})]
     if n_starts:
-        cells.append((
-            "train_unseen_starts", train_track, "dynamic_start", int(n_starts),
-            {"random": int(seed) + seeds.UNSEEN_STARTS, "start_period": 1},
-        ))
+        cells.append(
+            (
+                "train_unseen_starts",
+                train_track,
+                "dynamic_start",
+                int(n_starts),
+                {"random": int(seed) + seeds.UNSEEN_STARTS, "start_period": 1},
+            )
+        )
     for name in held_out:
-        cells.append((f"held_out:{_track_label(name)}", name, "fixed_start", 1,
-                      {"random": int(seed)}))
+        cells.append(
+            (f"held_out:{_track_label(name)}", name, "fixed_start", 1, {"random": int(seed)})
+        )
     if randomization and n_randomized:
-        cells.append((
-            "train_randomized", train_track, "fixed_start", int(n_randomized),
-            {"random": int(seed) + seeds.RANDOMIZED, **randomization},
-        ))
+        cells.append(
+            (
+                "train_randomized",
+                train_track,
+                "fixed_start",
+                int(n_randomized),
+                {"random": int(seed) + seeds.RANDOMIZED, **randomization},
+            )
+        )
 
     rows = []
     for cell, track, task, episodes, kwargs in cells:
@@ -135,10 +155,12 @@ def evaluate_cell(
     env = suite.load("track", task, task_kwargs=kwargs)
     results = [_run_episode(env, policy_fn) for _ in range(int(episodes))]
     distances = np.array([r["distance"] for r in results], dtype=float)
-    to_goal = np.array([
-        (track_obj.goal_s - r["start_arc_length"]) % track_obj.length or track_obj.length
-        for r in results
-    ])
+    to_goal = np.array(
+        [
+            (track_obj.goal_s - r["start_arc_length"]) % track_obj.length or track_obj.length
+            for r in results
+        ]
+    )
     done = [r for r in results if r["goal"] and not r["collision"]]
     n = len(results)
     return {
@@ -151,9 +173,11 @@ def evaluate_cell(
         "mean_distance": float(distances.mean()) if n else math.nan,
         "mean_distance_fraction": float(distances.mean() / track_obj.goal_s) if n else math.nan,
         "mean_progress_fraction": float(np.mean(np.minimum(distances / to_goal, 1.0)))
-        if n else math.nan,
+        if n
+        else math.nan,
         "mean_completion_time_min": float(np.mean([r["sim_time"] for r in done]) / 60.0)
-        if done else math.nan,
+        if done
+        else math.nan,
         "collisions": int(sum(r["collision"] for r in results)),
         "distances": distances.tolist(),
     }
@@ -202,8 +226,7 @@ def range_heuristic_policy(obs) -> int:
 
 def format_table(rows: list[dict]) -> str:
     """The rows as a Markdown table."""
-    head = ("cell", "track", "episodes", "completion", "distance (m)", "fraction",
-            "time (min)")
+    head = ("cell", "track", "episodes", "completion", "distance (m)", "fraction", "time (min)")
     lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     for r in rows:
         t = r["mean_completion_time_min"]
@@ -233,10 +256,18 @@ def main(argv: list[str] | None = None) -> None:
 
         policy = load_policy(args.policy)
     rows = evaluate_generalization(
-        policy, args.train_track, tuple(args.held_out), n_starts=args.n_starts, seed=args.seed,
-        n_randomized=args.n_randomized, max_episode_seconds=args.max_episode_seconds,
-        progress=lambda r: print(f"{r['cell']}: completion {r['completion_rate']:.2f}, "
-                                 f"distance {r['mean_distance']:.1f} m", flush=True),
+        policy,
+        args.train_track,
+        tuple(args.held_out),
+        n_starts=args.n_starts,
+        seed=args.seed,
+        n_randomized=args.n_randomized,
+        max_episode_seconds=args.max_episode_seconds,
+        progress=lambda r: print(
+            f"{r['cell']}: completion {r['completion_rate']:.2f}, "
+            f"distance {r['mean_distance']:.1f} m",
+            flush=True,
+        ),
     )
     print(format_table(rows))
 

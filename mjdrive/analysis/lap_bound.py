@@ -29,17 +29,24 @@ __all__ = ["speed_profile", "centerline_curvature", "min_lap_time", "main"]
 #: the fastest action asks for (the wheels' 100 rad/s x 0.2 m).
 
 
-
-def speed_profile(curvature: np.ndarray, ds: float, top_speed: float = TOP_SPEED,
-                  acceleration: float = ACCELERATION, deceleration: float = DECELERATION,
-                  lateral_acceleration: float = LATERAL_ACCELERATION) -> np.ndarray:
+def speed_profile(
+    curvature: np.ndarray,
+    ds: float,
+    top_speed: float = TOP_SPEED,
+    acceleration: float = ACCELERATION,
+    deceleration: float = DECELERATION,
+    lateral_acceleration: float = LATERAL_ACCELERATION,
+) -> np.ndarray:
     """The fastest speed (m/s) at each of the points ``ds`` apart, starting from rest."""
     k = np.abs(np.asarray(curvature, dtype=float))
     if k.ndim != 1 or k.size < 2 or not ds > 0:
         raise ValueError("curvature must be a 1-D array of >= 2 points and ds > 0")
-    for name, value in (("top_speed", top_speed), ("acceleration", acceleration),
-                        ("deceleration", deceleration),
-                        ("lateral_acceleration", lateral_acceleration)):
+    for name, value in (
+        ("top_speed", top_speed),
+        ("acceleration", acceleration),
+        ("deceleration", deceleration),
+        ("lateral_acceleration", lateral_acceleration),
+    ):
         if not value > 0:
             raise ValueError(f"{name} must be > 0, got {value!r}")
     with np.errstate(divide="ignore"):
@@ -84,26 +91,37 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("tracks", nargs="*", help="track names or centerline CSVs")
     p.add_argument("--all", action="store_true", help="every shipped track")
-    p.add_argument("--measured", action="store_true",
-                   help="use the limits the car achieves (python -m mjdrive.analysis.car_limits) "
-                   "instead of those the drive controller asks for")
+    p.add_argument(
+        "--measured",
+        action="store_true",
+        help="use the limits the car achieves (python -m mjdrive.analysis.car_limits) "
+        "instead of those the drive controller asks for",
+    )
     a = p.parse_args(argv)
     names = list(track_names()) if a.all else a.tracks
     if not names:
         p.error("name a track (e.g. paper) or pass --all")
-    limits = {"acceleration": ACCELERATION, "deceleration": DECELERATION,
-              "lateral_acceleration": LATERAL_ACCELERATION}
+    limits = {
+        "acceleration": ACCELERATION,
+        "deceleration": DECELERATION,
+        "lateral_acceleration": LATERAL_ACCELERATION,
+    }
     source = "the drive controller's limits"
     if a.measured:
         from mjdrive.analysis.car_limits import measure
 
         lim = measure()
-        limits = {"acceleration": lim.acceleration, "deceleration": lim.deceleration,
-                  "lateral_acceleration": lim.lateral_acceleration}
+        limits = {
+            "acceleration": lim.acceleration,
+            "deceleration": lim.deceleration,
+            "lateral_acceleration": lim.lateral_acceleration,
+        }
         source = "limits measured by mjdrive.analysis.car_limits"
-    print(f"car, {source}: top speed {TOP_SPEED:g} m/s, acceleration "
-          f"{limits['acceleration']:.3g}, braking {limits['deceleration']:.3g}, lateral "
-          f"{limits['lateral_acceleration']:.3g} m/s^2")
+    print(
+        f"car, {source}: top speed {TOP_SPEED:g} m/s, acceleration "
+        f"{limits['acceleration']:.3g}, braking {limits['deceleration']:.3g}, lateral "
+        f"{limits['lateral_acceleration']:.3g} m/s^2"
+    )
     print("track            start-to-goal (m)   fastest lap (min)   mean speed (m/s)")
     for name in names:
         try:

@@ -34,10 +34,18 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("runs", nargs="+", type=Path, help="run folders (runs/<name>)")
     p.add_argument("--window", type=float, default=150.0, help="window length, s")
     p.add_argument("--until", type=float, default=900.0, help="last window end, s")
-    p.add_argument("--by", choices=("wall_time", "env_steps"), default="wall_time",
-                   help="what the windows measure: wall time (s, default) or env steps")
-    p.add_argument("--near-start", type=float, default=25.0,
-                   help="arc length (m) counted as 'near the fixed start' (default 25)")
+    p.add_argument(
+        "--by",
+        choices=("wall_time", "env_steps"),
+        default="wall_time",
+        help="what the windows measure: wall time (s, default) or env steps",
+    )
+    p.add_argument(
+        "--near-start",
+        type=float,
+        default=25.0,
+        help="arc length (m) counted as 'near the fixed start' (default 25)",
+    )
     a = p.parse_args(argv)
     ends = np.arange(a.window, a.until + 1e-9, a.window)
     head = " ".join(f"{e:>6.0f}" for e in ends)
@@ -55,8 +63,7 @@ def main(argv: list[str] | None = None) -> None:
             done = e[a.by] <= t if e else np.zeros(0, bool)
             best.append(f"{e['distance'][done].max():6.0f}" if done.any() else "     -")
             win = (e[a.by] > t - a.window) & done if e else np.zeros(0, bool)
-            long.append(f"{int((e['distance'][win] >= 1000).sum()):6d}" if win.any()
-                        else "     -")
+            long.append(f"{int((e['distance'][win] >= 1000).sum()):6d}" if win.any() else "     -")
             full.append(f"{int(e['completed'][win].sum()):6d}" if win.any() else "     -")
             sim = m["sim_time"][sel].sum() if sel.any() else 0.0
             speed.append(f"{m['distance'][sel].sum() / sim:6.2f}" if sim > 0 else "     -")
@@ -67,23 +74,31 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{'':>20}  mean training speed (m/s):  {' '.join(speed)}")
         print(f"{'':>20}  greedy evals completed:     {' '.join(full)}")
         last = int(m["episode"][-1]), int(m["env_steps"][-1]), float(m["wall_time"][-1])
-        evals = (f", {len(e['distance'])} greedy evals (median {np.median(e['distance']):.0f} m,"
-                 f" {int(e['completed'].sum())} completed)" if e else ", no greedy evals")
+        evals = (
+            f", {len(e['distance'])} greedy evals (median {np.median(e['distance']):.0f} m,"
+            f" {int(e['completed'].sum())} completed)"
+            if e
+            else ", no greedy evals"
+        )
         print(f"{'':>20}  {last[0]} episodes, {last[1]} env steps, {last[2]:.0f} s{evals}")
         if "start_arc_length" in m:
             near = int((m["start_arc_length"] < a.near_start).sum())
-            print(f"{'':>20}  training episodes that began within {a.near_start:g} m of the "
-                  f"fixed start: {near} ({near / len(m['episode']):.2%})")
+            print(
+                f"{'':>20}  training episodes that began within {a.near_start:g} m of the "
+                f"fixed start: {near} ({near / len(m['episode']):.2%})"
+            )
         if e and (e["completed"] > 0.5).any():
             first = e["episode"][np.argmax(e["completed"] > 0.5)]
             ft = m["episode"] > first
             if ft.any():
                 i0 = int(np.argmax(ft))
                 wall = m["wall_time"][-1] - (m["wall_time"][i0 - 1] if i0 else 0.0)
-                print(f"{'':>20}  after the first traversal (episode {first:.0f}): "
-                      f"{int(ft.sum())} episodes, mean distance "
-                      f"{m['distance'][ft].mean():.0f} m, {wall / ft.sum():.1f} s of wall "
-                      f"time each")
+                print(
+                    f"{'':>20}  after the first traversal (episode {first:.0f}): "
+                    f"{int(ft.sum())} episodes, mean distance "
+                    f"{m['distance'][ft].mean():.0f} m, {wall / ft.sum():.1f} s of wall "
+                    f"time each"
+                )
 
 
 if __name__ == "__main__":

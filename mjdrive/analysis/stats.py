@@ -17,8 +17,15 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["DEFAULT_REPS", "iqm", "aggregate", "iqm_intervals", "performance_profile",
-           "probability_of_improvement", "iqm_curve"]
+__all__ = [
+    "DEFAULT_REPS",
+    "iqm",
+    "aggregate",
+    "iqm_intervals",
+    "performance_profile",
+    "probability_of_improvement",
+    "iqm_curve",
+]
 
 #: Bootstrap resamples of every interval.
 DEFAULT_REPS = 2000
@@ -28,8 +35,9 @@ def _rliable():
     try:
         from rliable import library, metrics
     except ImportError:
-        raise ImportError('the study statistics need rliable: pip install "mjdrive[stats]"') \
-            from None
+        raise ImportError(
+            'the study statistics need rliable: pip install "mjdrive[stats]"'
+        ) from None
     return library, metrics
 
 
@@ -48,8 +56,12 @@ def _intervals(scores: Mapping, func: Callable, reps: int, seed: int, confidence
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", FutureWarning)  # arch: random_state deprecated
             return library.get_interval_estimates(
-                scores, func, reps=int(reps), confidence_interval_size=confidence,
-                random_state=np.random.RandomState(seed))
+                scores,
+                func,
+                reps=int(reps),
+                confidence_interval_size=confidence,
+                random_state=np.random.RandomState(seed),
+            )
     finally:
         np.random.set_state(state)
 
@@ -63,8 +75,9 @@ def _scores(values, ndim: int = 2, name: str = "values") -> np.ndarray:
     if x.ndim == 1:
         x = x[:, None]
     if x.ndim != ndim:
-        raise ValueError(f"{name} must have shape (runs, tasks{', points' * (ndim == 3)}), "
-                         f"got {x.shape}")
+        raise ValueError(
+            f"{name} must have shape (runs, tasks{', points' * (ndim == 3)}), got {x.shape}"
+        )
     if x.size == 0:
         raise ValueError(f"{name} is empty: nothing to aggregate")
     if not np.all(np.isfinite(x)):
@@ -79,8 +92,7 @@ def iqm(values) -> float:
     return float(metrics.aggregate_iqm(_scores(values)))
 
 
-def aggregate(values, n_boot: int = DEFAULT_REPS, seed: int = 0,
-              confidence: float = 0.95) -> dict:
+def aggregate(values, n_boot: int = DEFAULT_REPS, seed: int = 0, confidence: float = 0.95) -> dict:
     """Median, IQR, and the IQM with its bootstrap confidence interval, of one number per run.
 
     Args:
@@ -101,13 +113,22 @@ def aggregate(values, n_boot: int = DEFAULT_REPS, seed: int = 0,
         raise ValueError(f"values must be one number per run, got shape {x.shape}")
     est = iqm_intervals({"x": x}, n_boot=n_boot, seed=seed, confidence=confidence)["x"]
     q25, median, q75 = np.percentile(x, [25.0, 50.0, 75.0])
-    return {"n": len(x), "mean": float(np.mean(x)), "median": float(median),
-            "q25": float(q25), "q75": float(q75), "iqr": float(q75 - q25), "iqm": est["iqm"],
-            "iqm_ci_low": est["ci_low"], "iqm_ci_high": est["ci_high"]}
+    return {
+        "n": len(x),
+        "mean": float(np.mean(x)),
+        "median": float(median),
+        "q25": float(q25),
+        "q75": float(q75),
+        "iqr": float(q75 - q25),
+        "iqm": est["iqm"],
+        "iqm_ci_low": est["ci_low"],
+        "iqm_ci_high": est["ci_high"],
+    }
 
 
-def iqm_intervals(scores: Mapping[str, Any], n_boot: int = DEFAULT_REPS, seed: int = 0,
-                  confidence: float = 0.95) -> dict[str, dict]:
+def iqm_intervals(
+    scores: Mapping[str, Any], n_boot: int = DEFAULT_REPS, seed: int = 0, confidence: float = 0.95
+) -> dict[str, dict]:
     """The IQM of each group's ``(runs, tasks)`` scores with a stratified-bootstrap interval.
 
     Returns:
@@ -115,15 +136,27 @@ def iqm_intervals(scores: Mapping[str, Any], n_boot: int = DEFAULT_REPS, seed: i
     """
     _, metrics = _rliable()
     data = {k: _scores(v, name=f"scores[{k!r}]") for k, v in scores.items()}
-    point, ci = _intervals(data, lambda s: np.array([metrics.aggregate_iqm(s)]), n_boot, seed,
-                           confidence)
-    return {k: {"n": len(data[k]), "iqm": float(point[k][0]), "ci_low": float(ci[k][0, 0]),
-                "ci_high": float(ci[k][1, 0])} for k in data}
+    point, ci = _intervals(
+        data, lambda s: np.array([metrics.aggregate_iqm(s)]), n_boot, seed, confidence
+    )
+    return {
+        k: {
+            "n": len(data[k]),
+            "iqm": float(point[k][0]),
+            "ci_low": float(ci[k][0, 0]),
+            "ci_high": float(ci[k][1, 0]),
+        }
+        for k in data
+    }
 
 
-def performance_profile(scores: Mapping[str, Any], taus: Sequence[float],
-                        n_boot: int = DEFAULT_REPS, seed: int = 0,
-                        confidence: float = 0.95) -> dict[str, dict]:
+def performance_profile(
+    scores: Mapping[str, Any],
+    taus: Sequence[float],
+    n_boot: int = DEFAULT_REPS,
+    seed: int = 0,
+    confidence: float = 0.95,
+) -> dict[str, dict]:
     """Score distributions: the fraction of runs (over all tasks) scoring above each tau.
 
     Returns:
@@ -132,14 +165,23 @@ def performance_profile(scores: Mapping[str, Any], taus: Sequence[float],
     library, _ = _rliable()
     data = {k: _scores(v, name=f"scores[{k!r}]") for k, v in scores.items()}
     tau = np.asarray(taus, dtype=float)
-    point, ci = _intervals(data, lambda s: library.score_distributions(s, tau), n_boot, seed,
-                           confidence)
-    return {k: {"tau": tau.tolist(), "fraction": point[k].tolist(),
-                "ci_low": ci[k][0].tolist(), "ci_high": ci[k][1].tolist()} for k in data}
+    point, ci = _intervals(
+        data, lambda s: library.score_distributions(s, tau), n_boot, seed, confidence
+    )
+    return {
+        k: {
+            "tau": tau.tolist(),
+            "fraction": point[k].tolist(),
+            "ci_low": ci[k][0].tolist(),
+            "ci_high": ci[k][1].tolist(),
+        }
+        for k in data
+    }
 
 
-def probability_of_improvement(x: Sequence, y: Sequence, n_boot: int = DEFAULT_REPS,
-                               seed: int = 0, confidence: float = 0.95) -> dict:
+def probability_of_improvement(
+    x: Sequence, y: Sequence, n_boot: int = DEFAULT_REPS, seed: int = 0, confidence: float = 0.95
+) -> dict:
     """P(X > Y): the chance that a run of X scores above a run of Y (ties count one half),
     averaged over tasks, with a bootstrap interval resampling X's and Y's runs apart.
 
@@ -150,15 +192,25 @@ def probability_of_improvement(x: Sequence, y: Sequence, n_boot: int = DEFAULT_R
     sx, sy = _scores(x, name="x"), _scores(y, name="y")
     if sx.shape[1] != sy.shape[1]:
         raise ValueError(f"x and y must score the same tasks: {sx.shape[1]} vs {sy.shape[1]}")
-    point, ci = _intervals({"xy": (sx, sy)},
-                           lambda a, b: np.array([metrics.probability_of_improvement(a, b)]),
-                           n_boot, seed, confidence)
-    return {"p": float(point["xy"][0]), "ci_low": float(ci["xy"][0, 0]),
-            "ci_high": float(ci["xy"][1, 0]), "n_x": len(sx), "n_y": len(sy)}
+    point, ci = _intervals(
+        {"xy": (sx, sy)},
+        lambda a, b: np.array([metrics.probability_of_improvement(a, b)]),
+        n_boot,
+        seed,
+        confidence,
+    )
+    return {
+        "p": float(point["xy"][0]),
+        "ci_low": float(ci["xy"][0, 0]),
+        "ci_high": float(ci["xy"][1, 0]),
+        "n_x": len(sx),
+        "n_y": len(sy),
+    }
 
 
-def iqm_curve(curves: Mapping[str, Any], n_boot: int = DEFAULT_REPS, seed: int = 0,
-              confidence: float = 0.95) -> dict[str, dict]:
+def iqm_curve(
+    curves: Mapping[str, Any], n_boot: int = DEFAULT_REPS, seed: int = 0, confidence: float = 0.95
+) -> dict[str, dict]:
     """IQM at every point of ``(runs, tasks, points)`` curves, with bootstrap bands.
 
     Returns:
@@ -171,5 +223,7 @@ def iqm_curve(curves: Mapping[str, Any], n_boot: int = DEFAULT_REPS, seed: int =
         return np.array([metrics.aggregate_iqm(s[..., i]) for i in range(s.shape[-1])])
 
     point, ci = _intervals(data, per_point, n_boot, seed, confidence)
-    return {k: {"iqm": point[k].tolist(), "ci_low": ci[k][0].tolist(),
-                "ci_high": ci[k][1].tolist()} for k in data}
+    return {
+        k: {"iqm": point[k].tolist(), "ci_low": ci[k][0].tolist(), "ci_high": ci[k][1].tolist()}
+        for k in data
+    }

@@ -30,12 +30,25 @@ RANGE_COLUMNS = [f"range_{i}" for i in range(N_RAYS)]
 REWARD_COLUMNS = ["r_goal", "r_col", "r_cp", "r_rev", "r_time"]
 
 
-TRACE_COLUMNS = (
-    ["episode", "step", "sim_time", "arc_length", "distance", "speed", "x", "y", "yaw",
-     "heading_error", *RANGE_COLUMNS, "collision", "stalled", "goal", *REWARD_COLUMNS,
-     "action", "action_name"]
-    + [f"q_{name}" for name in ACTION_NAMES]
-)
+TRACE_COLUMNS = [
+    "episode",
+    "step",
+    "sim_time",
+    "arc_length",
+    "distance",
+    "speed",
+    "x",
+    "y",
+    "yaw",
+    "heading_error",
+    *RANGE_COLUMNS,
+    "collision",
+    "stalled",
+    "goal",
+    *REWARD_COLUMNS,
+    "action",
+    "action_name",
+] + [f"q_{name}" for name in ACTION_NAMES]
 
 
 class TracingPolicy:
@@ -102,9 +115,11 @@ def read_trace(path: str | os.PathLike) -> dict[str, np.ndarray]:
     with open(path, newline="") as f:
         reader = csv.DictReader(f)
         if reader.fieldnames != TRACE_COLUMNS:
-            raise ValueError(f"{path} is not an mjdrive-eval --trace file (its header differs "
-                             "from mjdrive.analysis.trace.TRACE_COLUMNS); write it again with "
-                             "mjdrive-eval --trace")
+            raise ValueError(
+                f"{path} is not an mjdrive-eval --trace file (its header differs "
+                "from mjdrive.analysis.trace.TRACE_COLUMNS); write it again with "
+                "mjdrive-eval --trace"
+            )
         rows = list(reader)
     out: dict[str, np.ndarray] = {}
     for col in TRACE_COLUMNS:
@@ -116,8 +131,9 @@ def read_trace(path: str | os.PathLike) -> dict[str, np.ndarray]:
     return out
 
 
-def crash_approaches(trace: dict[str, np.ndarray], track=None, bin_m: float = 25.0,
-                     d_max: float = DEFAULT_D_MAX) -> list[dict]:
+def crash_approaches(
+    trace: dict[str, np.ndarray], track=None, bin_m: float = 25.0, d_max: float = DEFAULT_D_MAX
+) -> list[dict]:
     """For every episode that ended in a collision: how the car came to the wall.
 
     ``sighted_*`` describe the step at which the forward ray (``range_0``) last went from a
@@ -162,16 +178,24 @@ def main(argv: list[str] | None = None) -> int:
     import argparse
     import sys
 
-    p = argparse.ArgumentParser(description="How the car came to the wall, per crash, from an "
-                                "mjdrive-eval --trace file, with medians per turn label.")
+    p = argparse.ArgumentParser(
+        description="How the car came to the wall, per crash, from an "
+        "mjdrive-eval --trace file, with medians per turn label."
+    )
     p.add_argument("trace", help="CSV written by mjdrive-eval --trace")
     p.add_argument("--track", default="paper", help="track the trace was driven on (labels)")
-    p.add_argument("--d-max", type=float, default=DEFAULT_D_MAX,
-                   help=f"the task's ray cutoff, m (default {DEFAULT_D_MAX:g})")
+    p.add_argument(
+        "--d-max",
+        type=float,
+        default=DEFAULT_D_MAX,
+        help=f"the task's ray cutoff, m (default {DEFAULT_D_MAX:g})",
+    )
     a = p.parse_args(argv)
     if not a.d_max > 0:
-        print(f"trace: error: --d-max must be > 0 m (the task's ray cutoff), got {a.d_max}",
-              file=sys.stderr)
+        print(
+            f"trace: error: --d-max must be > 0 m (the task's ray cutoff), got {a.d_max}",
+            file=sys.stderr,
+        )
         return 2
     try:
         from mjdrive.track import load_track
@@ -180,17 +204,28 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ValueError) as exc:
         print(f"trace: error: {exc}", file=sys.stderr)
         return 2
-    print("label      crashes  median: speed when the wall ahead first showed, its range, "
-          "steps to the crash, speed a step before the crash")
+    print(
+        "label      crashes  median: speed when the wall ahead first showed, its range, "
+        "steps to the crash, speed a step before the crash"
+    )
     for label in sorted({r["label"] for r in rows}):
         sel = [r for r in rows if r["label"] == label and r["steps_sighted_to_crash"] >= 0]
         if not sel:
             continue
-        med = {k: float(np.median([r[k] for r in sel])) for k in
-               ("sighted_speed", "sighted_range", "steps_sighted_to_crash", "speed_before_crash")}
-        print(f"{label or '-':<10} {len(sel):>7}  {med['sighted_speed']:.1f} m/s, "
-              f"{med['sighted_range']:.1f} m, {med['steps_sighted_to_crash']:.0f} steps, "
-              f"{med['speed_before_crash']:.1f} m/s")
+        med = {
+            k: float(np.median([r[k] for r in sel]))
+            for k in (
+                "sighted_speed",
+                "sighted_range",
+                "steps_sighted_to_crash",
+                "speed_before_crash",
+            )
+        }
+        print(
+            f"{label or '-':<10} {len(sel):>7}  {med['sighted_speed']:.1f} m/s, "
+            f"{med['sighted_range']:.1f} m, {med['steps_sighted_to_crash']:.0f} steps, "
+            f"{med['speed_before_crash']:.1f} m/s"
+        )
     return 0
 
 

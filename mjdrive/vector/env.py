@@ -135,9 +135,7 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         spec = single.observation_spec()["state"]
         self.single_observation_space = spaces.Box(spec.minimum, spec.maximum, (10,), np.float32)
         if self.continuous:
-            self.single_action_space = spaces.Box(
-                CONTINUOUS_LOW, CONTINUOUS_HIGH, (2,), np.float32
-            )
+            self.single_action_space = spaces.Box(CONTINUOUS_LOW, CONTINUOUS_HIGH, (2,), np.float32)
         else:
             self.single_action_space = spaces.Discrete(N_ACTIONS)
         self.observation_space = gymnasium.vector.utils.batch_space(

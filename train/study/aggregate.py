@@ -26,18 +26,17 @@ from .summary import (
     summarize_run,
 )
 
-__all__ = ["DEFINITIONS", "find_track_dirs", "find_run_dirs", "aggregate_track",
-           "write_index"]
+__all__ = ["DEFINITIONS", "find_track_dirs", "find_run_dirs", "aggregate_track", "write_index"]
 
 DEFINITIONS = {
     "stall_episode": f"first eval episode at which the best-so-far greedy distance reached "
-                     f"{STALL_FRACTION:.0%} of the run's final maximum",
+    f"{STALL_FRACTION:.0%} of the run's final maximum",
     "first_traversal": "first eval.csv row with completed true",
     "lap_time_reduction_pct": "100 * (first lap - best lap) / first lap, over completed evals",
     "early_mean_distance": "mean training-episode distance over the first "
-                           "exploration_episodes episodes (eps = 1)",
+    "exploration_episodes episodes (eps = 1)",
     "distance_at_fraction": "greedy distance of the last eval at or before that fraction of "
-                            "the run's episodes",
+    "the run's episodes",
     "sample_efficiency": "IQM over seeds of the best greedy distance so far, against env steps",
 }
 
@@ -55,8 +54,14 @@ def find_run_dirs(track_dir: Path) -> list[Path]:
     runs = track_dir / "runs"
     if not runs.is_dir():
         return []
-    return sorted((p for p in runs.iterdir() if p.is_dir() and (p / "config.json").is_file()
-                   and ".stale-" not in p.name), key=_run_sort_key)
+    return sorted(
+        (
+            p
+            for p in runs.iterdir()
+            if p.is_dir() and (p / "config.json").is_file() and ".stale-" not in p.name
+        ),
+        key=_run_sort_key,
+    )
 
 
 def _run_sort_key(p: Path):
@@ -74,9 +79,18 @@ def _track_length(track: str) -> float | None:
         return None
 
 
-def aggregate_track(track_dir: Path, study: StudyConfig, *, command: str, history: list[dict],
-                    map_fn: Callable, jobs: list[Job] | None = None, backend: str = "local",
-                    from_runs: bool = False, reps: int = stats.DEFAULT_REPS) -> dict:
+def aggregate_track(
+    track_dir: Path,
+    study: StudyConfig,
+    *,
+    command: str,
+    history: list[dict],
+    map_fn: Callable,
+    jobs: list[Job] | None = None,
+    backend: str = "local",
+    from_runs: bool = False,
+    reps: int = stats.DEFAULT_REPS,
+) -> dict:
     """Summarise one track's runs; write its summary.json, RESULTS.md and figs/.
 
     Args:
@@ -95,27 +109,39 @@ def aggregate_track(track_dir: Path, study: StudyConfig, *, command: str, histor
     """
     run_dirs = find_run_dirs(track_dir)
     runs = [summarize_run(d) for d in run_dirs]
-    protos = list(dict.fromkeys([p for p in PROTOCOLS if any(r["protocol"] == p for r in runs)]
-                                + [r["protocol"] for r in runs]))
+    protos = list(
+        dict.fromkeys(
+            [p for p in PROTOCOLS if any(r["protocol"] == p for r in runs)]
+            + [r["protocol"] for r in runs]
+        )
+    )
     track = next((r["track"] for r in runs if r["track"]), None) or study.tracks[0]
     settings: dict[str, Any] = {**study.to_dict(), "tracks": [track], "backend": backend}
     if from_runs and runs:  # the report covers the runs found, not one command's plan
         seeds = sorted({int(r["seed"]) for r in runs if r["seed"] is not None})
-        settings.update(protocols=protos, first_seed=seeds[0] if seeds else 0,
-                        seeds=len(seeds))
+        settings.update(protocols=protos, first_seed=seeds[0] if seeds else 0, seeds=len(seeds))
     track_len = _track_length(track)
     summary: dict[str, Any] = {
-        "generated": now(), "command": command, "track_dir": str(track_dir),
+        "generated": now(),
+        "command": command,
+        "track_dir": str(track_dir),
         "machine": machine_info(),
-        "train_commands": history, "track_length_m": track_len, "definitions": DEFINITIONS,
-        "settings": settings, "shared_settings": shared_settings(runs),
-        "differing_settings": differing_settings(runs), "runs": runs,
-        "aggregate": {p: aggregate_protocol([r for r in runs if r["protocol"] == p], reps)
-                      for p in protos},
-        "compute": {"runs": len(runs),
-                    "env_steps": int(sum(r["env_steps"] or 0 for r in runs)),
-                    "episodes": int(sum(r["episodes"] or 0 for r in runs)),
-                    "wall_time_s": float(sum(r["wall_time_s"] or 0.0 for r in runs))},
+        "train_commands": history,
+        "track_length_m": track_len,
+        "definitions": DEFINITIONS,
+        "settings": settings,
+        "shared_settings": shared_settings(runs),
+        "differing_settings": differing_settings(runs),
+        "runs": runs,
+        "aggregate": {
+            p: aggregate_protocol([r for r in runs if r["protocol"] == p], reps) for p in protos
+        },
+        "compute": {
+            "runs": len(runs),
+            "env_steps": int(sum(r["env_steps"] or 0 for r in runs)),
+            "episodes": int(sum(r["episodes"] or 0 for r in runs)),
+            "wall_time_s": float(sum(r["wall_time_s"] or 0.0 for r in runs)),
+        },
     }
     if jobs is not None:
         summary["jobs"] = [j.record() for j in jobs if j.run_dir.parent.parent == track_dir]
@@ -136,14 +162,14 @@ def aggregate_track(track_dir: Path, study: StudyConfig, *, command: str, histor
         rows = run_generalization(study, track, runs, track_dir, map_fn)
         summary["generalization"] = generalization_matrix(rows)
         summary["generalization_settings"] = generalization_settings(study, track)
-    (track_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n",
-                                            encoding="utf-8")
+    (track_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     write_results_md(summary, track_dir / "RESULTS.md")
     return summary
 
 
-def write_index(out: Path, summaries: dict[str, dict], command: str,
-                reps: int = stats.DEFAULT_REPS) -> dict:
+def write_index(
+    out: Path, summaries: dict[str, dict], command: str, reps: int = stats.DEFAULT_REPS
+) -> dict:
     """The report over several tracks: ``out/RESULTS.md`` and ``out/summary.json``.
 
     The score of a run is its max greedy distance over the track's start-to-goal length;
@@ -153,18 +179,28 @@ def write_index(out: Path, summaries: dict[str, dict], command: str,
     for s in summaries.values():
         length = s.get("track_length_m") or 0.0
         for p in s["aggregate"]:
-            col = [(r["max_distance"] or 0.0) / length if length else 0.0
-                   for r in s["runs"] if r["protocol"] == p]
+            col = [
+                (r["max_distance"] or 0.0) / length if length else 0.0
+                for r in s["runs"]
+                if r["protocol"] == p
+            ]
             fractions.setdefault(p, []).append(col)
-    scores = {p: np.array(cols).T for p, cols in fractions.items()
-              if len(cols) == len(summaries) and len({len(c) for c in cols}) == 1}
+    scores = {
+        p: np.array(cols).T
+        for p, cols in fractions.items()
+        if len(cols) == len(summaries) and len({len(c) for c in cols}) == 1
+    }
     index: dict[str, Any] = {
-        "generated": now(), "command": command, "reps": reps,
+        "generated": now(),
+        "command": command,
+        "reps": reps,
         "tracks": {t: Path(s["track_dir"]).name for t, s in summaries.items()},
         "iqm": stats.iqm_intervals(scores, n_boot=reps) if scores else {},
-        "improvement": (stats.probability_of_improvement(scores["dynamic"], scores["fixed"],
-                                                         n_boot=reps)
-                        if {"dynamic", "fixed"} <= set(scores) else None),
+        "improvement": (
+            stats.probability_of_improvement(scores["dynamic"], scores["fixed"], n_boot=reps)
+            if {"dynamic", "fixed"} <= set(scores)
+            else None
+        ),
     }
     (out / "summary.json").write_text(json.dumps(index, indent=2) + "\n", encoding="utf-8")
     write_index_md(index, out / "RESULTS.md")

@@ -46,64 +46,127 @@ RENAMED = {
     "--name": "--out (runs are named <protocol>-s<seed>)",
     "--runs-dir": "--out",
 }
-STUDY_OPTIONS = ("tracks", "protocols", "seeds", "first_seed", "generalization_seconds",
-                 "generalization_starts", "generalization_randomized")
+STUDY_OPTIONS = (
+    "tracks",
+    "protocols",
+    "seeds",
+    "first_seed",
+    "generalization_seconds",
+    "generalization_starts",
+    "generalization_randomized",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The parser: study, trainer, backend and report options."""
     p = argparse.ArgumentParser(
-        prog="mjdrive-reproduce", allow_abbrev=False,
+        prog="mjdrive-reproduce",
+        allow_abbrev=False,
         description="Train fixed- and dynamic-start DQN runs over several seeds (and tracks), "
-                    "locally or on a Ray cluster, and aggregate them against the paper "
-                    "(docs/REPRODUCE.md).")
-    p.add_argument("--preset", default=None, choices=sorted(PRESETS),
-                   help="the study config to start from (default: paper; with "
-                        "--aggregate-only, the folder's last recorded study); "
-                        "--list-presets shows them")
-    p.add_argument("--list-presets", action="store_true",
-                   help="print every preset as JSON and exit")
+        "locally or on a Ray cluster, and aggregate them against the paper "
+        "(docs/REPRODUCE.md).",
+    )
+    p.add_argument(
+        "--preset",
+        default=None,
+        choices=sorted(PRESETS),
+        help="the study config to start from (default: paper; with "
+        "--aggregate-only, the folder's last recorded study); "
+        "--list-presets shows them",
+    )
+    p.add_argument(
+        "--list-presets", action="store_true", help="print every preset as JSON and exit"
+    )
     p.add_argument("--out", default="results", help="output folder (default: results)")
     s = p.add_argument_group("study (override the preset)")
-    s.add_argument("--tracks", "--track", nargs="+", default=None, metavar="TRACK",
-                   help="tracks, one report each (under OUT/<track>/ when several)")
+    s.add_argument(
+        "--tracks",
+        "--track",
+        nargs="+",
+        default=None,
+        metavar="TRACK",
+        help="tracks, one report each (under OUT/<track>/ when several)",
+    )
     s.add_argument("--protocols", nargs="+", choices=PROTOCOLS, default=None)
     s.add_argument("--seeds", type=int, default=None, help="seeds per protocol and track")
-    s.add_argument("--first-seed", type=int, default=None,
-                   help="train seeds F..F+N-1, e.g. to add seeds to a study")
-    s.add_argument("--no-generalization", action="store_true",
-                   help="skip the generalisation evaluation of best.pt")
-    s.add_argument("--generalization-seconds", type=float, default=None,
-                   help="sim-time cap of each generalisation episode, s (0: the task's own)")
-    s.add_argument("--generalization-starts", type=int, default=None,
-                   help="unseen start points per generalisation")
-    s.add_argument("--generalization-randomized", type=int, default=None,
-                   help="domain-randomised episodes per generalisation")
+    s.add_argument(
+        "--first-seed",
+        type=int,
+        default=None,
+        help="train seeds F..F+N-1, e.g. to add seeds to a study",
+    )
+    s.add_argument(
+        "--no-generalization",
+        action="store_true",
+        help="skip the generalisation evaluation of best.pt",
+    )
+    s.add_argument(
+        "--generalization-seconds",
+        type=float,
+        default=None,
+        help="sim-time cap of each generalisation episode, s (0: the task's own)",
+    )
+    s.add_argument(
+        "--generalization-starts",
+        type=int,
+        default=None,
+        help="unseen start points per generalisation",
+    )
+    s.add_argument(
+        "--generalization-randomized",
+        type=int,
+        default=None,
+        help="domain-randomised episodes per generalisation",
+    )
     t = p.add_argument_group(
         "trainer (mjdrive-train's options; they override the preset in every run)",
-        argument_default=argparse.SUPPRESS)
+        argument_default=argparse.SUPPRESS,
+    )
     add_field_options(t, exclude=tuple(PER_RUN_FIELDS))
     b = p.add_argument_group("backend")
-    b.add_argument("--backend", choices=("local", "ray"), default="local",
-                   help="local: one process per run on this machine (default); ray: one Ray "
-                        "task per run")
-    b.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
-                   help="runs at once (local), or the CPUs of the local Ray cluster "
-                        "(default: os.cpu_count())")
-    b.add_argument("--address", default=None,
-                   help="ray: join this cluster (auto, HOST:6379 or ray://HOST:10001) instead "
-                        "of starting a local one")
+    b.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local: one process per run on this machine (default); ray: one Ray task per run",
+    )
+    b.add_argument(
+        "--jobs",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="runs at once (local), or the CPUs of the local Ray cluster (default: os.cpu_count())",
+    )
+    b.add_argument(
+        "--address",
+        default=None,
+        help="ray: join this cluster (auto, HOST:6379 or ray://HOST:10001) instead "
+        "of starting a local one",
+    )
     b.add_argument("--cpus-per-run", type=float, default=1.0, help="ray: CPUs per run")
-    b.add_argument("--gpus-per-run", type=float, default=0.0,
-                   help="ray: GPUs per run (0.5: two runs share a GPU)")
-    b.add_argument("--max-retries", type=int, default=3,
-                   help="ray: retries of a run whose worker died (it resumes from its "
-                        "checkpoint)")
+    b.add_argument(
+        "--gpus-per-run",
+        type=float,
+        default=0.0,
+        help="ray: GPUs per run (0.5: two runs share a GPU)",
+    )
+    b.add_argument(
+        "--max-retries",
+        type=int,
+        default=3,
+        help="ray: retries of a run whose worker died (it resumes from its checkpoint)",
+    )
     r = p.add_argument_group("report")
-    r.add_argument("--aggregate-only", action="store_true",
-                   help="train nothing; re-aggregate the run folders already in OUT")
-    r.add_argument("--bootstrap-reps", type=int, default=stats.DEFAULT_REPS,
-                   help=f"bootstrap resamples of every interval (default {stats.DEFAULT_REPS})")
+    r.add_argument(
+        "--aggregate-only",
+        action="store_true",
+        help="train nothing; re-aggregate the run folders already in OUT",
+    )
+    r.add_argument(
+        "--bootstrap-reps",
+        type=int,
+        default=stats.DEFAULT_REPS,
+        help=f"bootstrap resamples of every interval (default {stats.DEFAULT_REPS})",
+    )
     return p
 
 
@@ -118,10 +181,16 @@ def _renamed_hint(argv: Sequence[str]) -> str | None:
 def _unknown_hint(parser: argparse.ArgumentParser, unknown: list[str]) -> str:
     options = [o for a in parser._actions for o in a.option_strings]
     bad = [u.split("=", 1)[0] for u in unknown if u.startswith("--")]
-    hints = [f"{u} (did you mean {', '.join(m)}?)" if (m := difflib.get_close_matches(
-        u, options, n=2)) else u for u in bad]
-    return (f"unknown option(s) {', '.join(hints) or ' '.join(unknown)}; trainer options are "
-            "the fields of TrainConfig (mjdrive-train --help)")
+    hints = [
+        f"{u} (did you mean {', '.join(m)}?)"
+        if (m := difflib.get_close_matches(u, options, n=2))
+        else u
+        for u in bad
+    ]
+    return (
+        f"unknown option(s) {', '.join(hints) or ' '.join(unknown)}; trainer options are "
+        "the fields of TrainConfig (mjdrive-train --help)"
+    )
 
 
 def _last_study(out: Path) -> dict | None:
@@ -165,8 +234,7 @@ def resolve(argv: Sequence[str]) -> tuple[argparse.Namespace, StudyConfig]:
     if not args.cpus_per_run > 0 or args.gpus_per_run < 0:
         parser.error("--cpus-per-run must be > 0 and --gpus-per-run >= 0")
     try:
-        recorded = _last_study(Path(args.out)) if args.aggregate_only and not args.preset \
-            else None
+        recorded = _last_study(Path(args.out)) if args.aggregate_only and not args.preset else None
         if recorded:
             study = make_study(recorded, **overrides, train=train)
         else:
@@ -189,10 +257,19 @@ def read_history(out: Path) -> list[dict]:
 
 def _record_invocation(out: Path, command: str, study: StudyConfig, backend: str) -> None:
     history = read_history(out)
-    history.append({"time": now(), "command": command, "cwd": os.getcwd(),
-                    "study": study.to_dict(), "backend": backend, "machine": machine_info()})
-    (out / "reproduce.json").write_text(json.dumps({"invocations": history}, indent=2) + "\n",
-                                        encoding="utf-8")
+    history.append(
+        {
+            "time": now(),
+            "command": command,
+            "cwd": os.getcwd(),
+            "study": study.to_dict(),
+            "backend": backend,
+            "machine": machine_info(),
+        }
+    )
+    (out / "reproduce.json").write_text(
+        json.dumps({"invocations": history}, indent=2) + "\n", encoding="utf-8"
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -216,9 +293,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             from .ray_backend import RayBackend
 
             try:
-                backend = stack.enter_context(RayBackend(
-                    args.address, args.jobs, args.cpus_per_run, args.gpus_per_run,
-                    args.max_retries))
+                backend = stack.enter_context(
+                    RayBackend(
+                        args.address,
+                        args.jobs,
+                        args.cpus_per_run,
+                        args.gpus_per_run,
+                        args.max_retries,
+                    )
+                )
             except (ValueError, ConnectionError) as exc:
                 print(f"mjdrive-reproduce: error: {exc}", file=sys.stderr)
                 return 2
@@ -231,15 +314,20 @@ def _study(args, study: StudyConfig, out: Path, command: str, backend) -> int:
     if args.aggregate_only:
         track_dirs = find_track_dirs(out)
         if not track_dirs:
-            print(f"mjdrive-reproduce: error: no run folders under {out}/runs (or "
-                  f"{out}/<track>/runs)", file=sys.stderr)
+            print(
+                f"mjdrive-reproduce: error: no run folders under {out}/runs (or "
+                f"{out}/<track>/runs)",
+                file=sys.stderr,
+            )
             return 2
     else:
         _record_invocation(out, command, study, args.backend)
         jobs = plan_jobs(study, out)
         todo = sum(not j.skipped for j in jobs)
-        print(f"[reproduce] {len(jobs)} runs ({todo} to train) on the {args.backend} backend",
-              flush=True)
+        print(
+            f"[reproduce] {len(jobs)} runs ({todo} to train) on the {args.backend} backend",
+            flush=True,
+        )
         t0 = time.monotonic()
         finished = backend.run(jobs) if backend else run_jobs_local(jobs, args.jobs)
         if not finished:
@@ -249,8 +337,11 @@ def _study(args, study: StudyConfig, out: Path, command: str, backend) -> int:
         failed = [j for j in jobs if j.returncode not in (None, 0)]
         if failed:
             status = 1
-            print("[reproduce] failed runs: " + ", ".join(
-                f"{j.name} (exit {j.returncode}, {j.log})" for j in failed), file=sys.stderr)
+            print(
+                "[reproduce] failed runs: "
+                + ", ".join(f"{j.name} (exit {j.returncode}, {j.log})" for j in failed),
+                file=sys.stderr,
+            )
         track_dirs = list(dict.fromkeys(track_out(out, study, t) for t in study.tracks))
 
     def map_fn(fn, items):
@@ -259,12 +350,23 @@ def _study(args, study: StudyConfig, out: Path, command: str, backend) -> int:
     history = read_history(out)
     summaries = {}
     for track_dir in track_dirs:
-        s = aggregate_track(track_dir, study, command=command, history=history, map_fn=map_fn,
-                            jobs=jobs, backend=args.backend, from_runs=args.aggregate_only,
-                            reps=args.bootstrap_reps)
+        s = aggregate_track(
+            track_dir,
+            study,
+            command=command,
+            history=history,
+            map_fn=map_fn,
+            jobs=jobs,
+            backend=args.backend,
+            from_runs=args.aggregate_only,
+            reps=args.bootstrap_reps,
+        )
         summaries[s["settings"]["tracks"][0]] = s
-        print(f"[reproduce] wrote {track_dir / 'RESULTS.md'} and {track_dir / 'summary.json'} "
-              f"({s['compute']['runs']} runs)", flush=True)
+        print(
+            f"[reproduce] wrote {track_dir / 'RESULTS.md'} and {track_dir / 'summary.json'} "
+            f"({s['compute']['runs']} runs)",
+            flush=True,
+        )
     if len(track_dirs) > 1 or track_dirs[0] != out:
         write_index(out, summaries, command, reps=args.bootstrap_reps)
         print(f"[reproduce] wrote {out / 'RESULTS.md'} (all tracks)", flush=True)

@@ -14,13 +14,30 @@ import numpy as np
 from .presets import StudyConfig
 from .summary import num
 
-__all__ = ["GEN_SEED", "GEN_COLUMNS", "held_out_tracks", "generalize_one", "run_generalization",
-           "generalization_matrix", "generalization_settings"]
+__all__ = [
+    "GEN_SEED",
+    "GEN_COLUMNS",
+    "held_out_tracks",
+    "generalize_one",
+    "run_generalization",
+    "generalization_matrix",
+    "generalization_settings",
+]
 
 #: Seed of every generalisation evaluation (the same cells for every run).
 GEN_SEED = 0
-GEN_COLUMNS = ("run", "protocol", "seed", "cell", "track", "episodes", "completion_rate",
-               "mean_distance", "mean_distance_fraction", "mean_completion_time_min")
+GEN_COLUMNS = (
+    "run",
+    "protocol",
+    "seed",
+    "cell",
+    "track",
+    "episodes",
+    "completion_rate",
+    "mean_distance",
+    "mean_distance_fraction",
+    "mean_completion_time_min",
+)
 
 #: ``map(fn, items) -> list`` of a backend: runs ``fn`` on every item, in order.
 MapFn = Callable[[Callable[[dict], Any], list[dict]], list]
@@ -36,10 +53,13 @@ def held_out_tracks(train_track: str) -> list[str]:
 
 def generalization_settings(study: StudyConfig, track: str) -> dict:
     """The settings of one track's generalisation cells, as the report records them."""
-    return {"n_starts": study.generalization_starts,
-            "n_randomized": study.generalization_randomized, "seed": GEN_SEED,
-            "max_episode_seconds": float(study.generalization_seconds) or None,
-            "held_out": held_out_tracks(track)}
+    return {
+        "n_starts": study.generalization_starts,
+        "n_randomized": study.generalization_randomized,
+        "seed": GEN_SEED,
+        "max_episode_seconds": float(study.generalization_seconds) or None,
+        "held_out": held_out_tracks(track),
+    }
 
 
 def generalize_one(task: dict) -> list[dict]:
@@ -53,8 +73,17 @@ def generalize_one(task: dict) -> list[dict]:
 
     best = Path(task["best"])
     cache = best.parent / "generalization.json"
-    key = {k: task[k] for k in ("train_track", "held_out", "n_starts", "n_randomized",
-                                "max_episode_seconds", "seed")}
+    key = {
+        k: task[k]
+        for k in (
+            "train_track",
+            "held_out",
+            "n_starts",
+            "n_randomized",
+            "max_episode_seconds",
+            "seed",
+        )
+    }
     key["best_mtime"] = best.stat().st_mtime
     if cache.is_file():
         try:
@@ -64,16 +93,22 @@ def generalize_one(task: dict) -> list[dict]:
         except (OSError, ValueError):
             pass
     rows = evaluate_generalization(
-        load_policy(best), train_track=task["train_track"], held_out=task["held_out"],
-        n_starts=task["n_starts"], n_randomized=task["n_randomized"],
-        max_episode_seconds=task["max_episode_seconds"], seed=task["seed"])
+        load_policy(best),
+        train_track=task["train_track"],
+        held_out=task["held_out"],
+        n_starts=task["n_starts"],
+        n_randomized=task["n_randomized"],
+        max_episode_seconds=task["max_episode_seconds"],
+        seed=task["seed"],
+    )
     rows = [{k: (num(v) if isinstance(v, float) else v) for k, v in r.items()} for r in rows]
     cache.write_text(json.dumps({"key": key, "rows": rows}) + "\n", encoding="utf-8")
     return rows
 
 
-def run_generalization(study: StudyConfig, track: str, runs: list[dict], out: Path,
-                       map_fn: MapFn) -> list[dict]:
+def run_generalization(
+    study: StudyConfig, track: str, runs: list[dict], out: Path, map_fn: MapFn
+) -> list[dict]:
     """Evaluate every run with a best.pt; write ``out/generalization.csv``.
 
     Args:
@@ -93,15 +128,27 @@ def run_generalization(study: StudyConfig, track: str, runs: list[dict], out: Pa
             print(f"[reproduce] generalisation: {r['run']} has no best.pt; skipped", flush=True)
             continue
         run_track = r["track"] or track
-        tasks.append({"best": str(Path(r["path"]) / "best.pt"), "train_track": run_track,
-                      **settings, "held_out": held_out_tracks(run_track)})
+        tasks.append(
+            {
+                "best": str(Path(r["path"]) / "best.pt"),
+                "train_track": run_track,
+                **settings,
+                "held_out": held_out_tracks(run_track),
+            }
+        )
         owners.append(r)
     results = map_fn(generalize_one, tasks) if tasks else []
     rows_out = []
     for r, rows in zip(owners, results, strict=True):
         for row in rows or []:
-            rows_out.append({"run": r["run"], "protocol": r["protocol"], "seed": r["seed"],
-                             **{k: row.get(k) for k in GEN_COLUMNS if k in row}})
+            rows_out.append(
+                {
+                    "run": r["run"],
+                    "protocol": r["protocol"],
+                    "seed": r["seed"],
+                    **{k: row.get(k) for k in GEN_COLUMNS if k in row},
+                }
+            )
     with open(out / "generalization.csv", "w", newline="", encoding="utf-8") as f:
         w = csv.DictWriter(f, fieldnames=list(GEN_COLUMNS), extrasaction="ignore")
         w.writeheader()
@@ -124,7 +171,9 @@ def generalization_matrix(rows: list[dict]) -> dict:
         for cell, v in cells.items():
             c = [x for x in v["c"] if x is not None]
             f = [x for x in v["f"] if x is not None]
-            res[proto][cell] = {"n": len(v["c"]),
-                                "completion_rate": float(np.median(c)) if c else None,
-                                "distance_fraction": float(np.median(f)) if f else None}
+            res[proto][cell] = {
+                "n": len(v["c"]),
+                "completion_rate": float(np.median(c)) if c else None,
+                "distance_fraction": float(np.median(f)) if f else None,
+            }
     return res

@@ -25,16 +25,27 @@ from mjdrive.run_folder import write_json
 from .presets import StudyConfig, run_name
 from .summary import DONE
 
-__all__ = ["EXIT_INTERRUPTED", "TRAINER_BOOTSTRAP", "Job", "track_out", "plan_jobs",
-           "attempt_argv", "mark_done", "run_jobs_local", "now"]
+__all__ = [
+    "EXIT_INTERRUPTED",
+    "TRAINER_BOOTSTRAP",
+    "Job",
+    "track_out",
+    "plan_jobs",
+    "attempt_argv",
+    "mark_done",
+    "run_jobs_local",
+    "now",
+]
 
 EXIT_INTERRUPTED = 130
 
 #: How a local job starts the trainer: ``python -m mjdrive.train.dqn`` would put the working
 #: directory first on ``sys.path``, and in a source checkout its ``mjdrive/`` folder (which
 #: lacks the ``train`` subpackage the wheel maps in) would shadow the installed package.
-TRAINER_BOOTSTRAP = ("import sys; sys.path[:] = [p for p in sys.path if p not in ('', '.')]; "
-                     "from mjdrive.train.dqn import main; sys.exit(main())")
+TRAINER_BOOTSTRAP = (
+    "import sys; sys.path[:] = [p for p in sys.path if p not in ('', '.')]; "
+    "from mjdrive.train.dqn import main; sys.exit(main())"
+)
 
 
 def now() -> str:
@@ -63,10 +74,15 @@ class Job:
 
     def record(self) -> dict:
         """What summary.json keeps of the job."""
-        return {"run": self.name, "track": self.track, "skipped": self.skipped,
-                "resumed": self.resumed, "returncode": self.returncode,
-                "seconds": self.seconds,
-                "command": shlex.join(["mjdrive-train", *self.argv]) if self.argv else None}
+        return {
+            "run": self.name,
+            "track": self.track,
+            "skipped": self.skipped,
+            "resumed": self.resumed,
+            "returncode": self.returncode,
+            "seconds": self.seconds,
+            "command": shlex.join(["mjdrive-train", *self.argv]) if self.argv else None,
+        }
 
 
 def track_out(out: Path, study: StudyConfig, track: str) -> Path:
@@ -88,11 +104,19 @@ def plan_jobs(study: StudyConfig, out: Path) -> list[Job]:
         for protocol in study.protocols:
             for seed in range(study.first_seed, study.first_seed + study.seeds):
                 name = run_name(protocol, seed)
-                job = Job(name, track, protocol, seed, runs / name, runs / f"{name}.log",
-                          runs / f"{name}.json")
+                job = Job(
+                    name,
+                    track,
+                    protocol,
+                    seed,
+                    runs / name,
+                    runs / f"{name}.log",
+                    runs / f"{name}.json",
+                )
                 runs.mkdir(parents=True, exist_ok=True)
-                write_json(job.config_file,
-                           study.run_config(track, protocol, seed, str(runs)).to_dict())
+                write_json(
+                    job.config_file, study.run_config(track, protocol, seed, str(runs)).to_dict()
+                )
                 job.skipped = (job.run_dir / DONE).is_file()
                 jobs.append(job)
     return jobs
@@ -108,7 +132,8 @@ def attempt_argv(job: Job) -> list[str]:
     if not job.config_file.is_file():
         raise FileNotFoundError(
             f"{job.config_file} is not visible here; a study on several machines needs --out "
-            "on storage every node mounts at the same path (docs/REPRODUCE.md)")
+            "on storage every node mounts at the same path (docs/REPRODUCE.md)"
+        )
     argv = ["--config", str(job.config_file)]
     job.resumed = (job.run_dir / "checkpoint.pt").is_file()
     if job.resumed:
@@ -116,22 +141,33 @@ def attempt_argv(job: Job) -> list[str]:
     if job.run_dir.exists():
         stale = job.run_dir.with_name(f"{job.name}.stale-{time.strftime('%Y%m%d-%H%M%S')}")
         job.run_dir.rename(stale)
-        print(f"[reproduce] {job.name}: no checkpoint.pt in the old run folder; moved it to "
-              f"{stale} and starting fresh", flush=True)
+        print(
+            f"[reproduce] {job.name}: no checkpoint.pt in the old run folder; moved it to "
+            f"{stale} and starting fresh",
+            flush=True,
+        )
     return argv
 
 
 def log_header(job: Job, where: str) -> str:
     """The line that heads one attempt in the run's log."""
-    return (f"\n# {now()} {'resume' if job.resumed else 'start'} ({where}): "
-            f"{shlex.join(['mjdrive-train', *job.argv])}\n")
+    return (
+        f"\n# {now()} {'resume' if job.resumed else 'start'} ({where}): "
+        f"{shlex.join(['mjdrive-train', *job.argv])}\n"
+    )
 
 
 def mark_done(job: Job) -> None:
     """Write ``DONE`` into the run folder: the trainer exited 0 (a stop criterion was met)."""
-    write_json(job.run_dir / DONE, {"finished": now(), "returncode": 0,
-                                    "seconds_this_attempt": job.seconds,
-                                    "command": ["mjdrive-train", *job.argv]})
+    write_json(
+        job.run_dir / DONE,
+        {
+            "finished": now(),
+            "returncode": 0,
+            "seconds_this_attempt": job.seconds,
+            "command": ["mjdrive-train", *job.argv],
+        },
+    )
 
 
 def report_finish(job: Job) -> None:
@@ -141,8 +177,7 @@ def report_finish(job: Job) -> None:
     elif job.returncode == EXIT_INTERRUPTED:
         msg = "interrupted (checkpoint written; rerun to resume)"
     else:
-        msg = f"FAILED with exit code {job.returncode}; last lines of {job.log}:\n" + _tail(
-            job.log)
+        msg = f"FAILED with exit code {job.returncode}; last lines of {job.log}:\n" + _tail(job.log)
     print(f"[reproduce] {job.name}: {msg} after {job.seconds:.0f} s", flush=True)
 
 
@@ -173,12 +208,20 @@ def _start(job: Job) -> None:
     log.flush()
     job.started = time.monotonic()
     # a new session: a terminal Ctrl-C reaches only us, and we forward exactly one SIGINT
-    job.proc = subprocess.Popen([sys.executable, "-c", TRAINER_BOOTSTRAP, *job.argv],
-                                stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                env=child_env(), start_new_session=True)
+    job.proc = subprocess.Popen(
+        [sys.executable, "-c", TRAINER_BOOTSTRAP, *job.argv],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        stdin=subprocess.DEVNULL,
+        env=child_env(),
+        start_new_session=True,
+    )
     job.proc._mjdrive_log = log  # type: ignore[attr-defined]
-    print(f"[reproduce] {job.name}: {'resumed' if job.resumed else 'started'} "
-          f"(pid {job.proc.pid}, log {job.log})", flush=True)
+    print(
+        f"[reproduce] {job.name}: {'resumed' if job.resumed else 'started'} "
+        f"(pid {job.proc.pid}, log {job.log})",
+        flush=True,
+    )
 
 
 def _finish(job: Job) -> None:
@@ -196,8 +239,9 @@ def announce_skipped(jobs: list[Job]) -> None:
     """Print the jobs that already finished."""
     for j in jobs:
         if j.skipped:
-            print(f"[reproduce] {j.name}: already finished ({j.run_dir / DONE}); skipped",
-                  flush=True)
+            print(
+                f"[reproduce] {j.name}: already finished ({j.run_dir / DONE}); skipped", flush=True
+            )
 
 
 def run_jobs_local(jobs: list[Job], n_parallel: int) -> bool:
@@ -216,9 +260,13 @@ def run_jobs_local(jobs: list[Job], n_parallel: int) -> bool:
 
     def handle(signum, frame):
         if state["signum"] is None:
-            print(f"\n[reproduce] {signal.Signals(signum).name}: stopping the running "
-                  "trainers (they write a final checkpoint); rerun the same command to "
-                  "resume", file=sys.stderr, flush=True)
+            print(
+                f"\n[reproduce] {signal.Signals(signum).name}: stopping the running "
+                "trainers (they write a final checkpoint); rerun the same command to "
+                "resume",
+                file=sys.stderr,
+                flush=True,
+            )
         state["signum"] = signum
         for job in running:
             if job.proc is not None and job.proc.poll() is None:
@@ -258,7 +306,8 @@ def map_local(fn, items: list, n_parallel: int) -> list:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        with ProcessPoolExecutor(max_workers=min(n_parallel, len(items)),
-                                 mp_context=mp.get_context("spawn")) as pool:
+        with ProcessPoolExecutor(
+            max_workers=min(n_parallel, len(items)), mp_context=mp.get_context("spawn")
+        ) as pool:
             return list(pool.map(fn, items))
     return [fn(x) for x in items]

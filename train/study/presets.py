@@ -19,58 +19,100 @@ from typing import Any
 
 from ..config import TrainConfig, check_fields
 
-__all__ = ["PROTOCOLS", "PER_RUN_FIELDS", "PRESETS", "StudyConfig", "preset", "make_study",
-           "run_name"]
+__all__ = [
+    "PROTOCOLS",
+    "PER_RUN_FIELDS",
+    "PRESETS",
+    "StudyConfig",
+    "preset",
+    "make_study",
+    "run_name",
+]
 
 PROTOCOLS = ("fixed", "dynamic")
 #: TrainConfig fields the study sets for each run (from tracks, protocols and seeds, and the
 #: output folder); an override of one of them is refused, naming the study field to use.
-PER_RUN_FIELDS = {"track": "--tracks", "start": "--protocols", "seed": "--seeds/--first-seed",
-                  "name": "(the run's name is <protocol>-s<seed>)", "runs_dir": "--out"}
+PER_RUN_FIELDS = {
+    "track": "--tracks",
+    "start": "--protocols",
+    "seed": "--seeds/--first-seed",
+    "name": "(the run's name is <protocol>-s<seed>)",
+    "runs_dir": "--out",
+}
 
 #: Trainer settings of every study run: no progress bar, one torch thread per run, and a
 #: checkpoint every 100 episodes (a run whose worker dies resumes from it).
-_STUDY_TRAIN: dict[str, Any] = {"max_episodes": 0, "progress": False, "torch_threads": 1,
-                                "checkpoint_every": 100}
+_STUDY_TRAIN: dict[str, Any] = {
+    "max_episodes": 0,
+    "progress": False,
+    "torch_threads": 1,
+    "checkpoint_every": 100,
+}
 #: The paper's plain learner: 1-step eq. 1, Huber, constant lr 1e-4, eq. 9 over 40 000
 #: episodes (the trainer's defaults before 0.2.0; docs/RESULTS.md measured it as "Huber").
 _PLAIN_LEARNER: dict[str, Any] = {
-    "loss": "huber", "n_step": 1, "lr": 1e-4, "lr_decay_steps": 0, "lr_decay_start": 0,
-    "lr_final": 0.0, "target_update_interval": 2500, "exploration_episodes": 1000,
-    "eps_k_max": 40_000, "eval_every": 100,
+    "loss": "huber",
+    "n_step": 1,
+    "lr": 1e-4,
+    "lr_decay_steps": 0,
+    "lr_decay_start": 0,
+    "lr_final": 0.0,
+    "target_update_interval": 2500,
+    "exploration_episodes": 1000,
+    "eps_k_max": 40_000,
+    "eval_every": 100,
 }
 
 #: The named presets: study fields and ``train`` overrides. Everything a study runs with.
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {
         "description": "the paper's study on the 6845 m paper track, as in docs/RESULTS.md: "
-                       "3 seeds per protocol, 60 min per run, stop 5000 episodes after the "
-                       "first traversal, generalisation with the task's own time limit",
-        "tracks": ["paper"], "seeds": 3, "generalization_seconds": 0.0,
+        "3 seeds per protocol, 60 min per run, stop 5000 episodes after the "
+        "first traversal, generalisation with the task's own time limit",
+        "tracks": ["paper"],
+        "seeds": 3,
+        "generalization_seconds": 0.0,
         "train": {**_STUDY_TRAIN, "max_wall_time": 3600.0, "fine_tune_episodes": 5000},
     },
     "paper-plain": {
         "description": "the paper study with the paper's plain learner (Huber, 1-step, "
-                       "lr 1e-4, eq. 9 over 40 000 episodes); no such run completed the "
-                       "paper track",
-        "tracks": ["paper"], "seeds": 3, "generalization_seconds": 0.0,
-        "train": {**_STUDY_TRAIN, "max_wall_time": 3600.0, "fine_tune_episodes": 5000,
-                  **_PLAIN_LEARNER},
+        "lr 1e-4, eq. 9 over 40 000 episodes); no such run completed the "
+        "paper track",
+        "tracks": ["paper"],
+        "seeds": 3,
+        "generalization_seconds": 0.0,
+        "train": {
+            **_STUDY_TRAIN,
+            "max_wall_time": 3600.0,
+            "fine_tune_episodes": 5000,
+            **_PLAIN_LEARNER,
+        },
     },
     "technical": {
         "description": "the 1172 m technical track: 4 seeds per protocol, 20 min per run "
-                       "(docs/RESULTS.md ran it with loss huber)",
-        "tracks": ["technical"], "seeds": 4, "generalization_seconds": 600.0,
+        "(docs/RESULTS.md ran it with loss huber)",
+        "tracks": ["technical"],
+        "seeds": 4,
+        "generalization_seconds": 600.0,
         "train": {**_STUDY_TRAIN, "max_wall_time": 1200.0, "fine_tune_episodes": 5000},
     },
     "quick": {
         "description": "a check of the whole pipeline in a few minutes: the oval, 2 seeds, "
-                       "1 min per run, tiny schedule and generalisation caps",
-        "tracks": ["oval"], "seeds": 2, "generalization_seconds": 30.0,
-        "generalization_starts": 2, "generalization_randomized": 1,
-        "train": {**_STUDY_TRAIN, "max_wall_time": 60.0, "eps_k_max": 300,
-                  "exploration_episodes": 20, "fine_tune_episodes": 50, "eval_every": 10,
-                  "lr_decay_steps": 0},
+        "1 min per run, tiny schedule and generalisation caps",
+        "tracks": ["oval"],
+        "seeds": 2,
+        "generalization_seconds": 30.0,
+        "generalization_starts": 2,
+        "generalization_randomized": 1,
+        "train": {
+            **_STUDY_TRAIN,
+            "max_wall_time": 60.0,
+            "eps_k_max": 300,
+            "exploration_episodes": 20,
+            "fine_tune_episodes": 50,
+            "eval_every": 10,
+            "lr_decay_steps": 0,
+        },
     },
 }
 
@@ -112,33 +154,47 @@ class StudyConfig:
             ValueError: naming the field and the fix.
         """
         if not self.tracks or not all(isinstance(t, str) and t for t in self.tracks):
-            raise ValueError(f"study field 'tracks'={list(self.tracks)!r} must name one or "
-                             "more tracks, e.g. --tracks paper technical")
+            raise ValueError(
+                f"study field 'tracks'={list(self.tracks)!r} must name one or "
+                "more tracks, e.g. --tracks paper technical"
+            )
         from mjdrive.assets import track_names
 
         shipped = track_names()
         for t in self.tracks:
             if t not in shipped and not os.path.isfile(t):
-                raise ValueError(f"study field 'tracks': {t!r} is neither a shipped track "
-                                 f"{shipped} nor a centerline CSV file")
+                raise ValueError(
+                    f"study field 'tracks': {t!r} is neither a shipped track "
+                    f"{shipped} nor a centerline CSV file"
+                )
         bad = [p for p in self.protocols if p not in PROTOCOLS]
         if not self.protocols or bad:
-            raise ValueError(f"study field 'protocols'={list(self.protocols)!r}: use one or "
-                             f"both of {list(PROTOCOLS)}")
-        for name, low in (("seeds", 1), ("first_seed", 0), ("generalization_starts", 0),
-                          ("generalization_randomized", 0)):
+            raise ValueError(
+                f"study field 'protocols'={list(self.protocols)!r}: use one or "
+                f"both of {list(PROTOCOLS)}"
+            )
+        for name, low in (
+            ("seeds", 1),
+            ("first_seed", 0),
+            ("generalization_starts", 0),
+            ("generalization_randomized", 0),
+        ):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ValueError(f"study field '{name}'={v!r} must be an integer >= {low}")
         if not self.generalization_seconds >= 0:
-            raise ValueError(f"study field 'generalization_seconds'="
-                             f"{self.generalization_seconds!r} must be >= 0 (0: the task's "
-                             "own limit)")
+            raise ValueError(
+                f"study field 'generalization_seconds'="
+                f"{self.generalization_seconds!r} must be >= 0 (0: the task's "
+                "own limit)"
+            )
         check_fields(self.train)
         fixed = sorted(set(self.train) & set(PER_RUN_FIELDS))
         if fixed:
-            raise ValueError(f"trainer field(s) {fixed} are set per run by the study; use "
-                             + ", ".join(f"{PER_RUN_FIELDS[k]} for {k}" for k in fixed))
+            raise ValueError(
+                f"trainer field(s) {fixed} are set per run by the study; use "
+                + ", ".join(f"{PER_RUN_FIELDS[k]} for {k}" for k in fixed)
+            )
         for track in self.tracks:
             for protocol in self.protocols:
                 self.run_config(track, protocol, self.first_seed, "runs")  # validates
@@ -146,8 +202,14 @@ class StudyConfig:
 
     def run_config(self, track: str, protocol: str, seed: int, runs_dir: str) -> TrainConfig:
         """The validated TrainConfig of one run of this study."""
-        fields = {**self.train, "track": track, "start": protocol, "seed": seed,
-                  "name": run_name(protocol, seed), "runs_dir": str(runs_dir)}
+        fields = {
+            **self.train,
+            "track": track,
+            "start": protocol,
+            "seed": seed,
+            "name": run_name(protocol, seed),
+            "runs_dir": str(runs_dir),
+        }
         return TrainConfig.from_dict(fields).validate()
 
     def to_dict(self) -> dict:

@@ -39,8 +39,10 @@ def import_ray():
     try:
         import ray
     except ImportError:
-        raise ValueError(f"--backend ray needs Ray, which is not installed here: "
-                         f"{INSTALL_HINT} (on every node of the cluster)") from None
+        raise ValueError(
+            f"--backend ray needs Ray, which is not installed here: "
+            f"{INSTALL_HINT} (on every node of the cluster)"
+        ) from None
     return ray
 
 
@@ -53,9 +55,11 @@ def check_reachable(address: str) -> None:
     try:
         socket.create_connection((host, int(port)), timeout=10).close()
     except OSError as exc:
-        raise ValueError(f"--address {address}: nothing answers at {host}:{port} ({exc}); "
-                         "start the cluster with `ray start --head` (docs/REPRODUCE.md), or "
-                         "leave --address out to start a local one") from None
+        raise ValueError(
+            f"--address {address}: nothing answers at {host}:{port} ({exc}); "
+            "start the cluster with `ray start --head` (docs/REPRODUCE.md), or "
+            "leave --address out to start a local one"
+        ) from None
 
 
 def train_attempt(job: Job) -> dict:
@@ -77,8 +81,13 @@ def train_attempt(job: Job) -> dict:
     job.seconds = time.monotonic() - t0
     if job.returncode == 0:
         mark_done(job)
-    return {"returncode": job.returncode, "seconds": job.seconds, "resumed": job.resumed,
-            "argv": job.argv, "node": where}
+    return {
+        "returncode": job.returncode,
+        "seconds": job.seconds,
+        "resumed": job.resumed,
+        "argv": job.argv,
+        "node": where,
+    }
 
 
 class RayBackend:
@@ -93,8 +102,14 @@ class RayBackend:
         max_retries: how often Ray retries a run whose worker died.
     """
 
-    def __init__(self, address: str | None, num_cpus: int, cpus_per_run: float = 1.0,
-                 gpus_per_run: float = 0.0, max_retries: int = 3) -> None:
+    def __init__(
+        self,
+        address: str | None,
+        num_cpus: int,
+        cpus_per_run: float = 1.0,
+        gpus_per_run: float = 0.0,
+        max_retries: int = 3,
+    ) -> None:
         self.ray = import_ray()
         if address:
             check_reachable(address)
@@ -111,9 +126,12 @@ class RayBackend:
                 self.ray.init(num_cpus=self.num_cpus, include_dashboard=False)
             self._started = True
         res = self.ray.cluster_resources()
-        print(f"[reproduce] ray: {len(self.ray.nodes())} node(s), {res.get('CPU', 0):g} CPUs, "
-              f"{res.get('GPU', 0):g} GPUs; {self.cpus_per_run:g} CPU and "
-              f"{self.gpus_per_run:g} GPU per run", flush=True)
+        print(
+            f"[reproduce] ray: {len(self.ray.nodes())} node(s), {res.get('CPU', 0):g} CPUs, "
+            f"{res.get('GPU', 0):g} GPUs; {self.cpus_per_run:g} CPU and "
+            f"{self.gpus_per_run:g} GPU per run",
+            flush=True,
+        )
         return self
 
     def __exit__(self, *exc) -> None:
@@ -127,8 +145,7 @@ class RayBackend:
         """Train every job not yet DONE; returns False if interrupted (Ctrl-C)."""
         ray = self.ray
         announce_skipped(jobs)
-        task = self._remote(train_attempt, num_gpus=self.gpus_per_run,
-                            max_retries=self.max_retries)
+        task = self._remote(train_attempt, num_gpus=self.gpus_per_run, max_retries=self.max_retries)
         refs = {task.remote(j): j for j in jobs if not j.skipped}
         for j in refs.values():
             print(f"[reproduce] {j.name}: submitted (log {j.log})", flush=True)
@@ -138,8 +155,12 @@ class RayBackend:
                 done, pending = ray.wait(pending, num_returns=1)
                 self._collect(refs[done[0]], done[0])
         except KeyboardInterrupt:
-            print("\n[reproduce] interrupted: cancelling the running runs (they write a final "
-                  "checkpoint); rerun the same command to resume", file=sys.stderr, flush=True)
+            print(
+                "\n[reproduce] interrupted: cancelling the running runs (they write a final "
+                "checkpoint); rerun the same command to resume",
+                file=sys.stderr,
+                flush=True,
+            )
             for ref in pending:
                 ray.cancel(ref)
             ray.wait(pending, num_returns=len(pending), timeout=300)

@@ -34,8 +34,9 @@ def best_so_far(run_path: str | Path, grid: np.ndarray) -> np.ndarray:
     return np.where(idx >= 0, best[np.maximum(idx, 0)], 0.0)
 
 
-def sample_efficiency_scores(runs: list[dict], n_points: int = CURVE_POINTS
-                             ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def sample_efficiency_scores(
+    runs: list[dict], n_points: int = CURVE_POINTS
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Env-step grid and ``(runs, 1, points)`` best-so-far distances per protocol.
 
     The grid ends where the shortest run that did not complete the track ended (a completed
@@ -52,8 +53,9 @@ def sample_efficiency_scores(runs: list[dict], n_points: int = CURVE_POINTS
     return grid, {p: np.asarray(v)[:, None, :] for p, v in out.items()}
 
 
-def study_statistics(runs: list[dict], track_len: float | None, figs: Path,
-                     reps: int = stats.DEFAULT_REPS) -> dict:
+def study_statistics(
+    runs: list[dict], track_len: float | None, figs: Path, reps: int = stats.DEFAULT_REPS
+) -> dict:
     """The rliable section of one track's report; figures drawn into ``figs``.
 
     Args:
@@ -72,8 +74,14 @@ def study_statistics(runs: list[dict], track_len: float | None, figs: Path,
     for r in runs:
         if r["max_distance"] is not None:
             scores.setdefault(r["protocol"], []).append(r["max_distance"])
-    res: dict = {"reps": reps, "iqm": {}, "profile": {}, "improvement": None, "curve": {},
-                 "figures": []}
+    res: dict = {
+        "reps": reps,
+        "iqm": {},
+        "profile": {},
+        "improvement": None,
+        "curve": {},
+        "figures": [],
+    }
     if not scores:
         return res
     res["iqm"] = stats.iqm_intervals(scores, n_boot=reps)
@@ -81,8 +89,9 @@ def study_statistics(runs: list[dict], track_len: float | None, figs: Path,
     taus = np.linspace(0.0, top, PROFILE_POINTS)
     res["profile"] = stats.performance_profile(scores, taus, n_boot=reps)
     if "dynamic" in scores and "fixed" in scores:
-        res["improvement"] = stats.probability_of_improvement(scores["dynamic"], scores["fixed"],
-                                                              n_boot=reps)
+        res["improvement"] = stats.probability_of_improvement(
+            scores["dynamic"], scores["fixed"], n_boot=reps
+        )
     grid, curves = sample_efficiency_scores([r for r in runs if r["max_distance"] is not None])
     if curves:
         res["curve"] = {"env_steps": grid.tolist(), **stats.iqm_curve(curves, n_boot=reps)}
@@ -108,11 +117,13 @@ def _draw(res: dict, figs: Path) -> list[str]:
     plot_utils.plot_performance_profiles(
         {p: np.array(v["fraction"]) for p, v in prof.items()},
         np.array(next(iter(prof.values()))["tau"]),
-        performance_profile_cis={p: np.array([v["ci_low"], v["ci_high"]])
-                                 for p, v in prof.items()},
-        ax=ax, xlabel=r"max greedy distance $\tau$ (m)",
-        ylabel=r"fraction of runs with distance $> \tau$", labelsize="medium",
-        ticklabelsize="small")
+        performance_profile_cis={p: np.array([v["ci_low"], v["ci_high"]]) for p, v in prof.items()},
+        ax=ax,
+        xlabel=r"max greedy distance $\tau$ (m)",
+        ylabel=r"fraction of runs with distance $> \tau$",
+        labelsize="medium",
+        ticklabelsize="small",
+    )
     ax.legend(loc="upper right")
     fig.tight_layout()
     paths.append(figs / "performance_profile.png")
@@ -123,10 +134,16 @@ def _draw(res: dict, figs: Path) -> list[str]:
         protos = [p for p in curve if p != "env_steps"]
         fig, ax = plt.subplots(figsize=(6, 4))
         plot_utils.plot_sample_efficiency_curve(
-            np.array(curve["env_steps"]) / 1e6, {p: np.array(curve[p]["iqm"]) for p in protos},
+            np.array(curve["env_steps"]) / 1e6,
+            {p: np.array(curve[p]["iqm"]) for p in protos},
             {p: np.array([curve[p]["ci_low"], curve[p]["ci_high"]]) for p in protos},
-            algorithms=protos, ax=ax, xlabel="env steps (millions)",
-            ylabel="IQM best greedy distance (m)", labelsize="medium", ticklabelsize="small")
+            algorithms=protos,
+            ax=ax,
+            xlabel="env steps (millions)",
+            ylabel="IQM best greedy distance (m)",
+            labelsize="medium",
+            ticklabelsize="small",
+        )
         ax.legend(loc="lower right")
         fig.tight_layout()
         paths.append(figs / "sample_efficiency.png")

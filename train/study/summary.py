@@ -20,8 +20,17 @@ from mjdrive.run_folder import read_columns
 
 from ..config import BEFORE_FIELD, TrainConfig
 
-__all__ = ["DONE", "FRACTIONS", "AGG_METRICS", "stall_episode", "run_settings",
-           "differing_settings", "shared_settings", "summarize_run", "aggregate_protocol"]
+__all__ = [
+    "DONE",
+    "FRACTIONS",
+    "AGG_METRICS",
+    "stall_episode",
+    "run_settings",
+    "differing_settings",
+    "shared_settings",
+    "summarize_run",
+    "aggregate_protocol",
+]
 
 #: Written into a run folder once its trainer exited 0.
 DONE = "DONE"
@@ -33,8 +42,17 @@ FRACTIONS = (0.1, 0.25, 0.5, 0.725, 1.0)
 #: Training episodes (the last ones of a run) that the failure map is drawn from.
 FAILURE_EPISODES = 2000
 #: config.json fields a report does not compare across runs (set per run, or cosmetic).
-NOT_COMPARED = ("name", "runs_dir", "seed", "start", "track", "device", "progress",
-                "tensorboard", "torch_threads")
+NOT_COMPARED = (
+    "name",
+    "runs_dir",
+    "seed",
+    "start",
+    "track",
+    "device",
+    "progress",
+    "tensorboard",
+    "torch_threads",
+)
 
 AGG_METRICS = (
     ("max_distance", "max greedy distance (m)"),
@@ -65,8 +83,9 @@ def _int(x) -> int | None:
     return None if v is None else int(round(v))
 
 
-def stall_episode(episodes: np.ndarray, distances: np.ndarray,
-                  fraction: float = STALL_FRACTION) -> int | None:
+def stall_episode(
+    episodes: np.ndarray, distances: np.ndarray, fraction: float = STALL_FRACTION
+) -> int | None:
     """First eval episode at which the best-so-far greedy distance reached ``fraction`` of
     the final maximum (None without evaluations)."""
     ok = np.isfinite(distances) & np.isfinite(episodes)
@@ -89,8 +108,11 @@ def run_settings(cfg: dict) -> dict:
     the trainer used before that option existed (``config.BEFORE_FIELD``), else today's
     default."""
     defaults = _trainer_defaults()
-    return {k: cfg[k] if k in cfg else BEFORE_FIELD.get(k, defaults[k])
-            for k in defaults if k not in NOT_COMPARED}
+    return {
+        k: cfg[k] if k in cfg else BEFORE_FIELD.get(k, defaults[k])
+        for k in defaults
+        if k not in NOT_COMPARED
+    }
 
 
 def _shared(runs: list[dict], key: str) -> bool:
@@ -120,8 +142,12 @@ def summarize_run(run_dir: Path) -> dict:
     e = read_columns(run_dir / "eval.csv")
     start = str(cfg.get("start") or "unknown").removesuffix("_start")
     out: dict[str, Any] = {
-        "run": run_dir.name, "path": str(run_dir), "protocol": start,
-        "seed": cfg.get("seed"), "track": cfg.get("track"), "done": (run_dir / DONE).is_file(),
+        "run": run_dir.name,
+        "path": str(run_dir),
+        "protocol": start,
+        "seed": cfg.get("seed"),
+        "track": cfg.get("track"),
+        "done": (run_dir / DONE).is_file(),
         "has_best": (run_dir / "best.pt").is_file(),
         "train_settings": run_settings(cfg),
     }
@@ -133,8 +159,7 @@ def summarize_run(run_dir: Path) -> dict:
     # eps = 1 phase: the paper's "first 1000 episodes"
     n_early = min(int(cfg.get("exploration_episodes") or 1000), n_ep)
     out["early_episodes"] = n_early
-    out["early_mean_distance"] = (num(np.nanmean(m["distance"][:n_early])) if n_early
-                                  else None)
+    out["early_mean_distance"] = num(np.nanmean(m["distance"][:n_early])) if n_early else None
     out["train_max_distance"] = num(np.nanmax(m["distance"])) if n_ep else None
 
     out["failures"] = failure_summary(run_dir, cfg)
@@ -146,11 +171,20 @@ def summarize_run(run_dir: Path) -> dict:
         out["env_steps"] = max(out["env_steps"] or 0, _int(np.nanmax(e["env_steps"])))
         wall_e = num(np.nanmax(e["wall_time"]))
         out["wall_time_s"] = max(out["wall_time_s"] or 0.0, wall_e or 0.0)
-    keys_none = ("max_distance", "max_distance_episode", "max_distance_env_steps",
-                 "stall_episode", "stall_fraction_of_run", "first_traversal_episode",
-                 "first_traversal_env_steps", "first_traversal_wall_time_s",
-                 "lap_time_first_min", "lap_time_best_min", "lap_time_best_episode",
-                 "lap_time_reduction_pct")
+    keys_none = (
+        "max_distance",
+        "max_distance_episode",
+        "max_distance_env_steps",
+        "stall_episode",
+        "stall_fraction_of_run",
+        "first_traversal_episode",
+        "first_traversal_env_steps",
+        "first_traversal_wall_time_s",
+        "lap_time_first_min",
+        "lap_time_best_min",
+        "lap_time_best_episode",
+        "lap_time_reduction_pct",
+    )
     out.update(dict.fromkeys(keys_none))
     out["traversals"] = 0
     out["distance_at_fraction"] = {f"{f:g}": None for f in FRACTIONS}
@@ -230,14 +264,18 @@ def aggregate_protocol(runs: list[dict], reps: int = 2000) -> dict:
     metric over the seeds that have it."""
     from mjdrive.analysis.stats import aggregate
 
-    res: dict[str, Any] = {"n_runs": len(runs),
-                           "traversed": sum(r["first_traversal_episode"] is not None
-                                            for r in runs)}
+    res: dict[str, Any] = {
+        "n_runs": len(runs),
+        "traversed": sum(r["first_traversal_episode"] is not None for r in runs),
+    }
     for key, _ in AGG_METRICS:
         vals = [r[key] for r in runs if r.get(key) is not None]
         res[key] = aggregate(vals, n_boot=reps) if vals else {"n": 0}
     for f in FRACTIONS:
-        vals = [r["distance_at_fraction"][f"{f:g}"] for r in runs
-                if r["distance_at_fraction"][f"{f:g}"] is not None]
+        vals = [
+            r["distance_at_fraction"][f"{f:g}"]
+            for r in runs
+            if r["distance_at_fraction"][f"{f:g}"] is not None
+        ]
         res[f"distance_at_{f:g}"] = aggregate(vals, n_boot=reps) if vals else {"n": 0}
     return res
