@@ -7,7 +7,7 @@ pure numpy (no MuJoCo), so it can be tested and reused on its own.
 Arc length ``s`` is measured along the centerline from the fixed start (``s = 0``) in the
 driving direction; ``goal_s`` is where the start-to-goal traversal ends.
 
-Why one module of ~570 lines: :class:`Track` is one frozen dataclass whose geometric queries
+Why one module of ~590 lines: :class:`Track` is one frozen dataclass whose geometric queries
 (arc length, normals, walls, checkpoints, projection, drivability) share cached arrays;
 splitting it would scatter one object. The CSV format lives in :mod:`mjdrive.track_csv`.
 """

@@ -244,3 +244,23 @@ TINY_QUICK = [
     "--bootstrap-reps",
     "50",
 ]
+
+
+#: A tiny trainer config for the stand-in env (``make_standin``): seconds per run, with
+#: evaluations and checkpoints every few episodes. Tests add or override what they check.
+TINY_TRAIN = dict(
+    num_envs=3,
+    hidden=(32, 32),
+    buffer_size=5000,
+    learning_starts=100,
+    batch_size=32,
+    exploration_episodes=5,
+    eps_k_max=40,
+    train_freq=2,
+    target_update_interval=50,
+    eval_every=5,
+    checkpoint_every=5,
+    progress=False,
+    tensorboard=True,
+    seed=3,
+)

@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mjdrive.train.evaluate import evaluate_policy, load_policy, main
+from mjdrive.train.eval_cli import main
+from mjdrive.train.evaluate import evaluate_policy, load_policy
 
 from mjdrive import pretrained
 from mjdrive.assets import track_names
@@ -115,7 +116,7 @@ def test_pretrained_policy_drives_without_torch():
     """What a `pip install mjdrive` user has: torch cannot be imported at all."""
     code = (
         "import sys; sys.modules['torch'] = None\n"
-        "from mjdrive.train.evaluate import main\n"
+        "from mjdrive.train.eval_cli import main\n"
         f"rc = main(['--pretrained', {REGRESSION!r}, '--environment-kwargs', "
         "'{\"time_limit\": 3}', '--json'])\n"
         "assert 'torch' not in sys.modules or sys.modules['torch'] is None\n"

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from helpers import make_standin
+from helpers import TINY_TRAIN, make_standin
 from mjdrive.train import dqn
 from mjdrive.train.checkpoint import load_checkpoint
 from mjdrive.train.config import TrainConfig
@@ -26,25 +26,7 @@ from mjdrive.train.replay_buffer import ReplayBuffer
 from mjdrive.train.session import LearnerDied
 from mjdrive.train.shared import Control, SharedReplayBuffer, SharedWeights
 
-BASE = dict(
-    num_envs=3,
-    hidden=(32, 32),
-    buffer_size=5000,
-    learning_starts=100,
-    batch_size=32,
-    exploration_episodes=5,
-    eps_k_max=40,
-    train_freq=2,
-    target_update_interval=50,
-    eval_every=5,
-    checkpoint_every=5,
-    progress=False,
-    tensorboard=True,
-    seed=3,
-    mode="async",
-    max_update_lag=20,
-    weight_sync_every=4,
-)
+BASE = {**TINY_TRAIN, "mode": "async", "max_update_lag": 20, "weight_sync_every": 4}
 RUN_FILES = (
     "config.json",
     "metrics.csv",

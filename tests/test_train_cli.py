@@ -294,7 +294,7 @@ def test_crash_approaches_reads_where_the_wall_first_showed(tmp_path):
 
 
 def test_eval_cli_rejects_a_bad_fps(tmp_path, capsys):
-    from mjdrive.train.evaluate import main
+    from mjdrive.train.eval_cli import main
 
     out = tmp_path / "pp.mp4"
     base = ["--scripted", "--track", "oval", "--video", str(out)]
@@ -311,7 +311,7 @@ def test_eval_cli_rejects_a_bad_fps(tmp_path, capsys):
 def test_eval_cli_smooth_video_has_5x_the_frames(tmp_path, capsys):
     pytest.importorskip("mjdrive.render")
     import imageio.v3 as iio
-    from mjdrive.train.evaluate import main
+    from mjdrive.train.eval_cli import main
 
     from mjdrive.gl import GLBackendError
 

@@ -10,27 +10,12 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers import make_standin
+from helpers import TINY_TRAIN, make_standin
 from mjdrive.train import dqn
 from mjdrive.train.checkpoint import load_checkpoint
 from mjdrive.train.config import TrainConfig
 
-BASE = dict(
-    num_envs=3,
-    hidden=(32, 32),
-    buffer_size=5000,
-    learning_starts=100,
-    batch_size=32,
-    exploration_episodes=5,
-    eps_k_max=40,
-    train_freq=2,
-    target_update_interval=50,
-    eval_every=5,
-    checkpoint_every=5,
-    progress=False,
-    tensorboard=True,
-    seed=3,
-)
+BASE = dict(TINY_TRAIN)
 
 
 def _rows(path):

@@ -2,29 +2,13 @@
 
 import shutil
 
-from helpers import make_standin
+from helpers import TINY_TRAIN, make_standin
 from mjdrive.train import dqn
 from mjdrive.train.config import TrainConfig
 
 from mjdrive import run_folder
 
-BASE = dict(
-    num_envs=3,
-    hidden=(32, 32),
-    buffer_size=5000,
-    learning_starts=100,
-    batch_size=32,
-    exploration_episodes=5,
-    eps_k_max=40,
-    train_freq=2,
-    target_update_interval=50,
-    eval_every=5,
-    checkpoint_every=5,
-    progress=False,
-    tensorboard=False,
-    seed=3,
-    n_step=2,
-)
+BASE = {**TINY_TRAIN, "tensorboard": False, "n_step": 2}
 
 
 def test_resuming_one_checkpoint_twice_gives_the_same_run(tmp_path):

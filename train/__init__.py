@@ -1,7 +1,7 @@
 """mjdrive.train: a torch DQN for the mjdrive track (paper eq. 1 and 9).
 
 ``mjdrive-train`` (:func:`mjdrive.train.dqn.main`) trains, ``mjdrive-eval``
-(:func:`mjdrive.train.evaluate.main`) evaluates; from Python::
+(:func:`mjdrive.train.eval_cli.main`) evaluates; from Python::
 
     from mjdrive.train import TrainConfig, train, load_policy, evaluate_policy
     result = train(TrainConfig(track="oval", start="dynamic", max_episodes=2000))

@@ -1,0 +1,278 @@
+"""``mjdrive-eval``: greedy drives of a checkpoint, a shipped policy or the scripted driver.
+
+Apart from :mod:`mjdrive.train.evaluate` (the library: env construction, policy loading,
+greedy episodes) so that each reads on its own. Options: ``--checkpoint`` / ``--pretrained``
+/ ``--scripted``, ``--video`` (with ``--fps`` for smooth frames), ``--trace``, ``--json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import sys
+from typing import Any
+
+from .evaluate import evaluate_policy, load_policy, make_env, summarize
+
+__all__ = ["main"]
+
+
+class _ScriptedPolicy:
+    """``mjdrive.controllers.PurePursuitController`` as an ``obs -> action`` policy."""
+
+    def __init__(self, env, track: str) -> None:
+        from mjdrive.controllers import PurePursuitController
+
+        self.env = env
+        self.controller = PurePursuitController(track)
+
+    def reset(self) -> None:
+        self.controller.reset()
+
+    def __call__(self, obs) -> int:
+        return int(self.controller.act(self.env.physics))
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="mjdrive-eval",
+        description="Greedy evaluation of a trained DQN (or the scripted controller): distance, "
+        "full collision-free traversal, completion time; optionally a video.",
+    )
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--checkpoint", help="best.pt / checkpoint.pt, or a run folder")
+    src.add_argument(
+        "--pretrained",
+        metavar="NAME",
+        help="a policy shipped with mjdrive (mjdrive.pretrained.names(), e.g. "
+        "paper-dynamic); runs in numpy, no torch needed",
+    )
+    src.add_argument(
+        "--scripted",
+        action="store_true",
+        help="drive with mjdrive.controllers.PurePursuitController instead",
+    )
+    p.add_argument(
+        "--start",
+        choices=("fixed", "dynamic"),
+        default="fixed",
+        help="start protocol of the evaluation episodes (default: fixed)",
+    )
+    p.add_argument("--episodes", type=int, default=1, help="number of episodes (default: 1)")
+    p.add_argument(
+        "--track",
+        default=None,
+        help="track name or CSV (default: the checkpoint's track, else 'paper')",
+    )
+    p.add_argument(
+        "--task-kwargs",
+        type=json.loads,
+        default=None,
+        help="task kwargs JSON (default: the checkpoint's)",
+    )
+    p.add_argument(
+        "--environment-kwargs",
+        type=json.loads,
+        default=None,
+        help="environment kwargs JSON (default: the checkpoint's)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="task seed (default: 0)")
+    p.add_argument("--device", default="cpu", help="torch device (default: cpu)")
+    p.add_argument(
+        "--video",
+        default=None,
+        metavar="OUT.mp4",
+        help="write a video of the episodes to this file",
+    )
+    p.add_argument(
+        "--camera", choices=("chase", "top"), default="chase", help="video camera (default: chase)"
+    )
+    p.add_argument("--width", type=int, default=320, help="video width (default: 320)")
+    p.add_argument("--height", type=int, default=240, help="video height (default: 240)")
+    p.add_argument(
+        "--frame-skip", type=int, default=1, help="record every K-th control step (default: 1)"
+    )
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=None,
+        help="video frames per second of sim time (default: the control rate over "
+        "--frame-skip, one frame per step); above the control rate the extra frames "
+        "come from the physics sub-steps: 50 (smooth, 5x the frames) with the "
+        "default 0.1 s control step and 0.02 s physics step",
+    )
+    p.add_argument("--rays", action="store_true", help="draw the range-sensor rays in the video")
+    p.add_argument(
+        "--trace",
+        default=None,
+        metavar="OUT.csv",
+        help="write one row per control step: state, observation, action and "
+        "Q-values (columns: mjdrive.analysis.trace.TRACE_COLUMNS)",
+    )
+    p.add_argument("--json", action="store_true", help="print the results as JSON lines")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``mjdrive-eval``; returns the exit code."""
+    args = _parser().parse_args(argv)
+    if args.episodes <= 0 or args.frame_skip <= 0 or args.width <= 0 or args.height <= 0:
+        print(
+            "mjdrive-eval: error: --episodes, --frame-skip, --width and --height must be > 0",
+            file=sys.stderr,
+        )
+        return 2
+    cfg: dict = {}
+    policy = None
+    if args.checkpoint:
+        try:
+            policy = load_policy(args.checkpoint, args.device)
+        except ValueError as exc:
+            print(f"mjdrive-eval: error: {exc}", file=sys.stderr)
+            return 2
+        cfg = policy.meta.get("config") or {}
+    elif args.pretrained:
+        from mjdrive.pretrained import load
+
+        try:
+            policy = load(args.pretrained)
+        except ValueError as exc:
+            print(f"mjdrive-eval: error: {exc}", file=sys.stderr)
+            return 2
+        cfg = policy.meta.get("config") or {}
+    track = args.track or cfg.get("track", "paper")
+    task_kwargs = args.task_kwargs if args.task_kwargs is not None else cfg.get("task_kwargs", {})
+    env_kwargs = (
+        args.environment_kwargs
+        if args.environment_kwargs is not None
+        else cfg.get("environment_kwargs", {})
+    )
+    env = make_env(track, args.start, task_kwargs, env_kwargs, args.seed)
+    if args.scripted:
+        policy = _ScriptedPolicy(env, track)
+
+    writer = None
+    on_step = None
+    smooth: Any = contextlib.nullcontext()
+    if args.fps is not None and not args.video:
+        env.close()
+        print(
+            "mjdrive-eval: error: --fps sets the frame rate of --video; add --video OUT.mp4",
+            file=sys.stderr,
+        )
+        return 2
+    if args.video:
+        from mjdrive.render import VideoWriter, frames_per_step, render_frame, substep_frames
+
+        per_step = 1
+        fps = max(1, round(1.0 / (env.control_timestep * args.frame_skip)))
+        if args.fps is not None:
+            try:
+                if args.frame_skip != 1:
+                    raise ValueError(
+                        f"give --fps or --frame-skip, not both (--fps {args.fps:g}, "
+                        f"--frame-skip {args.frame_skip})"
+                    )
+                per_step = frames_per_step(args.fps, env.control_timestep, env.physics.timestep())
+            except ValueError as exc:
+                env.close()
+                print(f"mjdrive-eval: error: {exc}", file=sys.stderr)
+                return 2
+            fps = args.fps
+        writer = VideoWriter(args.video, fps)
+        writer.__enter__()
+        label = (
+            "scripted"
+            if args.scripted
+            else args.pretrained or os.path.basename(str(args.checkpoint))
+        )
+
+        def frame(e, dt: float) -> None:
+            """One frame; ``dt``: sim seconds since the last control step (sub-step frames)."""
+            d = e.task.diagnostics
+            text = (
+                f"{label}  t={d.get('sim_time', 0.0) + dt:6.1f}s  "
+                f"s={d.get('distance', 0.0):7.1f}m  v={d.get('speed', 0.0):4.1f}m/s"
+            )
+            writer.append(
+                render_frame(
+                    e.physics,
+                    camera=args.camera,
+                    width=args.width,
+                    height=args.height,
+                    fast=True,
+                    rays=args.rays,
+                    text=text,
+                )
+            )
+
+        def on_step(e, t):
+            if t % args.frame_skip == 0:
+                frame(e, 0.0)
+
+        smooth = substep_frames(env.physics, per_step, lambda _physics, dt: frame(env, dt))
+
+    tracer = None
+    if args.trace:
+        from mjdrive.analysis.trace import TracingPolicy
+
+        try:
+            os.makedirs(os.path.dirname(os.path.abspath(args.trace)), exist_ok=True)
+            with open(args.trace, "a"):
+                pass
+        except OSError as exc:
+            env.close()
+            print(
+                f"mjdrive-eval: error: cannot write --trace {args.trace}: {exc}; "
+                "choose a writable path",
+                file=sys.stderr,
+            )
+            return 2
+
+        tracer = TracingPolicy(policy)
+        policy, video_step = tracer, on_step
+
+        def on_step(e, t):
+            tracer.on_step(e, t)
+            if video_step is not None:
+                video_step(e, t)
+
+    try:
+        with smooth:
+            results = evaluate_policy(
+                policy, track, args.start, args.episodes, env=env, trajectory=False, on_step=on_step
+            )
+    finally:
+        if writer is not None:
+            writer.__exit__(None, None, None)
+        if tracer is not None:
+            tracer.write_csv(args.trace)
+        env.close()
+    for i, r in enumerate(results, 1):
+        if args.json:
+            print(json.dumps({"episode": i, **r}))
+        else:
+            t = f"{r['completion_time_min']:.2f} min" if r["completed"] else "-"
+            print(
+                f"episode {i}: distance {r['distance']:.1f} m, "
+                f"traversal {'yes' if r['completed'] else 'no'}, completion time {t}, "
+                f"return {r['return']:.1f}, start {r['start_arc_length']:.1f} m"
+            )
+    s = summarize(results)
+    if not args.json:
+        t = f"{s['completion_time_min']:.2f} min" if s["completed"] else "-"
+        print(
+            f"mean distance {s['distance']:.1f} m, traversal "
+            f"{'yes' if s['completed'] else 'no'}, completion time {t}"
+        )
+        if args.video:
+            print(f"video: {args.video}")
+        if args.trace:
+            print(f"trace: {args.trace} ({len(tracer.rows)} rows)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
