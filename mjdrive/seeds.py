@@ -12,3 +12,5 @@ EVAL_STARTS = 1_500_007
 UNSEEN_STARTS = 2_000_003
 #: The generalisation cell of randomised episodes (friction, motor strength, range noise).
 RANDOMIZED = 3_000_017
+#: The generalisation cell of jittered fixed starts.
+JITTERED_FIXED = 4_000_037

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from mjdrive.analysis.generalization import (
+    DEFAULT_JITTER,
     DEFAULT_RANDOMIZATION,
     ROW_KEYS,
     evaluate_generalization,
@@ -90,6 +91,24 @@ def test_cells_can_be_skipped_and_randomisation_overridden():
     }
 
 
+def test_jittered_fixed_starts_are_fixed_starts_with_the_dynamic_jitter():
+    """The cell's drives start at arc 0, each with another offset: a policy that ignores its
+    observation drives them differently."""
+    rows = evaluate_generalization(
+        lambda obs: 0,  # straight ahead, whatever it sees
+        train_track="oval",
+        held_out=(),
+        n_starts=0,
+        n_randomized=0,
+        n_jittered=4,
+        max_episode_seconds=8.0,
+    )
+    assert [r["cell"] for r in rows] == ["train_fixed", "train_jittered_fixed"]
+    jit = rows[1]
+    assert jit["episodes"] == 4 and len(set(np.round(jit["distances"], 6))) == 4
+    assert DEFAULT_JITTER == {"lateral_jitter": 0.5, "yaw_jitter": 0.15}
+
+
 def test_policy_reset_is_called_per_episode():
     class Policy:
         resets = 0
@@ -108,7 +127,8 @@ def test_policy_reset_is_called_per_episode():
 
 
 @pytest.mark.parametrize(
-    "kwargs", [{"n_starts": -1}, {"max_episode_seconds": 0.0}, {"n_randomized": 1.5}]
+    "kwargs",
+    [{"n_starts": -1}, {"max_episode_seconds": 0.0}, {"n_randomized": 1.5}, {"n_jittered": -2}],
 )
 def test_bad_arguments_raise(kwargs):
     with pytest.raises(ValueError):

@@ -113,3 +113,25 @@ def test_v0_ids_are_gone_and_name_v1(old):
     """-v0 changed dynamics twice under one id; asking for it names the comparable -v1 id."""
     with pytest.raises(gymnasium.error.DeprecatedEnv, match=old.replace("-v0", "-v1")):
         gymnasium.make(old)
+
+
+def test_fixed_start_fraction_mixes_fixed_starts_into_the_dynamic_start():
+    """1: every draw is the fixed start (jittered); 0.5: some are, some are not; out of
+    [0, 1]: a clear error."""
+
+    def starts(fraction, n=12):
+        env = gymnasium.make(
+            "mjdrive/TrackDynamicStart-v1",
+            track="oval",
+            task_kwargs={"fixed_start_fraction": fraction, "random": 3},
+        )
+        out = [env.reset()[1]["start_arc_length"] for _ in range(n)]
+        env.close()
+        return np.array(out)
+
+    assert (starts(1.0) == 0.0).all()
+    half = starts(0.5)
+    assert 0 < (half == 0.0).sum() < len(half)
+    for bad in (-0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="fixed_start_fraction"):
+            starts(bad, n=1)

@@ -64,6 +64,7 @@ def test_traversal_run(out):
     assert r["lap_time_best_episode"] == 90
     assert r["lap_time_reduction_pct"] == pytest.approx(25.0)
     assert r["traversals"] == 4
+    assert r["eval_completion_after_first_traversal"] == pytest.approx(0.75)  # 3 of the 4 after
     assert r["max_distance"] == 174 and r["max_distance_episode"] == 60
     assert r["stall_episode"] == 50  # 170 >= 0.95 * 174
 
@@ -78,12 +79,32 @@ def test_aggregate_only_writes_reports(out, capsys):
                 "--no-generalization",
                 "--tracks",
                 "oval",
+                "--publish",
+                str(out / "published"),
                 *REPS,
             ]
         )
         == 0
     )
     s = json.loads((out / "summary.json").read_text())
+    # the headline: medians over the seeds, of the traversed ones for the traversal numbers
+    assert s["dynamic"] == {
+        "seeds": 2,
+        "traversed": 1,
+        "first_traversal_wall_s_median": pytest.approx(60.5),
+        "first_traversal_env_steps_median": 600,
+        "first_traversal_episode_median": 60,
+        "eval_completion_after_first_traversal": pytest.approx(0.75),
+        "completion_rate_jittered_fixed": None,  # no generalisation in this report
+        "completion_rate_unseen_starts": None,
+        "lap_first_min_median": pytest.approx(2.0),
+        "lap_final_min_median": pytest.approx(1.5),
+    }
+    assert s["fixed"]["seeds"] == 1 and s["fixed"]["traversed"] == 0
+    assert s["fixed"]["max_distance_m_median"] == 100 and s["fixed"]["stall_episode_median"] == 50
+    pub = out / "published"
+    assert json.loads((pub / "summary.json").read_text()) == s
+    assert (pub / "RESULTS.md").is_file() and not (pub / "runs").exists()
     dyn = s["aggregate"]["dynamic"]
     assert dyn["n_runs"] == 2 and dyn["traversed"] == 1
     assert dyn["first_traversal_episode"]["n"] == 1

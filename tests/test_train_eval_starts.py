@@ -36,17 +36,19 @@ def _rows(path):
 
 
 def _recording_env_fn(starts_log: list):
-    """The stand-in, where the --eval-starts env logs the start of every episode."""
+    """The stand-in, where the --eval-starts envs log the start of every evaluation drive (the
+    resets with a seed; the autoresets after a drive are not drives)."""
 
     def env_fn(start, seed):
         env = StandInTrack(start, seed)
-        if seed == TINY["seed"] + seeds.EVAL_STARTS:
-            assert start == "dynamic"
+        base = TINY["seed"] + seeds.EVAL_STARTS
+        if start == "dynamic" and base <= seed < base + 3:
             reset = env.reset
 
             def logged_reset(**kw):
                 out = reset(**kw)
-                starts_log.append(env._start_s)
+                if kw.get("seed") is not None:
+                    starts_log.append(env._start_s)
                 return out
 
             env.reset = logged_reset

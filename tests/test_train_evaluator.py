@@ -45,11 +45,13 @@ def test_evaluate_drives_greedily_from_the_fixed_start(tmp_path):
     _, ev, _, log = _parts(tmp_path, eval_episodes=2)
     q = _net(0)
     s, results = ev.evaluate(q)
-    want = evaluate_policy(
-        lambda o: int(q(torch.from_numpy(o[None])).argmax()),
-        env=StandInTrack("fixed", 2 + seeds.FIXED_EVAL),
-        episodes=2,
-    )
+    want = [  # all drives at once: drive i is a single env seeded FIXED_EVAL + i
+        evaluate_policy(
+            lambda o: int(q(torch.from_numpy(o[None])).argmax()),
+            env=StandInTrack("fixed", 2 + seeds.FIXED_EVAL + i),
+        )[0]
+        for i in range(2)
+    ]
     assert [r["distance"] for r in results] == [r["distance"] for r in want]
     assert s["distance"] == pytest.approx(np.mean([r["distance"] for r in want]))
     assert "starts_distance" not in s and len(results[0]["x"]) == results[0]["steps"] + 1
@@ -59,18 +61,18 @@ def test_evaluate_drives_greedily_from_the_fixed_start(tmp_path):
 def test_eval_starts_are_the_same_points_each_evaluation(tmp_path):
     _, ev, _, log = _parts(tmp_path, eval_starts=4)
     starts = []
-    reset = ev.starts_env.reset
+    reset = ev.starts_envs.reset
 
     def logged(**kw):
         out = reset(**kw)
-        starts.append(out[1]["start_arc_length"])
+        starts.append(list(out[1]["start_arc_length"]))
         return out
 
-    ev.starts_env.reset = logged
+    ev.starts_envs.reset = logged
     q = _net(1)
     a, _ = ev.evaluate(q)
     b, _ = ev.evaluate(q)
-    assert starts[:4] == starts[4:] and len(set(starts[:4])) == 4
+    assert len(starts) == 2 and starts[0] == starts[1] and len(set(starts[0])) == 4
     assert a["starts_distance"] == b["starts_distance"]
     assert 0 <= a["starts_completed"] <= 4
     log.close()
@@ -149,3 +151,30 @@ def test_background_evaluation_uses_the_weights_at_submit(tmp_path):
     assert float(rows[0]["distance"]) == pytest.approx(want["distance"], rel=1e-5)
     assert float(rows[0]["starts_distance"]) == pytest.approx(want["starts_distance"], rel=1e-5)
     assert state.best["episode"] == 7
+
+
+def test_evaluate_batch_drives_each_car_as_a_single_env_would():
+    """All drives at once in mjdrive.vector = one single env per drive, seeded seed + i,
+    bit for bit, including the cars that end early and keep being stepped."""
+    from mjdrive.train.evaluate import evaluate_batch, load_policy, make_env
+
+    from mjdrive.vector import TrackVectorEnv
+
+    policy = load_policy("pretrained:technical-dynamic")
+    kw = {"time_limit": 10.0}
+    envs = TrackVectorEnv(
+        3, "dynamic_start", "paper", task_kwargs={"random": 7}, environment_kwargs=kw
+    )
+    batch = evaluate_batch(policy.act_batch, envs, seed=7)
+    again = evaluate_batch(policy.act_batch, envs, seed=7)
+    envs.close()
+    for i, (b, a) in enumerate(zip(batch, again, strict=True)):
+        one = evaluate_policy(policy, env=make_env("paper", "dynamic", None, kw, seed=7 + i))[0]
+        for key, value in one.items():
+            if isinstance(value, np.ndarray):
+                assert np.array_equal(b[key], value) and np.array_equal(a[key], value), key
+            elif isinstance(value, float) and math.isnan(value):
+                assert math.isnan(b[key]) and math.isnan(a[key]), key
+            else:
+                assert b[key] == value == a[key], key
+    assert len({r["start_arc_length"] for r in batch}) == 3

@@ -89,7 +89,7 @@ def _run_pair(task, task_kwargs, n=4, steps=500, seed=3, num_threads=2):
     [
         ("dynamic_start", {}),
         ("fixed_start", {"lateral_jitter": 0.4, "yaw_jitter": 0.2}),
-        # Domain randomisation (per-car models), range noise and held starts.
+        # Domain randomisation (per-car models), range noise, held starts, fixed-start mixing.
         (
             "dynamic_start",
             {
@@ -97,6 +97,7 @@ def _run_pair(task, task_kwargs, n=4, steps=500, seed=3, num_threads=2):
                 "friction_range": (0.6, 1.4),
                 "motor_gain_range": (0.7, 1.2),
                 "start_period": 2,
+                "fixed_start_fraction": 0.5,
             },
         ),
     ],

@@ -93,7 +93,7 @@ class TrainConfig:
     """In-process environments stepped in lockstep (one batched forward pass for all)."""
     env_threads: int = 0
     """Threads stepping the training envs (mjdrive.vector; the results do not depend on it).
-    0: one per CPU core, less one for an async learner process."""
+    0: one per CPU core."""
 
     # --- network and learner -------------------------------------------------------------
     hidden: tuple[int, ...] = (256, 256)

@@ -18,7 +18,14 @@ import gymnasium
 
 from .evaluate import make_env
 
-__all__ = ["EnvFn", "default_env_fn", "make_vector_env", "get_env_rng_states", "set_env_rng_states"]
+__all__ = [
+    "EnvFn",
+    "default_env_fn",
+    "make_vector_env",
+    "make_eval_envs",
+    "get_env_rng_states",
+    "set_env_rng_states",
+]
 
 EnvFn = Callable[[str, int], Any]
 """``env_fn(start, seed) -> env``: one Gymnasium env (``reset``, ``step``, spaces), optionally
@@ -36,16 +43,17 @@ def default_env_fn(cfg) -> EnvFn:
 
 def env_threads(cfg) -> int:
     """Threads that step the training envs: ``cfg.env_threads``, or with 0 one per CPU core
-    this process may use, less one for an async learner process, at least 1 (the vector env
-    caps it at ``num_envs``)."""
+    this process may use (the vector env caps it at ``num_envs``).
+
+    An async learner process gets no core of its own: the env threads share its core while it
+    waits, which measured 1820 against 1660 env steps/s with one env thread (2 cores, paper
+    track, ``benchmarks/train_speed.py``)."""
     if cfg.env_threads > 0:
         return int(cfg.env_threads)
     try:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
         cores = os.cpu_count() or 1
-    if cfg.mode == "async" and cfg.async_learner == "process":
-        cores -= 1
     return max(1, cores)
 
 
@@ -72,6 +80,29 @@ def make_train_envs(cfg, env_fn: EnvFn | None = None) -> gymnasium.vector.Vector
         task_kwargs={**cfg.task_kwargs, "random": int(cfg.seed)},
         environment_kwargs=dict(cfg.environment_kwargs),
         num_threads=env_threads(cfg),
+    )
+
+
+def make_eval_envs(
+    cfg, start: str, num_envs: int, seed: int, env_fn: EnvFn | None = None
+) -> gymnasium.vector.VectorEnv:
+    """The vector env of one kind of greedy evaluation drive: ``num_envs`` cars of ``start``
+    on the run's track, car ``i`` seeded ``seed + i``, stepped together.
+
+    ``env_fn`` ``None``: a ``mjdrive.vector.TrackVectorEnv`` with one thread (evaluations
+    run beside training); else a ``SyncVectorEnv`` of ``env_fn``'s envs.
+    """
+    if env_fn is not None:
+        return make_vector_env(env_fn, start, num_envs, seed)
+    from mjdrive.vector import TrackVectorEnv
+
+    return TrackVectorEnv(
+        num_envs,
+        f"{start}_start",
+        cfg.track,
+        task_kwargs={**cfg.task_kwargs, "random": int(seed)},
+        environment_kwargs=dict(cfg.environment_kwargs),
+        num_threads=1,
     )
 
 

@@ -28,6 +28,7 @@ __all__ = [
     "GreedyPolicy",
     "load_policy",
     "evaluate_policy",
+    "evaluate_batch",
     "summarize",
     "PRETRAINED_PREFIX",
 ]
@@ -230,19 +231,7 @@ def evaluate_policy(
                     ss.append(info.get("arc_length", np.nan))
                 if on_step is not None:
                     on_step(env, steps)
-            completed = bool(info.get("goal", False)) and not bool(info.get("collision", False))
-            sim_time = float(info.get("sim_time", np.nan))
-            res = {
-                "distance": float(info.get("distance", np.nan)),
-                "completed": completed,
-                "completion_time_min": sim_time / 60.0 if completed else math.nan,
-                "return": float(ret),
-                "steps": steps,
-                "sim_time": sim_time,
-                "start_arc_length": float(info.get("start_arc_length", np.nan)),
-                "collision": bool(info.get("collision", False)),
-                "stalled": bool(info.get("stalled", False)),
-            }
+            res = _result(info, ret, steps)
             if trajectory:
                 res.update(
                     x=np.asarray(xs, dtype=np.float64),
@@ -254,6 +243,77 @@ def evaluate_policy(
         if own:
             env.close()
     return results
+
+
+def _result(info: dict, ret: float, steps: int) -> dict:
+    """The paper's metrics of one finished episode from its last ``info``."""
+    completed = bool(info.get("goal", False)) and not bool(info.get("collision", False))
+    sim_time = float(info.get("sim_time", np.nan))
+    return {
+        "distance": float(info.get("distance", np.nan)),
+        "completed": completed,
+        "completion_time_min": sim_time / 60.0 if completed else math.nan,
+        "return": float(ret),
+        "steps": steps,
+        "sim_time": sim_time,
+        "start_arc_length": float(info.get("start_arc_length", np.nan)),
+        "collision": bool(info.get("collision", False)),
+        "stalled": bool(info.get("stalled", False)),
+    }
+
+
+def evaluate_batch(
+    act_batch: Callable[[np.ndarray], np.ndarray],
+    envs: Any,
+    *,
+    seed: int | None = None,
+    trajectory: bool = True,
+) -> list[dict]:
+    """One greedy episode in every env of a vector env, all driven at once.
+
+    Many starts cost one batched forward pass per step instead of one per drive, and the
+    env's threads step the cars together. A car whose episode has ended keeps being stepped
+    (its autoreset episode is ignored) until the last one ends.
+
+    Args:
+        act_batch: ``obs (n, obs_dim) -> actions (n,)``, e.g. :meth:`GreedyPolicy.act_batch`.
+        envs: a ``SAME_STEP``-autoreset vector env (:class:`mjdrive.vector.TrackVectorEnv`, or
+            a ``SyncVectorEnv`` of :class:`mjdrive.gym.TrackEnv`), reused, not closed.
+        seed: reset seed (env i gets ``seed + i``): the same seed gives the same starts.
+        trajectory: also return ``x, y, arc_length`` arrays per episode.
+
+    Returns:
+        One dict per env, as :func:`evaluate_policy`'s. Car i of a ``TrackVectorEnv`` seeded
+        ``s`` gives the same episode as ``evaluate_policy`` on a single env seeded ``s + i``
+        (the vector env is bit-identical to single envs).
+    """
+    n = int(envs.num_envs)
+    obs, info = envs.reset(seed=seed)
+    keys = ("x", "y", "arc_length")
+    tracks = [[[float(info[k][i])] for k in keys] for i in range(n)] if trajectory else []
+    ret, steps = np.zeros(n), np.zeros(n, dtype=np.int64)
+    results: list[dict | None] = [None] * n
+    live = np.ones(n, dtype=bool)
+    while live.any():
+        obs, reward, terminated, truncated, info = envs.step(np.asarray(act_batch(obs)))
+        ret[live] += np.asarray(reward)[live]
+        steps[live] += 1
+        ended = np.asarray(terminated) | np.asarray(truncated)
+        fin = info.get("final_info", {})
+        for i in np.flatnonzero(live):
+            last = {k: v[i] for k, v in fin.items() if not k.startswith("_")} if ended[i] else None
+            if trajectory:
+                src = last if last is not None else {k: info[k][i] for k in keys}
+                for col, k in zip(tracks[i], keys, strict=True):
+                    col.append(float(src[k]))
+            if last is not None:
+                results[i] = _result(last, ret[i], int(steps[i]))
+                live[i] = False
+    out = [r for r in results if r is not None]
+    if trajectory:
+        for r, cols in zip(out, tracks, strict=True):
+            r.update({k: np.asarray(c, dtype=np.float64) for k, c in zip(keys, cols, strict=True)})
+    return out
 
 
 def summarize(results: list[dict]) -> dict:

@@ -1,8 +1,10 @@
 """Greedy evaluations during training: the fixed start, ``--eval-starts``, best.pt, videos.
 
 An evaluation drives ``eval_episodes`` greedy episodes from the fixed start and, with
-``--eval-starts N``, N more from points along the track: a dynamic-start env with its own seed,
-rewound before every evaluation so that the points are the same each time. :meth:`Evaluator.
+``--eval-starts N``, N more from points along the track, each kind all at once in a vector env
+(:func:`~mjdrive.train.evaluate.evaluate_batch`: one batched forward pass per step): car i of
+the starts env is a dynamic start seeded ``seed + EVAL_STARTS + i``, reset with that seed before
+every evaluation so that the points are the same each time. :meth:`Evaluator.
 evaluate` runs one in the caller's thread (the synchronous loop); :meth:`Evaluator.submit` runs
 it in a background thread on a frozen copy of the weights while the actor keeps stepping (the
 actor-learner), and :meth:`Evaluator.poll` hands back the finished ones. Either way
@@ -25,8 +27,8 @@ from mjdrive.run_folder import atomic_write_bytes
 
 from .checkpoint import save_checkpoint
 from .config import TrainConfig
-from .envs import EnvFn
-from .evaluate import evaluate_policy, summarize
+from .envs import EnvFn, default_env_fn, make_eval_envs
+from .evaluate import evaluate_batch, summarize
 from .logger import RunLogger
 from .session import RunState
 
@@ -55,9 +57,11 @@ class Evaluator:
 
     Args:
         cfg: the run's configuration.
-        env_fn: ``env_fn(start, seed)``; the evaluation envs are ``fixed`` (seed
-            ``cfg.seed + seeds.FIXED_EVAL``) and, with ``--eval-starts``, ``dynamic``
-            (seed ``cfg.seed + seeds.EVAL_STARTS``).
+        env_fn: ``env_fn(start, seed)``, or ``None`` for the run's mjdrive envs; the
+            evaluation vector envs (:func:`~mjdrive.train.envs.make_eval_envs`) are
+            ``eval_episodes`` ``fixed`` cars (seed ``cfg.seed + seeds.FIXED_EVAL``) and, with
+            ``--eval-starts``, ``eval_starts`` ``dynamic`` ones (seed
+            ``cfg.seed + seeds.EVAL_STARTS``).
         run_dir: where best.pt, eval_trajectory_best.npz and videos/ go.
         obs_dim: observation length (saved in best.pt).
         n_actions: number of actions (saved in best.pt).
@@ -68,16 +72,19 @@ class Evaluator:
     ) -> None:
         self.cfg, self.run_dir = cfg, Path(run_dir)
         self.obs_dim, self.n_actions = obs_dim, n_actions
+        self.env_fn = env_fn
         on = cfg.eval_every > 0
-        self.env = env_fn("fixed", cfg.seed + seeds.FIXED_EVAL) if on else None
-        self.starts_env = (
-            env_fn("dynamic", cfg.seed + seeds.EVAL_STARTS) if on and cfg.eval_starts > 0 else None
+        self.fixed_seed = cfg.seed + seeds.FIXED_EVAL
+        self.starts_seed = cfg.seed + seeds.EVAL_STARTS
+        self.envs = (
+            make_eval_envs(cfg, "fixed", cfg.eval_episodes, self.fixed_seed, env_fn) if on else None
         )
-        self._starts_rng0 = (
-            self.starts_env.get_rng_state()
-            if self.starts_env is not None and hasattr(self.starts_env, "get_rng_state")
+        self.starts_envs = (
+            make_eval_envs(cfg, "dynamic", cfg.eval_starts, self.starts_seed, env_fn)
+            if on and cfg.eval_starts > 0
             else None
         )
+        self._video_env = None
         self.n_evals = 0
         self._pool: ThreadPoolExecutor | None = None
         self._pending: list[tuple[Future, dict]] = []
@@ -99,33 +106,32 @@ class Evaluator:
         device = torch.device(device)
         self.n_evals += 1
 
-        def greedy(o: np.ndarray) -> int:
+        def act_batch(o: np.ndarray) -> np.ndarray:
             with torch.inference_mode():
-                return int(q_net(torch.from_numpy(o[None]).to(device)).argmax(dim=1)[0])
+                return q_net(torch.from_numpy(o).to(device)).argmax(dim=1).cpu().numpy()
 
-        results = evaluate_policy(
-            greedy, env=self.env, episodes=self.cfg.eval_episodes, trajectory=True
-        )
+        results = evaluate_batch(act_batch, self.envs, seed=self.fixed_seed, trajectory=True)
         s = summarize(results)
-        if self.starts_env is not None:
-            if self._starts_rng0 is not None:
-                self.starts_env.set_rng_state(self._starts_rng0)
-            drives = evaluate_policy(
-                greedy, env=self.starts_env, episodes=self.cfg.eval_starts, trajectory=False
+        if self.starts_envs is not None:
+            drives = evaluate_batch(
+                act_batch, self.starts_envs, seed=self.starts_seed, trajectory=False
             )
             s["starts_distance"] = float(np.mean([d["distance"] for d in drives]))
             s["starts_completed"] = int(sum(d["completed"] for d in drives))
         if self.cfg.video_every and self.n_evals % self.cfg.video_every == 0:
-            self._video(greedy, episode)
+            self._video(act_batch, episode)
         return s, results
 
-    def _video(self, greedy, episode: int) -> None:
+    def _video(self, act_batch, episode: int) -> None:
         from mjdrive.render import record_rollout
 
+        if self._video_env is None:  # a single env: record_rollout drives its dm_env
+            self._video_env = (self.env_fn or default_env_fn(self.cfg))("fixed", self.fixed_seed)
+        self._video_env.reset(seed=self.fixed_seed)
         (self.run_dir / "videos").mkdir(exist_ok=True)
         record_rollout(
-            self.env.dm_env,
-            lambda ts, _physics: greedy(ts.observation["state"]),
+            self._video_env.dm_env,
+            lambda ts, _physics: int(act_batch(ts.observation["state"][None])[0]),
             self.run_dir / "videos" / f"eval_ep{episode:07d}.mp4",
             camera="chase",
             frame_skip=self.cfg.video_frame_skip,
@@ -218,6 +224,6 @@ class Evaluator:
         """Stop the background thread and close the evaluation envs."""
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
-        for env in (self.env, self.starts_env):
+        for env in (self.envs, self.starts_envs, self._video_env):
             if env is not None and hasattr(env, "close"):
                 env.close()

@@ -21,7 +21,7 @@ from mjdrive import run_folder
 from .actor import Actor
 from .checkpoint import CheckpointError, check_compatible, load_checkpoint, rng_state, set_rng_state
 from .config import TrainConfig
-from .envs import EnvFn, default_env_fn, get_env_rng_states, make_train_envs, set_env_rng_states
+from .envs import EnvFn, get_env_rng_states, make_train_envs, set_env_rng_states
 from .evaluate import resolve_device
 from .evaluator import Evaluator
 from .learner import Learner
@@ -52,11 +52,8 @@ class Run:
     resumed: bool
 
     def env_rng(self) -> list:
-        """Task random states of the training envs, then the fixed-start eval env."""
-        ev = self.evaluator.env
-        return get_env_rng_states(self.envs) + [
-            ev.get_rng_state() if ev is not None and hasattr(ev, "get_rng_state") else None
-        ]
+        """Task random states of the training envs (evaluations reseed their envs each time)."""
+        return get_env_rng_states(self.envs)
 
     def close(self) -> None:
         """Close the writer, the evaluator and the envs."""
@@ -116,7 +113,7 @@ def build_run(
     envs = make_train_envs(cfg, env_fn)
     obs_dim = int(np.prod(envs.single_observation_space.shape))
     n_actions = int(envs.single_action_space.n)
-    evaluator = Evaluator(cfg, env_fn or default_env_fn(cfg), run_dir, obs_dim, n_actions)
+    evaluator = Evaluator(cfg, env_fn, run_dir, obs_dim, n_actions)
     learner = Learner(cfg, obs_dim, n_actions, "cpu" if learner_on_cpu else device)
     if cfg.init_from and not resume:
         learner.load_weights(cfg.init_from)
@@ -137,15 +134,7 @@ def build_run(
         else:
             buffer.rng.bit_generator.state = ckpt["buffer_rng"]
         env_rng = ckpt.get("env_rng", [])
-        set_env_rng_states(envs, env_rng[: cfg.num_envs])
-        ev = evaluator.env
-        if (
-            len(env_rng) > cfg.num_envs
-            and env_rng[cfg.num_envs] is not None
-            and ev is not None
-            and hasattr(ev, "set_rng_state")
-        ):
-            ev.set_rng_state(env_rng[cfg.num_envs])
+        set_env_rng_states(envs, env_rng[: cfg.num_envs])  # (0.2.0 added the eval env's)
     logger = RunLogger(run_dir, cfg, resume_from=ckpt["counters"] if ckpt else None)
 
     if actor_on_cpu:

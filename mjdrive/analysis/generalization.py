@@ -9,7 +9,9 @@ The paper's claim is that dynamic-start training learns a *general* state-to-act
 - ``held_out:<name>``: a track never trained on (``paper_mirror``, ``spiral``,
   ``technical``), from its fixed start;
 - ``train_randomized``: the training track's fixed start under domain randomisation (range
-  noise, tyre friction, motor strength, start jitter).
+  noise, tyre friction, motor strength, start jitter);
+- ``train_jittered_fixed``: the training track's fixed start with a uniform lateral offset
+  and heading offset (:data:`DEFAULT_JITTER`: +/- 0.5 m, +/- 0.15 rad), nothing else changed.
 
 Each row reports the completion rate (goal reached without a collision), the mean distance
 (furthest forward progress, m), the distance as a fraction of the track's start-to-goal arc
@@ -41,6 +43,8 @@ DEFAULT_RANDOMIZATION = {
     "lateral_jitter": 0.5,
     "yaw_jitter": 0.1,
 }
+#: Start jitter of the ``train_jittered_fixed`` cell (the dynamic start's own jitter).
+DEFAULT_JITTER = {"lateral_jitter": 0.5, "yaw_jitter": 0.15}
 #: Default held-out tracks.
 DEFAULT_HELD_OUT = ("paper_mirror", "spiral", "technical")
 
@@ -70,6 +74,7 @@ def evaluate_generalization(
     n_randomized: int = 5,
     max_episode_seconds: float | None = None,
     progress: Callable[[dict], None] | None = None,
+    n_jittered: int = 0,
 ) -> list[dict]:
     """Greedy evaluation of ``policy_fn`` in the generalisation cells (module docstring).
 
@@ -85,6 +90,7 @@ def evaluate_generalization(
         max_episode_seconds: Cap on each episode's simulated time (s); ``None`` keeps the
             task default (start-to-goal at 4 m/s, at least 60 s).
         progress: Called with each row as it is finished (e.g. ``print``).
+        n_jittered: Episodes of the jittered-fixed-start cell (0, the default, skips it).
 
     Returns:
         One dict per cell with the keys of :data:`ROW_KEYS`; ``mean_completion_time_min`` is
@@ -92,7 +98,11 @@ def evaluate_generalization(
     """
     if not callable(policy_fn):
         raise TypeError("policy_fn must be callable: obs (float32[10]) -> action int")
-    for name, value in (("n_starts", n_starts), ("n_randomized", n_randomized)):
+    for name, value in (
+        ("n_starts", n_starts),
+        ("n_randomized", n_randomized),
+        ("n_jittered", n_jittered),
+    ):
         if int(value) != value or value < 0:
             raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
     if max_episode_seconds is not None and not (
@@ -103,7 +113,19 @@ def evaluate_generalization(
         held_out = (held_out,)
     randomization = dict(DEFAULT_RANDOMIZATION if randomization is None else randomization)
 
-    cells = [("train_fixed", train_track, "fixed_start", 1, {"random": int(seed)})]
+    cells: list[tuple[str, object, str, int, dict[str, object]]] = [
+        ("train_fixed", train_track, "fixed_start", 1, {"random": int(seed)})
+    ]
+    if n_jittered:
+        cells.append(
+            (
+                "train_jittered_fixed",
+                train_track,
+                "fixed_start",
+                int(n_jittered),
+                {"random": int(seed) + seeds.JITTERED_FIXED, **DEFAULT_JITTER},
+            )
+        )
     if n_starts:
         cells.append(
             (

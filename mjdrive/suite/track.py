@@ -214,6 +214,9 @@ class TrackTask(base.Task):
             NaN, inf or out-of-range action raises ``ValueError``; it is never clipped.
         random: Seed or ``np.random.RandomState``.
         start_period: Episodes between two start draws (dynamic start).
+        fixed_start_fraction: Dynamic start: the share of start draws that put the car at the
+            fixed start instead (a curriculum knob; the jitter applies as to any draw). 0, the
+            default, is the paper's method and draws no extra random number.
         lateral_jitter: Uniform lateral start offset, +/- metres (default 0.5 for the dynamic
             start, 0 for the fixed start; a non-zero value jitters the fixed start too).
         yaw_jitter: Uniform heading offset, +/- radians (default 0.15 dynamic, 0 fixed).
@@ -241,6 +244,7 @@ class TrackTask(base.Task):
         continuous: bool = False,
         random=None,
         start_period: int = _DEFAULT_START_PERIOD,
+        fixed_start_fraction: float = 0.0,
         lateral_jitter: float | None = None,
         yaw_jitter: float | None = None,
         range_noise: float = 0.0,
@@ -273,6 +277,14 @@ class TrackTask(base.Task):
         self.friction_range = checks.factor_range("friction_range", friction_range)
         self.motor_gain_range = checks.factor_range("motor_gain_range", motor_gain_range)
         start_period = checks.integer("start_period (episodes)", start_period, minimum=1)
+        fixed_start_fraction = checks.real(
+            "fixed_start_fraction (a share of start draws)", fixed_start_fraction, minimum=0
+        )
+        if fixed_start_fraction > 1:
+            raise ValueError(
+                f"fixed_start_fraction={fixed_start_fraction} is a share of the start draws; "
+                "use a value in [0, 1]"
+            )
         d_max = checks.real("d_max", d_max, positive=True)
         v_max = checks.real("v_max", v_max, positive=True)
         stall_time = checks.real("stall_time", stall_time, minimum=0)
@@ -294,6 +306,7 @@ class TrackTask(base.Task):
         self.dynamic_start = bool(dynamic_start)
         self.continuous = bool(continuous)
         self.start_period = int(start_period)
+        self.fixed_start_fraction = float(fixed_start_fraction)
         self.lateral_jitter = float(lateral_jitter)
         self.yaw_jitter = float(yaw_jitter)
         self.d_max = float(d_max)
@@ -318,6 +331,8 @@ class TrackTask(base.Task):
         if self.dynamic_start:
             if self._episodes % self.start_period == 0:
                 s = self.random.uniform(0.0, self.track.length)
+                if self.fixed_start_fraction and self.random.uniform() < self.fixed_start_fraction:
+                    s = 0.0
                 lateral = self.random.uniform(-self.lateral_jitter, self.lateral_jitter)
                 yaw = self.random.uniform(-self.yaw_jitter, self.yaw_jitter)
                 self._start_pose = self.track.start_pose(s, lateral, yaw)

@@ -47,6 +47,7 @@ class BatchTask:
         self.track = task.track
         self.dynamic_start = task.dynamic_start
         self.start_period = task.start_period
+        self.fixed_start_fraction = task.fixed_start_fraction
         self.lateral_jitter, self.yaw_jitter = task.lateral_jitter, task.yaw_jitter
         self.range_noise = task.range_noise
         self.friction_range, self.motor_gain_range = task.friction_range, task.motor_gain_range
@@ -87,6 +88,8 @@ class BatchTask:
         if self.dynamic_start:
             if self.episodes[i] % self.start_period == 0:
                 s = random.uniform(0.0, track.length)
+                if self.fixed_start_fraction and random.uniform() < self.fixed_start_fraction:
+                    s = 0.0
                 lateral = random.uniform(-self.lateral_jitter, self.lateral_jitter)
                 yaw = random.uniform(-self.yaw_jitter, self.yaw_jitter)
                 self._start_pose[i] = track.start_pose(s, lateral, yaw)

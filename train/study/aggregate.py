@@ -22,6 +22,7 @@ from .summary import (
     STALL_FRACTION,
     aggregate_protocol,
     differing_settings,
+    headline,
     shared_settings,
     summarize_run,
 )
@@ -156,12 +157,14 @@ def aggregate_track(
             traceback.print_exc()
             summary["figures_note"] = f"plotting failed: {exc!r}"
     summary["figures"] = sorted(str(p.relative_to(track_dir)) for p in figs.glob("*.png"))
+    rows: list[dict] = []
     if not study.generalization:
         summary["generalization_note"] = "skipped (--no-generalization)"
     elif runs:
         rows = run_generalization(study, track, runs, track_dir, map_fn)
         summary["generalization"] = generalization_matrix(rows)
         summary["generalization_settings"] = generalization_settings(study, track)
+    summary.update(headline(runs, rows))  # top-level "dynamic" and "fixed"
     (track_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     write_results_md(summary, track_dir / "RESULTS.md")
     return summary

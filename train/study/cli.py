@@ -20,6 +20,7 @@ import difflib
 import json
 import os
 import shlex
+import shutil
 import sys
 import time
 from collections.abc import Sequence
@@ -54,6 +55,7 @@ STUDY_OPTIONS = (
     "generalization_seconds",
     "generalization_starts",
     "generalization_randomized",
+    "generalization_jittered",
 )
 
 
@@ -118,6 +120,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="domain-randomised episodes per generalisation",
     )
+    s.add_argument(
+        "--generalization-jittered",
+        type=int,
+        default=None,
+        help="drives from the jittered fixed start (+/- 0.5 m, +/- 0.15 rad) per generalisation",
+    )
     t = p.add_argument_group(
         "trainer (mjdrive-train's options; they override the preset in every run)",
         argument_default=argparse.SUPPRESS,
@@ -160,6 +168,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--aggregate-only",
         action="store_true",
         help="train nothing; re-aggregate the run folders already in OUT",
+    )
+    r.add_argument(
+        "--publish",
+        metavar="DIR",
+        default=None,
+        help="copy the report (summary.json, RESULTS.md, generalization.csv, figs/) to DIR, "
+        "e.g. docs/results/latest",
     )
     r.add_argument(
         "--bootstrap-reps",
@@ -370,7 +385,25 @@ def _study(args, study: StudyConfig, out: Path, command: str, backend) -> int:
     if len(track_dirs) > 1 or track_dirs[0] != out:
         write_index(out, summaries, command, reps=args.bootstrap_reps)
         print(f"[reproduce] wrote {out / 'RESULTS.md'} (all tracks)", flush=True)
+    if args.publish:
+        _publish(out, Path(args.publish))
     return status
+
+
+def _publish(out: Path, dest: Path) -> None:
+    """Copy the report files of ``out`` (not the run folders) to ``dest``, replacing it."""
+    if dest.resolve() == out:
+        return
+    if dest.exists():
+        shutil.rmtree(dest)
+    for src in sorted(out.rglob("*")):
+        rel = src.relative_to(out)
+        if "runs" in rel.parts or not src.is_file():
+            continue
+        if src.suffix in (".json", ".md", ".csv", ".png"):
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / rel)
+    print(f"[reproduce] published the report to {dest}", flush=True)
 
 
 if __name__ == "__main__":

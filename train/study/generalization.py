@@ -56,6 +56,7 @@ def generalization_settings(study: StudyConfig, track: str) -> dict:
     return {
         "n_starts": study.generalization_starts,
         "n_randomized": study.generalization_randomized,
+        "n_jittered": study.generalization_jittered,
         "seed": GEN_SEED,
         "max_episode_seconds": float(study.generalization_seconds) or None,
         "held_out": held_out_tracks(track),
@@ -80,6 +81,7 @@ def generalize_one(task: dict) -> list[dict]:
             "held_out",
             "n_starts",
             "n_randomized",
+            "n_jittered",
             "max_episode_seconds",
             "seed",
         )
@@ -98,6 +100,7 @@ def generalize_one(task: dict) -> list[dict]:
         held_out=task["held_out"],
         n_starts=task["n_starts"],
         n_randomized=task["n_randomized"],
+        n_jittered=task.get("n_jittered", 0),
         max_episode_seconds=task["max_episode_seconds"],
         seed=task["seed"],
     )

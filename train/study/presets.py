@@ -74,6 +74,24 @@ PRESETS: dict[str, dict[str, Any]] = {
         "generalization_seconds": 0.0,
         "train": {**_STUDY_TRAIN, "max_wall_time": 3600.0, "fine_tune_episodes": 5000},
     },
+    "reference": {
+        "description": "the reference agent on the paper track (docs/RESULTS.md): 5 seeds per "
+        "protocol, one run at a time with the whole machine (--jobs 1), the actor-learner, "
+        "10 % of dynamic start draws at the fixed start, 15 min per run, final policy "
+        "best.pt; generalisation of 20 jittered fixed starts and 20 unseen starts",
+        "tracks": ["paper"],
+        "seeds": 5,
+        "generalization_seconds": 0.0,
+        "generalization_starts": 20,
+        "generalization_jittered": 20,
+        "train": {
+            **_STUDY_TRAIN,
+            "mode": "async",
+            "max_wall_time": 900.0,
+            "fine_tune_episodes": 5000,
+            "task_kwargs": {"fixed_start_fraction": 0.1},
+        },
+    },
     "paper-plain": {
         "description": "the paper study with the paper's plain learner (Huber, 1-step, "
         "lr 1e-4, eq. 9 over 40 000 episodes); no such run completed the "
@@ -142,6 +160,8 @@ class StudyConfig:
     """Unseen start points per generalisation."""
     generalization_randomized: int = 3
     """Domain-randomised episodes per generalisation."""
+    generalization_jittered: int = 0
+    """Drives from the jittered fixed start (+/- 0.5 m, +/- 0.15 rad) per generalisation."""
     train: dict[str, Any] = field(default_factory=dict)
     """TrainConfig overrides (the trainer's field names) for every run."""
     preset: str = ""
@@ -178,6 +198,7 @@ class StudyConfig:
             ("first_seed", 0),
             ("generalization_starts", 0),
             ("generalization_randomized", 0),
+            ("generalization_jittered", 0),
         ):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:

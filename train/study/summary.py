@@ -21,6 +21,7 @@ from mjdrive.run_folder import read_columns
 from ..config import BEFORE_FIELD, TrainConfig
 
 __all__ = [
+    "headline",
     "DONE",
     "FRACTIONS",
     "AGG_METRICS",
@@ -184,6 +185,7 @@ def summarize_run(run_dir: Path) -> dict:
         "lap_time_best_min",
         "lap_time_best_episode",
         "lap_time_reduction_pct",
+        "eval_completion_after_first_traversal",
     )
     out.update(dict.fromkeys(keys_none))
     out["traversals"] = 0
@@ -215,6 +217,8 @@ def summarize_run(run_dir: Path) -> dict:
         out["first_traversal_env_steps"] = _int(steps[i])
         out["first_traversal_wall_time_s"] = num(wall[i])
         out["lap_time_first_min"] = num(lap[i])
+        if i + 1 < len(completed):  # does training hold it? the evaluations after the first
+            out["eval_completion_after_first_traversal"] = float(completed[i + 1 :].mean())
         laps = np.where(completed & np.isfinite(lap), lap, np.inf)
         j = int(np.argmin(laps))
         if np.isfinite(laps[j]):
@@ -279,3 +283,59 @@ def aggregate_protocol(runs: list[dict], reps: int = 2000) -> dict:
         ]
         res[f"distance_at_{f:g}"] = aggregate(vals, n_boot=reps) if vals else {"n": 0}
     return res
+
+
+def _median(values) -> float | None:
+    vals = [v for v in values if v is not None and np.isfinite(v)]
+    return float(np.median(vals)) if vals else None
+
+
+def headline(runs: list[dict], gen_rows: list[dict] | None = None) -> dict:
+    """The study's headline numbers per protocol: medians over the seeds that have the number,
+    rates as fractions (docs/RESULTS.md's table).
+
+    ``lap_final_min`` is the lap of each run's final policy, ``best.pt`` (the rule, fixed in
+    advance: the fixed-start evaluation that completed with the shortest lap; ``--best-by``);
+    the generalisation rates are that policy's, in the ``train_jittered_fixed`` and
+    ``train_unseen_starts`` cells.
+    """
+    rows = gen_rows or []
+
+    def cell(run: dict, name: str) -> float | None:
+        for r in rows:
+            if r["run"] == run["run"] and r["cell"] == name:
+                return r.get("completion_rate")
+        return None
+
+    out: dict[str, dict] = {}
+    for proto in ("dynamic", "fixed"):
+        rs = [r for r in runs if r["protocol"] == proto]
+        traversed = [r for r in rs if r["first_traversal_episode"] is not None]
+        h: dict[str, Any] = {"seeds": len(rs), "traversed": len(traversed)}
+        if proto == "dynamic":
+            h.update(
+                first_traversal_wall_s_median=_median(
+                    r["first_traversal_wall_time_s"] for r in traversed
+                ),
+                first_traversal_env_steps_median=_median(
+                    r["first_traversal_env_steps"] for r in traversed
+                ),
+                first_traversal_episode_median=_median(
+                    r["first_traversal_episode"] for r in traversed
+                ),
+                eval_completion_after_first_traversal=_median(
+                    r["eval_completion_after_first_traversal"] for r in traversed
+                ),
+                completion_rate_jittered_fixed=_median(cell(r, "train_jittered_fixed") for r in rs),
+                completion_rate_unseen_starts=_median(cell(r, "train_unseen_starts") for r in rs),
+                lap_first_min_median=_median(r["lap_time_first_min"] for r in traversed),
+                lap_final_min_median=_median(r["lap_time_best_min"] for r in traversed),
+            )
+        else:
+            h.update(
+                max_distance_m_median=_median(r["max_distance"] for r in rs),
+                stall_episode_median=_median(r["stall_episode"] for r in rs),
+                stall_fraction_of_run_median=_median(r["stall_fraction_of_run"] for r in rs),
+            )
+        out[proto] = h
+    return out
