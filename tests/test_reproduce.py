@@ -69,6 +69,32 @@ def test_traversal_run(out):
     assert r["stall_episode"] == 50  # 170 >= 0.95 * 174
 
 
+def test_headline_counts_a_seed_without_a_traversal_as_later_than_any():
+    def run(name, wall, lap=None, held=None):
+        return {
+            "run": name,
+            "protocol": "dynamic",
+            "first_traversal_episode": None if wall is None else 10,
+            "first_traversal_env_steps": None if wall is None else 100,
+            "first_traversal_wall_time_s": wall,
+            "eval_completion_after_first_traversal": held,
+            "lap_time_first_min": lap,
+            "lap_time_best_min": None if lap is None else lap - 1,
+        }
+
+    runs = [run("a", 300.0, 20.0, 0.5), run("b", 100.0, 24.0, 1.0), run("c", None)]
+    gen = [{"run": "a", "cell": "train_jittered_fixed", "completion_rate": 0.9}]
+    h = summary.headline(runs, gen)["dynamic"]
+    assert h["seeds"] == 3 and h["traversed"] == 2
+    assert h["first_traversal_wall_s_median"] == 300.0  # of 100, 300 and "never"
+    assert h["lap_first_min_median"] == 22.0 and h["lap_final_min_median"] == 21.0
+    assert h["eval_completion_after_first_traversal"] == 0.75
+    assert h["completion_rate_jittered_fixed"] == 0.9
+    assert h["completion_rate_unseen_starts"] is None
+    runs.append(run("d", None))
+    assert summary.headline(runs)["dynamic"]["first_traversal_wall_s_median"] is None
+
+
 def test_aggregate_only_writes_reports(out, capsys):
     assert (
         cli.main(
@@ -91,9 +117,10 @@ def test_aggregate_only_writes_reports(out, capsys):
     assert s["dynamic"] == {
         "seeds": 2,
         "traversed": 1,
-        "first_traversal_wall_s_median": pytest.approx(60.5),
-        "first_traversal_env_steps_median": 600,
-        "first_traversal_episode_median": 60,
+        # 1 of 2 seeds traversed: the median lies among the seeds that never did
+        "first_traversal_wall_s_median": None,
+        "first_traversal_env_steps_median": None,
+        "first_traversal_episode_median": None,
         "eval_completion_after_first_traversal": pytest.approx(0.75),
         "completion_rate_jittered_fixed": None,  # no generalisation in this report
         "completion_rate_unseen_starts": None,

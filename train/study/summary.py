@@ -290,9 +290,22 @@ def _median(values) -> float | None:
     return float(np.median(vals)) if vals else None
 
 
+def _censored_median(values) -> float | None:
+    """Median over every seed, a seed without the event counting as later than all the others;
+    ``None`` when that puts the median among them (half the seeds or more never got there)."""
+    vals = [math.inf if v is None else float(v) for v in values]
+    if not vals:
+        return None
+    med = float(np.median(vals))
+    return med if math.isfinite(med) else None
+
+
 def headline(runs: list[dict], gen_rows: list[dict] | None = None) -> dict:
-    """The study's headline numbers per protocol: medians over the seeds that have the number,
-    rates as fractions (docs/RESULTS.md's table).
+    """The study's headline numbers per protocol, rates as fractions (docs/RESULTS.md's table).
+
+    The time to the first traversal is the median over all the seeds, one that never
+    traversed counting as later than any (:func:`_censored_median`); the other numbers are
+    medians over the seeds that have them (lap times: the seeds that traversed).
 
     ``lap_final_min`` is the lap of each run's final policy, ``best.pt`` (the rule, fixed in
     advance: the fixed-start evaluation that completed with the shortest lap; ``--best-by``);
@@ -314,14 +327,14 @@ def headline(runs: list[dict], gen_rows: list[dict] | None = None) -> dict:
         h: dict[str, Any] = {"seeds": len(rs), "traversed": len(traversed)}
         if proto == "dynamic":
             h.update(
-                first_traversal_wall_s_median=_median(
-                    r["first_traversal_wall_time_s"] for r in traversed
+                first_traversal_wall_s_median=_censored_median(
+                    r["first_traversal_wall_time_s"] for r in rs
                 ),
-                first_traversal_env_steps_median=_median(
-                    r["first_traversal_env_steps"] for r in traversed
+                first_traversal_env_steps_median=_censored_median(
+                    r["first_traversal_env_steps"] for r in rs
                 ),
-                first_traversal_episode_median=_median(
-                    r["first_traversal_episode"] for r in traversed
+                first_traversal_episode_median=_censored_median(
+                    r["first_traversal_episode"] for r in rs
                 ),
                 eval_completion_after_first_traversal=_median(
                     r["eval_completion_after_first_traversal"] for r in traversed
