@@ -71,15 +71,20 @@ def make_train_envs(cfg, env_fn: EnvFn | None = None) -> gymnasium.vector.Vector
     """
     if env_fn is not None:
         return make_vector_env(env_fn, cfg.start, cfg.num_envs, cfg.seed)
+    return _track_vector_env(cfg, cfg.task(), cfg.num_envs, cfg.seed, env_threads(cfg))
+
+
+def _track_vector_env(cfg, task: str, num_envs: int, seed: int, threads: int):
+    """A ``mjdrive.vector.TrackVectorEnv`` of the run's track, task and env kwargs."""
     from mjdrive.vector import TrackVectorEnv
 
     return TrackVectorEnv(
-        cfg.num_envs,
-        cfg.task(),
+        num_envs,
+        task,
         cfg.track,
-        task_kwargs={**cfg.task_kwargs, "random": int(cfg.seed)},
+        task_kwargs={**cfg.task_kwargs, "random": int(seed)},
         environment_kwargs=dict(cfg.environment_kwargs),
-        num_threads=env_threads(cfg),
+        num_threads=threads,
     )
 
 
@@ -94,16 +99,7 @@ def make_eval_envs(
     """
     if env_fn is not None:
         return make_vector_env(env_fn, start, num_envs, seed)
-    from mjdrive.vector import TrackVectorEnv
-
-    return TrackVectorEnv(
-        num_envs,
-        f"{start}_start",
-        cfg.track,
-        task_kwargs={**cfg.task_kwargs, "random": int(seed)},
-        environment_kwargs=dict(cfg.environment_kwargs),
-        num_threads=1,
-    )
+    return _track_vector_env(cfg, f"{start}_start", num_envs, seed, threads=1)
 
 
 def make_vector_env(
