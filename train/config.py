@@ -126,6 +126,12 @@ class TrainConfig:
     """Gradient updates between target syncs (hard copy when tau = 1)."""
     tau: float = 1.0
     """Target sync rate: 1 = hard copy; 0 < tau < 1 = Polyak average at each sync."""
+    policy_ema: float = 0.0
+    """Evaluate, keep (best.pt) and ship an exponential moving average of the online
+    Q-network's weights, moved toward them by this rate after every gradient step (a horizon
+    of about 1/rate updates), instead of the online network itself; the actor still explores
+    with the online network. Averaging smooths the policy churn of DQN, where a greedy policy
+    that drove a full lap loses it within the next 50 episodes. 0: off."""
     double_dqn: bool = True
     """Double DQN target (online argmax, target evaluation); --no-double-dqn = plain DQN."""
     max_grad_norm: float = 10.0
@@ -310,6 +316,8 @@ class TrainConfig:
             bad("gamma", "must be in [0, 1], e.g. 0.99")
         if not (0.0 < self.tau <= 1.0):
             bad("tau", "must be in (0, 1]; 1 = hard target copy, e.g. 0.005 for Polyak")
+        if not (math.isfinite(self.policy_ema) and 0.0 <= self.policy_ema < 1.0):
+            bad("policy_ema", "must be in [0, 1): 0 = off, e.g. 5e-5 for a ~20k-update average")
         if not (math.isfinite(self.max_grad_norm) and self.max_grad_norm >= 0):
             bad("max_grad_norm", "must be >= 0 (0 disables clipping)")
         for name in ("eps_start", "eps_min"):

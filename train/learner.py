@@ -46,6 +46,9 @@ class Learner:
         self.q_net_target = QNetwork(obs_dim, n_actions, cfg.hidden).to(self.device)
         self.q_net_target.load_state_dict(self.q_net.state_dict())
         self.q_net_target.requires_grad_(False)
+        self.q_net_policy: QNetwork | None = None  # the --policy-ema average
+        if cfg.policy_ema > 0:
+            self.q_net_policy = copy.deepcopy(self.q_net).requires_grad_(False)
         try:
             self.optimizer = torch.optim.Adam(self.q_net.parameters(), lr=cfg.lr, fused=True)
         except (RuntimeError, TypeError, ValueError):  # no fused kernel for this device
@@ -71,6 +74,12 @@ class Learner:
         for group in self.optimizer.param_groups:
             group["lr"] = lr
         return lr
+
+    @property
+    def policy_net(self) -> QNetwork:
+        """The network the run evaluates and keeps: the ``--policy-ema`` average, or the
+        online network when that is off."""
+        return self.q_net if self.q_net_policy is None else self.q_net_policy
 
     @property
     def lr(self) -> float:
@@ -107,6 +116,8 @@ class Learner:
         if cfg.max_grad_norm > 0:
             torch.nn.utils.clip_grad_norm_(self.q_net.parameters(), cfg.max_grad_norm)
         self.optimizer.step()
+        if self.q_net_policy is not None:
+            sync_target(self.q_net, self.q_net_policy, cfg.policy_ema)
         self.updates += 1
         if self.updates % cfg.target_update_interval == 0:
             sync_target(self.q_net, self.q_net_target, cfg.tau)
@@ -134,17 +145,19 @@ class Learner:
     def state_dict(self) -> dict:
         """``q_net``, ``q_net_target``, ``optimizer`` state dicts and ``updates``: a copy (the
         optimiser's own state dict shares its moment tensors with the live optimiser)."""
-        return copy.deepcopy(
-            {
-                "q_net": self.q_net.state_dict(),
-                "q_net_target": self.q_net_target.state_dict(),
-                "optimizer": self.optimizer.state_dict(),
-                "updates": self.updates,
-            }
-        )
+        state = {
+            "q_net": self.q_net.state_dict(),
+            "q_net_target": self.q_net_target.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "updates": self.updates,
+        }
+        if self.q_net_policy is not None:
+            state["q_net_policy"] = self.q_net_policy.state_dict()
+        return copy.deepcopy(state)
 
     def load_state_dict(self, state: dict, source: str = "checkpoint") -> None:
-        """Restore :meth:`state_dict` (``updates`` is optional, e.g. in an older checkpoint).
+        """Restore :meth:`state_dict` (``updates`` is optional, e.g. in an older checkpoint;
+        without ``q_net_policy`` the ``--policy-ema`` average starts from ``q_net``).
 
         Raises:
             CheckpointError: the weights or optimiser state do not fit these networks.
@@ -153,6 +166,8 @@ class Learner:
             self.q_net.load_state_dict(state["q_net"])
             self.q_net_target.load_state_dict(state["q_net_target"])
             self.optimizer.load_state_dict(state["optimizer"])
+            if self.q_net_policy is not None:
+                self.q_net_policy.load_state_dict(state.get("q_net_policy", state["q_net"]))
         except (RuntimeError, KeyError, ValueError) as exc:
             raise CheckpointError(
                 f"{source} does not fit this run's networks ({exc}); resume "
@@ -186,6 +201,8 @@ class Learner:
                 f"({exc}); use the --hidden it was trained with"
             ) from exc
         self.q_net_target.load_state_dict(self.q_net.state_dict())
+        if self.q_net_policy is not None:
+            self.q_net_policy.load_state_dict(self.q_net.state_dict())
 
 
 class UpdateBudget:

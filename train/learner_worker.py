@@ -12,6 +12,7 @@ peer without a timeout and a liveness check.
 
 from __future__ import annotations
 
+import copy
 import io
 import os
 import queue
@@ -51,6 +52,7 @@ def learner_loop(
     weights: SharedWeights,
     out: queue.Queue,
     parent_pid: int | None = None,
+    policy_weights: SharedWeights | None = None,
 ) -> None:
     """Update until ``ctl`` says stop (or the parent process is gone).
 
@@ -62,9 +64,13 @@ def learner_loop(
         weights: where the weights go for the actor.
         out: snapshot answers ``("snapshot", request, bytes)`` go here.
         parent_pid: in a process, the actor's pid (the loop ends when it is gone).
+        policy_weights: where the ``--policy-ema`` average goes for the evaluations, if on.
     """
     every = cfg.weight_sync_every
+    pub = (weights, policy_weights)
     weights.publish(learner.q_net)
+    if policy_weights is not None:
+        policy_weights.publish(learner.policy_net)
     published = learner.updates
     ctl.set("running", 1)
     cpu0 = time.thread_time() - ctl.get("learner_cpu_s")
@@ -78,12 +84,12 @@ def learner_loop(
             learner.update(replay.sample(cfg.batch_size), ctl.get("env_steps"))
             ctl.set("updates_done", learner.updates)
             if learner.updates - published >= every:
-                _publish(learner, weights, ctl)
+                _publish(learner, *pub, ctl)
                 published = learner.updates
                 ctl.set("learner_cpu_s", time.thread_time() - cpu0)
             continue
         if published != learner.updates:  # caught up: hand over what we have
-            _publish(learner, weights, ctl)
+            _publish(learner, *pub, ctl)
             published = learner.updates
             ctl.set("learner_cpu_s", time.thread_time() - cpu0)
         t = time.perf_counter()
@@ -93,8 +99,12 @@ def learner_loop(
             return
 
 
-def _publish(learner: Learner, weights: SharedWeights, ctl: Control) -> None:
+def _publish(
+    learner: Learner, weights: SharedWeights, policy: SharedWeights | None, ctl: Control
+) -> None:
     weights.publish(learner.q_net)
+    if policy is not None:
+        policy.publish(learner.policy_net)
     stats = learner.take_stats()
     if stats:
         ctl.add("loss_sum", stats["loss"] * stats["n"])
@@ -113,6 +123,7 @@ def _process_main(
     weights: SharedWeights,
     out,
     parent_pid: int,
+    policy_weights: SharedWeights | None,
 ) -> None:
     """Entry point of the learner process (spawned)."""
     for s in (signal.SIGINT, signal.SIGTERM):  # the actor decides when to stop
@@ -128,7 +139,7 @@ def _process_main(
         snap = _unpack(state)
         learner.load_state_dict(snap["learner"], source="the actor's learner state")
         replay.rng.bit_generator.state = snap["buffer_rng"]
-        learner_loop(cfg, learner, replay, ctl, weights, out, parent_pid)
+        learner_loop(cfg, learner, replay, ctl, weights, out, parent_pid, policy_weights)
     except BaseException:
         out.put(("error", 0, traceback.format_exc()))
         raise
@@ -159,6 +170,13 @@ class LearnerWorker:
         self.weights = SharedWeights(learner.q_net)
         self.weights.publish(learner.q_net)
         self.version = -1
+        # the --policy-ema average, published beside the online weights for the evaluations
+        self.policy_weights: SharedWeights | None = None
+        if learner.q_net_policy is not None:
+            self.policy_weights = SharedWeights(learner.q_net)
+            self.policy_weights.publish(learner.policy_net)
+        self._policy_version = -1
+        self._policy_net: torch.nn.Module | None = None
         self.last_snapshot = _unpack(_pack(learner, replay))  # what a checkpoint holds so far
         self.error: str | None = None
         self._stats_seen = (0.0, 0.0, 0.0)
@@ -189,6 +207,7 @@ class LearnerWorker:
                     self.weights,
                     self._out,
                     os.getpid(),
+                    self.policy_weights,
                 ),
             )
             # started with SIGINT / SIGTERM ignored (kept across exec): a Ctrl-C reaches the
@@ -226,7 +245,15 @@ class LearnerWorker:
 
     def _thread_main(self) -> None:
         try:
-            learner_loop(self.cfg, self.learner, self.replay, self.ctl, self.weights, self._out)
+            learner_loop(
+                self.cfg,
+                self.learner,
+                self.replay,
+                self.ctl,
+                self.weights,
+                self._out,
+                policy_weights=self.policy_weights,
+            )
         except BaseException:
             self._out.put(("error", 0, traceback.format_exc()))
 
@@ -312,6 +339,23 @@ class LearnerWorker:
         v = self.weights.pull(q_net, self.version)
         changed, self.version = v != self.version, v
         return changed
+
+    def pull_policy(self, q_net: torch.nn.Module) -> torch.nn.Module:
+        """The network to evaluate: ``q_net`` (the actor's copy of the online weights) with
+        ``--policy-ema`` off, else a copy of it holding the newest published average."""
+        if self.policy_weights is None:
+            return q_net
+        if self._policy_net is None:
+            self._policy_net = copy.deepcopy(q_net)
+        while True:  # until the copy is whole and current (a torn read is taken again)
+            v = self.policy_weights.pull(self._policy_net, self._policy_version)
+            if v == int(self.policy_weights.version[0]):
+                break
+            self._policy_version = -1  # what we hold may be torn
+            self.check()
+            time.sleep(POLL_S)
+        self._policy_version = v
+        return self._policy_net
 
     def take_stats(self) -> dict | None:
         """Mean loss and Q of the updates published since the last call, or ``None``."""

@@ -122,7 +122,8 @@ def train_async(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict
                     )
                     if evaluator.due(c["episodes"]):
                         evaluator.poll(state, logger, wait=True)  # one at a time
-                        evaluator.submit(actor.q_net, dict(c), state.wall())
+                        policy = worker.pull_policy(actor.q_net)
+                        evaluator.submit(policy, dict(c), state.wall())
                     reason = stop_reason(cfg, c, state.elapsed())
                     if reason is None:
                         ckpt.maybe(episode_end=True)

@@ -55,8 +55,9 @@ def train_sync(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict:
                         learner.take_stats(), learner.updates, learner.lr, c["env_steps"]
                     )
                     if evaluator.due(c["episodes"]):
-                        s, results = evaluator.evaluate(learner.q_net, run.device, c["episodes"])
-                        evaluator.record(s, results, state, logger, learner.q_net.state_dict())
+                        policy = learner.policy_net
+                        s, results = evaluator.evaluate(policy, run.device, c["episodes"])
+                        evaluator.record(s, results, state, logger, policy.state_dict())
                     reason = stop_reason(cfg, c, state.elapsed())
                     if reason is None:
                         ckpt.maybe(episode_end=True)

@@ -189,6 +189,11 @@ def checkpoint_payload(run: Run, learner_state: dict, buffer_rng: dict) -> dict:
         "q_net": learner_state["q_net"],
         "q_net_target": learner_state["q_net_target"],
         "optimizer": learner_state["optimizer"],
+        **(
+            {"q_net_policy": learner_state["q_net_policy"]}
+            if "q_net_policy" in learner_state
+            else {}
+        ),
         "rng": rng_state(),
         "explore_rng": run.actor.explore_rng.bit_generator.state,
         "buffer_rng": buffer_rng,
