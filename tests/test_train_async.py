@@ -321,3 +321,36 @@ def test_killing_the_learner_process_ends_the_trainer_with_a_checkpoint(tmp_path
     assert "learner process" in err and "SIGKILL" in err and "--resume" in err
     ck = load_checkpoint(tmp_path / "k" / "checkpoint.pt")["counters"]
     assert ck["episodes"] == len(_rows(metrics)) > 0
+
+
+def test_async_policy_ema_evaluates_the_average_and_resumes(tmp_path, monkeypatch):
+    from mjdrive.train.evaluator import Evaluator
+
+    submitted = []
+    submit = Evaluator.submit
+
+    def spy(self, q_net, at, wall):
+        submitted.append({k: v.clone() for k, v in q_net.state_dict().items()})
+        return submit(self, q_net, at, wall)
+
+    monkeypatch.setattr(Evaluator, "submit", spy)
+    cfg = TrainConfig(
+        name="m",
+        runs_dir=str(tmp_path),
+        max_episodes=15,
+        async_learner="thread",
+        policy_ema=0.05,
+        **BASE,
+    )
+    dqn.train(cfg, env_fn=make_standin)
+    ck = load_checkpoint(tmp_path / "m" / "checkpoint.pt")
+    online, avg = ck["q_net"], ck["q_net_policy"]
+    assert any(not torch.equal(online[k], avg[k]) for k in avg)
+    assert len(submitted) == 3
+    # every evaluated network is a whole published average, never the online weights
+    best = load_checkpoint(tmp_path / "m" / "best.pt")["q_net"]
+    assert any(all(torch.equal(best[k], s[k]) for k in s) for s in submitted)
+    dqn.train(
+        TrainConfig(**{**cfg.to_dict(), "max_episodes": 20}), resume=True, env_fn=make_standin
+    )
+    assert load_checkpoint(tmp_path / "m" / "checkpoint.pt")["counters"]["episodes"] == 20

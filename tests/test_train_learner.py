@@ -247,3 +247,69 @@ def test_update_budget_waits_for_a_batch_in_the_replay():
     budget = UpdateBudget(_cfg(learning_starts=0, batch_size=8, train_freq=1))
     assert budget.add(4, 4, replay_size=4) == 0  # fewer transitions than a batch
     assert budget.add(4, 8, replay_size=8) == 4
+
+
+# --- the --policy-ema average ----------------------------------------------------------------
+def test_policy_ema_averages_the_online_weights_after_every_update():
+    torch.manual_seed(0)
+    off = Learner(_cfg(), 4, 3)
+    assert off.policy_net is off.q_net and "q_net_policy" not in off.state_dict()
+    learner = Learner(_cfg(policy_ema=0.25), 4, 3)
+    assert learner.policy_net is not learner.q_net
+    avg = [p.clone() for p in learner.q_net.parameters()]  # starts at the online weights
+    for k in range(3):
+        learner.update(_batch(k))
+        avg = [0.75 * a + 0.25 * p for a, p in zip(avg, learner.q_net.parameters(), strict=True)]
+    for got, want in zip(learner.policy_net.parameters(), avg, strict=True):
+        torch.testing.assert_close(got, want)
+        assert not got.requires_grad
+    # the average moved away from the online net (the test would pass vacuously otherwise)
+    assert not torch.equal(next(learner.policy_net.parameters()), next(learner.q_net.parameters()))
+
+
+def test_policy_ema_state_round_trip_and_older_states():
+    torch.manual_seed(0)
+    a = Learner(_cfg(policy_ema=0.1), 4, 3)
+    for k in range(4):
+        a.update(_batch(k))
+    b = Learner(_cfg(policy_ema=0.1), 4, 3)
+    b.load_state_dict(a.state_dict())
+    for k in range(4, 7):
+        a.update(_batch(k))
+        b.update(_batch(k))
+    for pa, pb in zip(a.policy_net.parameters(), b.policy_net.parameters(), strict=True):
+        assert torch.equal(pa, pb)
+    # a state without an average (a run that had it off) starts it from the online weights
+    state = a.state_dict()
+    del state["q_net_policy"]
+    c = Learner(_cfg(policy_ema=0.1), 4, 3)
+    c.load_state_dict(state)
+    for pc, pq in zip(c.policy_net.parameters(), c.q_net.parameters(), strict=True):
+        assert torch.equal(pc, pq)
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.0, float("nan")])
+def test_policy_ema_out_of_range_is_a_clear_error(bad):
+    with pytest.raises(ValueError, match="policy_ema"):
+        _cfg(policy_ema=bad).validate()
+
+
+@pytest.mark.parametrize("flush", [True, False])
+def test_flush_denormal_only_inside_the_gradient_step(flush):
+    if not torch.set_flush_denormal(False):
+        pytest.skip("this CPU has no flush-to-zero mode")
+    torch.manual_seed(0)
+    learner = Learner(_cfg(flush_denormal=flush), 4, 3)
+    b = _batch()
+    b["actions"][:] = 0  # the output biases of actions 1 and 2 get exactly zero gradient
+    learner.update(b)
+    bias = learner.q_net.net[-1].bias
+    v = learner.optimizer.state[bias]["exp_avg_sq"]
+    v[1:] = 1e-39  # a denormal second moment, as a dead unit's decays into
+    learner.update(b)
+    if flush:
+        assert torch.all(v[1:] == 0)  # flushed to zero within the step
+    else:
+        assert torch.all((v[1:] > 0) & (v[1:] < 1.2e-38))  # IEEE: it stays denormal
+    # outside the step the thread computes with denormals as before (the env's physics)
+    assert (torch.tensor([1e-39]) * 1.0).item() > 0

@@ -126,6 +126,12 @@ class TrainConfig:
     """Gradient updates between target syncs (hard copy when tau = 1)."""
     tau: float = 1.0
     """Target sync rate: 1 = hard copy; 0 < tau < 1 = Polyak average at each sync."""
+    flush_denormal: bool = True
+    """Flush denormal floats to zero during each gradient step (the CPU's FTZ/DAZ modes, as
+    TensorFlow does by default): Adam's second moments of dead ReLU units decay into the
+    denormal range, where x86 arithmetic is many times slower; measured on the paper track,
+    the update took 15 % less time. Values below 1.2e-38 become 0; the env and the actor are
+    not affected. --no-flush-denormal: IEEE denormals."""
     policy_ema: float = 0.0
     """Evaluate, keep (best.pt) and ship an exponential moving average of the online
     Q-network's weights, moved toward them by this rate after every gradient step (a horizon

@@ -98,9 +98,19 @@ class Learner:
             ``{"loss": ..., "q_mean": ...}`` as 0-d tensors on the learner's device (no
             host sync; call ``.item()`` when you need the numbers).
         """
-        cfg, dev = self.cfg, self.device
+        cfg = self.cfg
         if cfg.lr_decay_steps and env_steps is not None:
             self.set_lr(env_steps)
+        if not (cfg.flush_denormal and self.device.type == "cpu"):
+            return self._update(batch)
+        torch.set_flush_denormal(True)  # this thread only; off again for the env's physics
+        try:
+            return self._update(batch)
+        finally:
+            torch.set_flush_denormal(False)
+
+    def _update(self, batch: dict) -> dict[str, torch.Tensor]:
+        cfg, dev = self.cfg, self.device
         obs_t = torch.from_numpy(batch["obs"]).to(dev, non_blocking=True)
         act_t = torch.from_numpy(batch["actions"]).to(dev, non_blocking=True)
         rew_t = torch.from_numpy(batch["rewards"]).to(dev, non_blocking=True)
