@@ -160,10 +160,10 @@ def test_async_thread_run_writes_the_run_folder_and_resumes_continuously(tmp_pat
 def test_a_raising_learner_thread_stops_the_run_with_a_checkpoint(tmp_path, monkeypatch):
     real = Learner.update
 
-    def flaky(self, batch, env_steps=None):
+    def flaky(self, batch, env_steps=None, fine_tune=False):
         if self.updates >= 30:
             raise RuntimeError("boom in the learner")
-        return real(self, batch, env_steps)
+        return real(self, batch, env_steps, fine_tune)
 
     monkeypatch.setattr(Learner, "update", flaky)
     cfg = TrainConfig(

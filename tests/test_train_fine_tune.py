@@ -140,3 +140,47 @@ def test_init_from_a_missing_file_is_a_clear_error_and_resume_does_not_need_it(t
         TrainConfig(**{**ft.to_dict(), "max_episodes": 4}), resume=True, env_fn=make_standin
     )
     assert r["episodes"] == 4
+
+
+def test_fine_tune_lr_caps_the_schedule_in_the_fine_tuning_phase():
+    from mjdrive.train.learner import Learner
+
+    cfg = TrainConfig(
+        lr=1e-3, lr_final=1e-4, lr_decay_start=0, lr_decay_steps=1000, fine_tune_lr=3e-4, **TINY
+    )
+    learner = Learner(cfg, 4, 3)
+    assert learner.set_lr(0) == pytest.approx(1e-3)
+    assert learner.set_lr(0, fine_tune=True) == pytest.approx(3e-4)
+    assert learner.set_lr(900, fine_tune=True) == pytest.approx(1.9e-4)  # the decay is lower
+    plain = Learner(TrainConfig(lr=1e-3, lr_decay_steps=0, fine_tune_lr=1e-5, **TINY), 4, 3)
+    assert plain.set_lr(10**6) == pytest.approx(1e-3)
+    assert plain.set_lr(10**6, fine_tune=True) == pytest.approx(1e-5)
+    with pytest.raises(ValueError, match="fine_tune_lr"):
+        TrainConfig(fine_tune_lr=-1.0, **TINY).validate()
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_fine_tune_lr_applies_from_the_first_traversal(tmp_path, monkeypatch, mode):
+    from mjdrive.train.evaluator import Evaluator
+
+    evaluate = Evaluator.evaluate
+
+    def first_eval_completes(self, q_net, device="cpu", episode=0):
+        s, results = evaluate(self, q_net, device, episode)
+        return {**s, "completed": 1}, results  # a stand-in "traversal" at the first eval
+
+    monkeypatch.setattr(Evaluator, "evaluate", first_eval_completes)
+    cfg = TrainConfig(
+        name=mode,
+        runs_dir=str(tmp_path),
+        max_episodes=8,
+        mode=mode,
+        async_learner="thread",
+        lr=1e-3,
+        lr_decay_steps=0,
+        fine_tune_lr=2e-5,
+        **TINY,
+    )
+    r = dqn.train(cfg, env_fn=make_standin)
+    assert r["first_traversal_episode"] == 2
+    assert _lr(tmp_path / mode) == pytest.approx(2e-5)

@@ -106,6 +106,9 @@ class TrainConfig:
     """Env step at which the linear lr decay begins."""
     lr_final: float = 3e-5
     """Learning rate at the end of the decay (and after it)."""
+    fine_tune_lr: float = 0.0
+    """Learning rate from the first full traversal in a greedy eval on (the fine-tuning phase),
+    where it is lower than the decay's; 0: the decay's throughout."""
     init_from: str = ""
     """Start a fresh run from the Q-network weights of this best.pt or checkpoint.pt
     (fine-tuning a trained policy); optimizer, replay buffer and counters start fresh.
@@ -127,11 +130,11 @@ class TrainConfig:
     tau: float = 1.0
     """Target sync rate: 1 = hard copy; 0 < tau < 1 = Polyak average at each sync."""
     flush_denormal: bool = True
-    """Flush denormal floats to zero during each gradient step (the CPU's FTZ/DAZ modes, as
-    TensorFlow does by default): Adam's second moments of dead ReLU units decay into the
-    denormal range, where x86 arithmetic is many times slower; measured on the paper track,
-    the update took 15 % less time. Values below 1.2e-38 become 0; the env and the actor are
-    not affected. --no-flush-denormal: IEEE denormals."""
+    """Flush denormal floats to zero during each gradient step (the CPU's FTZ/DAZ modes):
+    Adam's second moments of dead ReLU units decay into the denormal range, where x86
+    arithmetic is many times slower; in benchmarks/train_speed.py on the paper track an async
+    learner's update took about 10 % less time. Values below 1.2e-38 become 0; the env and the
+    actor are not affected. --no-flush-denormal: IEEE denormals."""
     policy_ema: float = 0.0
     """Evaluate, keep (best.pt) and ship an exponential moving average of the online
     Q-network's weights, moved toward them by this rate after every gradient step (a horizon
@@ -322,6 +325,8 @@ class TrainConfig:
             bad("gamma", "must be in [0, 1], e.g. 0.99")
         if not (0.0 < self.tau <= 1.0):
             bad("tau", "must be in (0, 1]; 1 = hard target copy, e.g. 0.005 for Polyak")
+        if not (math.isfinite(self.fine_tune_lr) and 0.0 <= self.fine_tune_lr):
+            bad("fine_tune_lr", "must be >= 0 (0: the lr schedule's throughout), e.g. 3e-5")
         if not (math.isfinite(self.policy_ema) and 0.0 <= self.policy_ema < 1.0):
             bad("policy_ema", "must be in [0, 1): 0 = off, e.g. 5e-5 for a ~20k-update average")
         if not (math.isfinite(self.max_grad_norm) and self.max_grad_norm >= 0):

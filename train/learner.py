@@ -61,8 +61,9 @@ class Learner:
         self._n_stats = 0
 
     # --- the gradient step ------------------------------------------------------------------
-    def set_lr(self, env_steps: int) -> float:
-        """Set the learning rate of the decay schedule at ``env_steps``; returns it."""
+    def set_lr(self, env_steps: int, fine_tune: bool = False) -> float:
+        """Set the learning rate of the decay schedule at ``env_steps`` (at most
+        ``fine_tune_lr`` in the fine-tuning phase); returns it."""
         cfg = self.cfg
         lr = linear_lr(
             env_steps,
@@ -71,6 +72,8 @@ class Learner:
             start=cfg.lr_decay_start,
             steps=cfg.lr_decay_steps,
         )
+        if fine_tune and cfg.fine_tune_lr > 0:
+            lr = min(lr, cfg.fine_tune_lr)
         for group in self.optimizer.param_groups:
             group["lr"] = lr
         return lr
@@ -86,21 +89,25 @@ class Learner:
         """The current learning rate."""
         return float(self.optimizer.param_groups[0]["lr"])
 
-    def update(self, batch: dict, env_steps: int | None = None) -> dict[str, torch.Tensor]:
+    def update(
+        self, batch: dict, env_steps: int | None = None, fine_tune: bool = False
+    ) -> dict[str, torch.Tensor]:
         """One gradient step on ``batch``; syncs the target every ``target_update_interval``.
 
         Args:
             batch: ``obs, actions, rewards, next_obs, dones`` numpy arrays
                 (:meth:`ReplayBuffer.sample`).
-            env_steps: env steps collected so far; sets the lr when a decay is configured.
+            env_steps: env steps collected so far; sets the lr when a decay or a
+                ``fine_tune_lr`` is configured.
+            fine_tune: the run is in its fine-tuning phase (``fine_tune_lr`` applies).
 
         Returns:
             ``{"loss": ..., "q_mean": ...}`` as 0-d tensors on the learner's device (no
             host sync; call ``.item()`` when you need the numbers).
         """
         cfg = self.cfg
-        if cfg.lr_decay_steps and env_steps is not None:
-            self.set_lr(env_steps)
+        if (cfg.lr_decay_steps or cfg.fine_tune_lr) and env_steps is not None:
+            self.set_lr(env_steps, fine_tune)
         if not (cfg.flush_denormal and self.device.type == "cpu"):
             return self._update(batch)
         torch.set_flush_denormal(True)  # this thread only; off again for the env's physics

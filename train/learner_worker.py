@@ -81,7 +81,11 @@ def learner_loop(
             ctl.set("snapshot_done", req)
         # never sample a replay that cannot fill a batch (it would kill the learner)
         if learner.updates < ctl.get("updates_due") and replay.size >= cfg.batch_size:
-            learner.update(replay.sample(cfg.batch_size), ctl.get("env_steps"))
+            learner.update(
+                replay.sample(cfg.batch_size),
+                ctl.get("env_steps"),
+                fine_tune=bool(ctl.get("fine_tune")),
+            )
             ctl.set("updates_done", learner.updates)
             if learner.updates - published >= every:
                 _publish(learner, *pub, ctl)
@@ -306,9 +310,11 @@ class LearnerWorker:
                 self._proc.join(1.0)
 
     # --- the ratio ---------------------------------------------------------------------------
-    def allow(self, updates_due: int, env_steps: int) -> None:
-        """Let the learner run up to ``updates_due`` updates (lr schedule at ``env_steps``)."""
+    def allow(self, updates_due: int, env_steps: int, fine_tune: bool = False) -> None:
+        """Let the learner run up to ``updates_due`` updates (lr schedule at ``env_steps``,
+        ``fine_tune_lr`` once ``fine_tune``)."""
         self.ctl.set("env_steps", env_steps)
+        self.ctl.set("fine_tune", int(fine_tune))
         self.ctl.set("updates_due", updates_due)
 
     @property

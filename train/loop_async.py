@@ -105,7 +105,7 @@ def train_async(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict
                 c["env_steps"] += actor.n
                 # learn: allow the updates the ratio gives; wait if the learner lags too far
                 budget.add(actor.n, c["env_steps"], len(replay))
-                worker.allow(budget.due, c["env_steps"])
+                worker.allow(budget.due, c["env_steps"], c["first_traversal_episode"] is not None)
                 actor_wait += worker.throttle(cfg.max_update_lag, stop)
                 c["updates"] = worker.updates_done
                 evaluator.poll(state, logger)  # finished background evaluations

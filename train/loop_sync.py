@@ -43,7 +43,11 @@ def train_sync(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict:
                 c["env_steps"] += actor.n
                 # learn: gradient_steps updates every train_freq env steps
                 for _ in range(budget.add(actor.n, c["env_steps"], len(replay))):
-                    learner.update(replay.sample(cfg.batch_size), c["env_steps"])
+                    learner.update(
+                        replay.sample(cfg.batch_size),
+                        c["env_steps"],
+                        fine_tune=c["first_traversal_episode"] is not None,
+                    )
                 c["updates"] = learner.updates
                 # episode ends: log, evaluate, stop checks, checkpoint
                 for ep in finished:

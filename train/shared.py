@@ -168,7 +168,7 @@ class SharedWeights:
 class Control:
     """Counters and flags of the actor-learner in shared memory.
 
-    Integers: ``env_steps`` and ``updates_due`` (written by the actor), ``updates_done``
+    Integers: ``env_steps``, ``updates_due`` and ``fine_tune`` (the actor), ``updates_done``
     and ``running`` (the learner), ``stop`` (the actor), ``snapshot_req`` /
     ``snapshot_done`` (a request number each side moves on). Floats (the learner):
     cumulative ``loss_sum``, ``q_sum``, ``n_stats``, the current ``lr``, the seconds the
@@ -183,6 +183,7 @@ class Control:
         "snapshot_req",
         "snapshot_done",
         "running",
+        "fine_tune",
     )
     FLOATS = ("loss_sum", "q_sum", "n_stats", "lr", "learner_wait_s", "learner_cpu_s")
 
