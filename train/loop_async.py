@@ -6,7 +6,8 @@ process, or a thread with ``--async-learner thread``) how many updates the updat
 ratio allows. The learner never runs ahead of that count; the actor waits while the learner
 is more than ``--max-update-lag`` updates behind it. Weights come back every
 ``--weight-sync-every`` updates. Greedy evaluations run in a background thread on a frozen
-copy of the actor's weights, so neither side stops for them. A checkpoint asks the learner
+copy of the actor's weights (of the ``--policy-ema`` average, if on), so neither side stops
+for them. A checkpoint asks the learner
 for its state between two updates. If the learner dies, the actor writes a checkpoint with the
 learner's last handed-over state and raises :class:`LearnerDied`.
 """

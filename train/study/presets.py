@@ -77,8 +77,9 @@ PRESETS: dict[str, dict[str, Any]] = {
     "reference": {
         "description": "the reference agent on the paper track (docs/RESULTS.md): 5 seeds per "
         "protocol, one run at a time with the whole machine (--jobs 1), the actor-learner, "
-        "10 % of dynamic start draws at the fixed start, 15 min per run, final policy "
-        "best.pt; generalisation of 20 jittered fixed starts and 20 unseen starts",
+        "10 % of dynamic start draws at the fixed start, the evaluated policy an average of "
+        "the weights (--policy-ema 3e-5), 15 min per run, final policy best.pt; "
+        "generalisation of 20 jittered fixed starts and 20 unseen starts",
         "tracks": ["paper"],
         "seeds": 5,
         "generalization_seconds": 0.0,
@@ -90,6 +91,7 @@ PRESETS: dict[str, dict[str, Any]] = {
             "max_wall_time": 900.0,
             "fine_tune_episodes": 5000,
             "task_kwargs": {"fixed_start_fraction": 0.1},
+            "policy_ema": 3e-5,
         },
     },
     "paper-plain": {
