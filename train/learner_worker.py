@@ -181,6 +181,7 @@ class LearnerWorker:
             self.policy_weights.publish(learner.policy_net)
         self._policy_version = -1
         self._policy_net: torch.nn.Module | None = None
+        self._fine_tune = 0
         self.last_snapshot = _unpack(_pack(learner, replay))  # what a checkpoint holds so far
         self.error: str | None = None
         self._stats_seen = (0.0, 0.0, 0.0)
@@ -314,7 +315,9 @@ class LearnerWorker:
         """Let the learner run up to ``updates_due`` updates (lr schedule at ``env_steps``,
         ``fine_tune_lr`` once ``fine_tune``)."""
         self.ctl.set("env_steps", env_steps)
-        self.ctl.set("fine_tune", int(fine_tune))
+        if fine_tune != bool(self._fine_tune):  # once per run: no write per step
+            self._fine_tune = int(fine_tune)
+            self.ctl.set("fine_tune", self._fine_tune)
         self.ctl.set("updates_due", updates_due)
 
     @property
