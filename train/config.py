@@ -4,7 +4,7 @@ The CLI is generated from the dataclass: every field becomes ``--field-name`` (u
 dashes), its help text is the field's docstring (read from this file's source), booleans take
 ``--flag`` / ``--no-flag``, tuples take several values, dicts take a JSON object.
 
-Why one module of ~570 lines: the dataclass *is* the vocabulary (CLI flags, config.json keys,
+Why one module of ~590 lines: the dataclass *is* the vocabulary (CLI flags, config.json keys,
 study overrides), and each of its ~60 fields carries its docstring and its check; splitting
 the fields would split the one list a user reads.
 """

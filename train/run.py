@@ -189,16 +189,13 @@ def checkpoint_payload(run: Run, learner_state: dict, buffer_rng: dict) -> dict:
         "q_net": learner_state["q_net"],
         "q_net_target": learner_state["q_net_target"],
         "optimizer": learner_state["optimizer"],
-        **(
-            {"q_net_policy": learner_state["q_net_policy"]}
-            if "q_net_policy" in learner_state
-            else {}
-        ),
         "rng": rng_state(),
         "explore_rng": run.actor.explore_rng.bit_generator.state,
         "buffer_rng": buffer_rng,
         "env_rng": run.env_rng(),
     }
+    if "q_net_policy" in learner_state:  # the --policy-ema average
+        payload["q_net_policy"] = learner_state["q_net_policy"]
     if cfg.save_buffer:
         buf = run.replay.state_dict()
         buf["rng"] = buffer_rng
