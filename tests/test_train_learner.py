@@ -7,7 +7,7 @@ import torch
 import torch.nn.functional as F
 from mjdrive.train.checkpoint import CheckpointError
 from mjdrive.train.config import TrainConfig
-from mjdrive.train.learner import Learner, UpdateBudget
+from mjdrive.train.learner import Learner, UpdateBudget, clip_grad_norm
 from mjdrive.train.q_network import QNetwork, sync_target, td_target
 from mjdrive.train.replay_buffer import ReplayBuffer
 from mjdrive.train.schedules import linear_lr
@@ -116,6 +116,39 @@ def test_qnetwork_shapes_and_widths():
     assert q(torch.zeros(5, 10)).shape == (5, 7)
     assert [m.out_features for m in q.net if isinstance(m, nn.Linear)] == [256, 256, 7]
     assert q.act(torch.zeros(3, 10)).shape == (3,)
+
+
+@pytest.mark.parametrize("hidden", [(16,), (32, 16, 8)])
+def test_qnetwork_forward_is_the_sequential_arithmetic(hidden):
+    # forward calls the layers' weights directly: the same numbers as the nn.Sequential,
+    # bit for bit, and the same gradients
+    torch.manual_seed(0)
+    q = QNetwork(4, 3, hidden)
+    obs = torch.randn(64, 4)
+    out = q(obs)
+    assert torch.equal(out, q.net(obs))
+    out.square().sum().backward()
+    fast = [p.grad.clone() for p in q.parameters()]
+    q.zero_grad()
+    q.net(obs).square().sum().backward()
+    assert all(torch.equal(a, p.grad) for a, p in zip(fast, q.parameters(), strict=True))
+
+
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 1e3])  # below, around and above max_norm
+def test_clip_grad_norm_is_torchs_bit_for_bit(scale):
+    torch.manual_seed(1)
+    a, b = QNetwork(4, 3, (32, 16)), QNetwork(4, 3, (32, 16))
+    b.load_state_dict(a.state_dict())
+    obs = torch.randn(16, 4)
+    for q in (a, b):
+        (scale * q(obs).square().sum()).backward()
+    a.net[0].bias.grad = None  # a parameter without a gradient is skipped by both
+    b.net[0].bias.grad = None
+    torch.nn.utils.clip_grad_norm_(a.parameters(), 1.0)
+    clip_grad_norm(list(b.parameters()), 1.0)
+    for pa, pb in zip(a.parameters(), b.parameters(), strict=True):
+        assert (pa.grad is None) == (pb.grad is None)
+        assert pa.grad is None or torch.equal(pa.grad, pb.grad)
 
 
 # --- Learner -------------------------------------------------------------------------------

@@ -74,7 +74,7 @@ class TrainConfig:
     shared memory) or in a 'thread' of the trainer's process."""
     weight_sync_every: int = 10
     """--mode async: the learner hands its Q-network weights to the actor every this many
-    gradient updates (and whenever it has caught up and waits for data)."""
+    gradient updates (and when it has caught up and waited 5 ms for data: the actor paused)."""
     max_update_lag: int = 100
     """--mode async: the actor waits while the learner is more than this many updates behind
     the train_freq / gradient_steps ratio, so the acting policy is at most max_update_lag +

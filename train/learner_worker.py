@@ -2,8 +2,8 @@
 
 :func:`learner_loop` does the updates the actor allows (``Control.updates_due``) and no more,
 so the update-to-data ratio of the config holds; it publishes the Q-network weights every
-``--weight-sync-every`` updates (and whenever it has caught up), adds its loss and Q
-statistics to :class:`Control`, and answers snapshot requests (its full state for a
+``--weight-sync-every`` updates (and when it has caught up and waited for data a while), adds
+its loss and Q statistics to :class:`Control`, and answers snapshot requests (its full state for a
 checkpoint) between two updates. :class:`LearnerWorker` is the actor's handle: start, allow,
 throttle, pull weights, snapshot, liveness, close. A learner that dies or raises is seen at the
 actor's next step as :class:`LearnerDied` carrying the reason; the worker never waits on a
@@ -32,6 +32,11 @@ __all__ = ["LearnerWorker", "learner_loop"]
 
 #: Seconds a side sleeps between two looks at the other's progress.
 POLL_S = 2e-4
+#: Seconds a caught-up learner waits for data before it hands over weights younger than
+#: ``--weight-sync-every`` updates: the actor has paused (an episode end, an evaluation, a
+#: checkpoint). In the steady state of a run the actor sets the pace, the learner catches up
+#: after every update, and taking a hand-over each time cost the actor 4.5 % of its time.
+IDLE_PUBLISH_S = 5e-3
 
 
 def _pack(learner: Learner, replay: SharedReplayBuffer) -> bytes:
@@ -72,6 +77,7 @@ def learner_loop(
     if policy_weights is not None:
         policy_weights.publish(learner.policy_net)
     published = learner.updates
+    idle_since = None  # when the learner last caught up with the updates due
     ctl.set("running", 1)
     cpu0 = time.thread_time() - ctl.get("learner_cpu_s")
     while not ctl.get("stop"):
@@ -87,13 +93,16 @@ def learner_loop(
                 fine_tune=bool(ctl.get("fine_tune")),
             )
             ctl.set("updates_done", learner.updates)
+            idle_since = None
             if learner.updates - published >= every:
                 _publish(learner, *pub, ctl)
                 published = learner.updates
                 ctl.set("learner_cpu_s", time.thread_time() - cpu0)
             continue
-        if published != learner.updates:  # caught up: hand over what we have
-            _publish(learner, *pub, ctl)
+        if idle_since is None:
+            idle_since = time.perf_counter()
+        elif published != learner.updates and time.perf_counter() - idle_since >= IDLE_PUBLISH_S:
+            _publish(learner, *pub, ctl)  # caught up and the actor paused: hand over what we have
             published = learner.updates
             ctl.set("learner_cpu_s", time.thread_time() - cpu0)
         t = time.perf_counter()

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 __all__ = ["QNetwork", "td_target", "sync_target"]
@@ -34,12 +35,26 @@ class QNetwork(nn.Module):
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """Q-values, shape ``(batch, n_actions)``."""
-        return self.net(obs)
+        if torch.jit.is_scripting():
+            return self.net(obs)
+        return self._forward_eager(obs)
+
+    @torch.jit.unused
+    def _forward_eager(self, obs: torch.Tensor) -> torch.Tensor:
+        """``self.net``'s arithmetic, op for op, with one Python call per layer instead of a
+        module call per Linear and ReLU (~10 us of each forward on one CPU core; the learner
+        does three per update). TorchScript compiles ``self.net`` instead."""
+        layers = self.net
+        x = obs
+        for i in range(0, len(layers) - 1, 2):
+            x = torch.relu_(F.linear(x, layers[i].weight, layers[i].bias))
+        last = layers[-1]
+        return F.linear(x, last.weight, last.bias)
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor) -> torch.Tensor:
         """Greedy actions ``argmax_a Q(obs, a)``, shape ``(batch,)``."""
-        return self.net(obs).argmax(dim=1)
+        return self(obs).argmax(dim=1)
 
 
 @torch.no_grad()
