@@ -1,6 +1,8 @@
 """Replay buffer, target sync, the DQN / Double DQN Bellman targets on hand-made numbers, and the
 ``Learner`` (one gradient step, target period, lr schedule, state) and ``UpdateBudget``."""
 
+import copy
+
 import numpy as np
 import pytest
 import torch
@@ -132,6 +134,24 @@ def test_qnetwork_forward_is_the_sequential_arithmetic(hidden):
     q.zero_grad()
     q.net(obs).square().sum().backward()
     assert all(torch.equal(a, p.grad) for a, p in zip(fast, q.parameters(), strict=True))
+
+
+def test_qnetwork_forward_follows_weights_that_were_swapped():
+    # the forward pass reads cached weight tensors: they must follow a deepcopy, .to() and
+    # a load_state_dict that assigns new tensors, never the ones they replaced
+    torch.manual_seed(0)
+    q, other = QNetwork(4, 3, (8,)), QNetwork(4, 3, (8,))
+    obs = torch.randn(5, 4)
+    twin = copy.deepcopy(q)
+    with torch.no_grad():
+        twin.net[0].weight.add_(1.0)
+    assert torch.equal(twin(obs), twin.net(obs)) and not torch.equal(twin(obs), q(obs))
+    q.to(torch.float64)
+    assert torch.equal(q(obs.double()), q.net(obs.double()))
+    q.load_state_dict({k: v.double() for k, v in other.state_dict().items()}, assign=True)
+    assert q.net[0].weight is not twin.net[0].weight
+    assert torch.equal(q(obs.double()), q.net(obs.double()))
+    assert torch.allclose(q(obs.double()), other(obs).double(), atol=1e-6)
 
 
 @pytest.mark.parametrize("scale", [1e-3, 1.0, 1e3])  # below, around and above max_norm

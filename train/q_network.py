@@ -32,6 +32,22 @@ class QNetwork(nn.Module):
             width = h
         layers.append(nn.Linear(width, self.n_actions))
         self.net = nn.Sequential(*layers)
+        self._cache_layers()
+
+    def _cache_layers(self) -> None:
+        # (weight, bias) of each Linear: indexing an nn.Sequential walks its modules, ~20 us
+        # of every forward on one CPU core
+        self._layers = tuple((m.weight, m.bias) for m in self.net if isinstance(m, nn.Linear))
+
+    def _apply(self, fn, recurse=True):  # .to() / .cuda() / .share_memory_() may swap tensors
+        out = super()._apply(fn, recurse)
+        self._cache_layers()
+        return out
+
+    def load_state_dict(self, state_dict, strict=True, assign=False):  # assign swaps them too
+        out = super().load_state_dict(state_dict, strict=strict, assign=assign)
+        self._cache_layers()
+        return out
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """Q-values, shape ``(batch, n_actions)``."""
@@ -41,15 +57,14 @@ class QNetwork(nn.Module):
 
     @torch.jit.unused
     def _forward_eager(self, obs: torch.Tensor) -> torch.Tensor:
-        """``self.net``'s arithmetic, op for op, with one Python call per layer instead of a
-        module call per Linear and ReLU (~10 us of each forward on one CPU core; the learner
-        does three per update). TorchScript compiles ``self.net`` instead."""
-        layers = self.net
+        """``self.net``'s arithmetic, op for op, on the cached weights instead of a module
+        call per Linear and ReLU (~20 us of each forward on one CPU core; the learner does
+        three per update, the actor one per step). TorchScript compiles ``self.net``."""
         x = obs
-        for i in range(0, len(layers) - 1, 2):
-            x = torch.relu_(F.linear(x, layers[i].weight, layers[i].bias))
-        last = layers[-1]
-        return F.linear(x, last.weight, last.bias)
+        for weight, bias in self._layers[:-1]:
+            x = torch.relu_(F.linear(x, weight, bias))
+        weight, bias = self._layers[-1]
+        return F.linear(x, weight, bias)
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor) -> torch.Tensor:
