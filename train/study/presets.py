@@ -78,7 +78,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "description": "the reference agent on the paper track (docs/RESULTS.md): 5 seeds per "
         "protocol, one run at a time with the whole machine (--jobs 1), the actor-learner, "
         "10 % of dynamic start draws at the fixed start, the evaluated policy an average of "
-        "the weights (--policy-ema 3e-5), 15 min per run, final policy best.pt; "
+        "the weights (--policy-ema 3e-5), eq. 9's epsilon throughout (no 1 % phase after "
+        "the first traversal: --fine-tune-eps -1), 15 min per run, final policy best.pt; "
         "generalisation of 20 jittered fixed starts and 20 unseen starts",
         "tracks": ["paper"],
         "seeds": 5,
@@ -92,6 +93,7 @@ PRESETS: dict[str, dict[str, Any]] = {
             "fine_tune_episodes": 5000,
             "task_kwargs": {"fixed_start_fraction": 0.1},
             "policy_ema": 3e-5,
+            "fine_tune_eps": -1.0,
         },
     },
     "paper-plain": {
