@@ -53,3 +53,10 @@ def test_policy_ema_run_evaluates_and_keeps_the_average(tmp_path, monkeypatch):
     assert any(not torch.equal(ck["q_net"][k], v) for k, v in ck["q_net_policy"].items())
     best = load_checkpoint(tmp_path / "e" / run_folder.BEST)
     assert any(all(torch.equal(best["q_net"][k], s[k]) for k in s) for s in seen)
+    # mjdrive-eval / export / ship of the checkpoint take the policy the run evaluated
+    from mjdrive.train.evaluate import load_policy
+
+    policy = load_policy(tmp_path / "e" / run_folder.CHECKPOINT)
+    for k, v in policy.q_net.state_dict().items():
+        assert torch.equal(v, ck["q_net_policy"][k])
+    assert policy.meta["weights"] == "q_net_policy"

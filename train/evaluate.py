@@ -132,7 +132,9 @@ def load_policy(checkpoint_path: str | os.PathLike, device: str = "cpu") -> Gree
 
     Returns:
         A :class:`GreedyPolicy`; ``.meta`` holds the checkpoint's config and counters (for a
-        pretrained policy: its config and ``card``).
+        pretrained policy: its config and ``card``) and ``weights``, the entry loaded: the
+        ``--policy-ema`` average ``q_net_policy`` of a checkpoint.pt that has one (what the
+        run evaluated), else ``q_net``.
 
     Raises:
         CheckpointError: missing, corrupt or incompatible file (message names the file).
@@ -154,8 +156,10 @@ def load_policy(checkpoint_path: str | os.PathLike, device: str = "cpu") -> Gree
                 break
     ckpt = load_checkpoint(path)
     q_net = QNetwork(int(ckpt["obs_dim"]), int(ckpt["n_actions"]), ckpt["hidden"])
+    # a --policy-ema run evaluates, keeps and ships the average, not the online network
+    weights = "q_net_policy" if "q_net_policy" in ckpt else "q_net"
     try:
-        q_net.load_state_dict(ckpt["q_net"])
+        q_net.load_state_dict(ckpt[weights])
     except RuntimeError as exc:
         from .checkpoint import CheckpointError
 
@@ -165,6 +169,7 @@ def load_policy(checkpoint_path: str | os.PathLike, device: str = "cpu") -> Gree
         ) from exc
     meta = {k: ckpt.get(k) for k in ("config", "counters", "eval")}
     meta["path"] = path
+    meta["weights"] = weights
     return GreedyPolicy(q_net, resolve_device(device), meta)
 
 
