@@ -15,10 +15,17 @@ since SB3 has no Double DQN; a constant epsilon):
 * our trainer in each ``--modes`` (``sync``; ``async`` = learner process; ``async-thread``)
   and SB3 ``DQN("MlpPolicy")`` on ``gymnasium.make("mjdrive/Track-v1")``: env steps/s and
   updates/s over the training loop (setup excluded, learning_starts included, for all);
-* the ratios ours / SB3 and ours / limit, ours being the fastest mode.
+* the ratios ours / SB3 and ours / limit, ours being the fastest mode;
+* the pieces side by side: the same two pieces run at once, in two processes, as a trainer
+  runs them. Each may be slower than alone (shared cache, memory bandwidth, clock), so the
+  limit they give is what the hardware leaves any 2-process trainer; it is reported, not
+  used in ``ours_over_limit``.
 
-``--json PATH`` writes every figure, the machine and its load average. Needs
-``pip install stable-baselines3`` for the SB3 row (``--no-sb3`` skips it).
+``--repeat R`` measures the pieces and our trainer R times, alternating, and reports the
+repetition with the median ours / limit (every repetition is in the JSON): on a VM whose
+speed drifts, a ratio of figures measured minutes apart says more about the drift than the
+trainer. SB3 runs once. ``--json PATH`` writes every figure, the machine and its load
+average. Needs ``pip install stable-baselines3`` for the SB3 row (``--no-sb3`` skips it).
 """
 
 from __future__ import annotations
@@ -90,6 +97,7 @@ def _cfg(track: str, hp: dict, **kw):
         tensorboard=False,
         progress=False,
         num_envs=hp["num_envs"],
+        env_threads=hp.get("env_threads", 0),
         **kw,
     )
 
@@ -140,6 +148,74 @@ def learner_cost(hp: dict, n: int) -> dict:
     return {"cpu_s": (time.process_time() - c) / n, "wall_s": (time.perf_counter() - t) / n}
 
 
+def _learner_piece(hp: dict, ready, go, stop, results) -> None:
+    """The learner piece in its own process: updates from ``go`` until ``stop``."""
+    torch.set_num_threads(hp["threads"])
+    from mjdrive.train.learner import Learner
+    from mjdrive.train.replay_buffer import ReplayBuffer
+
+    cfg = _cfg("oval", hp)
+    size = min(hp["buffer"], 100_000)
+    buf = ReplayBuffer(size, 10, seed=0)
+    rng = np.random.default_rng(0)
+    buf.add(
+        rng.random((size, 10)),
+        rng.integers(0, 7, size),
+        rng.random(size),
+        rng.random((size, 10)),
+        rng.random(size) < 0.01,
+    )
+    learner = Learner(cfg, 10, 7)
+    for _ in range(50):
+        learner.update(buf.sample(cfg.batch_size))
+    ready.set()
+    go.wait()
+    n, c = 0, time.process_time()
+    while not stop.is_set():
+        learner.update(buf.sample(cfg.batch_size))
+        n += 1
+    results.put({"cpu_s": (time.process_time() - c) / max(n, 1), "updates": n})
+
+
+def pieces_side_by_side(track: str, hp: dict, seconds: float) -> dict:
+    """CPU seconds per env step and per update with the env piece (this process) and the
+    learner piece (a spawned process) running at the same time for ``seconds``."""
+    import multiprocessing as mp
+
+    from mjdrive.train.config import TrainConfig
+    from mjdrive.train.envs import make_train_envs
+
+    ctx = mp.get_context("spawn")
+    ready, go, stop, results = ctx.Event(), ctx.Event(), ctx.Event(), ctx.Queue()
+    proc = ctx.Process(target=_learner_piece, args=(hp, ready, go, stop, results), daemon=True)
+    proc.start()
+    n_envs = hp["num_envs"]
+    envs = make_train_envs(TrainConfig(track=track, num_envs=n_envs, env_threads=1))
+    rng = np.random.default_rng(0)
+    envs.reset()
+    for _ in range(20):
+        envs.step(rng.integers(0, 7, n_envs))
+    try:
+        if not ready.wait(120):
+            raise RuntimeError("the learner piece did not start within 120 s")
+        go.set()
+        steps, c, t = 0, time.process_time(), time.perf_counter()
+        while time.perf_counter() - t < seconds:
+            envs.step(rng.integers(0, 7, n_envs))
+            steps += n_envs
+        env_cpu = (time.process_time() - c) / steps
+        stop.set()
+        learner = results.get(timeout=60)
+    finally:
+        stop.set()
+        go.set()
+        proc.join(10)
+        if proc.is_alive():
+            proc.kill()
+        envs.close()
+    return {"env_cpu_s": env_cpu, "learner_cpu_s": learner["cpu_s"], "updates": learner["updates"]}
+
+
 def ours(track: str, steps: int, hp: dict, mode: str) -> dict:
     """Env steps/s and updates/s of ``mjdrive.train`` in ``mode`` (see :data:`MODES`)."""
     from mjdrive.train.dqn import train
@@ -169,6 +245,7 @@ def ours(track: str, steps: int, hp: dict, mode: str) -> dict:
             out["actor_cpu_us_per_env_step"] = r["actor_cpu_s"] / r["env_steps"] * 1e6
             out["learner_cpu_ms_per_update"] = r["learner_cpu_s"] / max(r["updates"], 1) * 1e3
             out["actor_wait_s"] = r["actor_wait_s"]
+            out["learner_wait_s"] = r["learner_wait_s"]
         return out
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -209,56 +286,9 @@ def sb3(track: str, steps: int, hp: dict) -> dict:
     return {"steps_per_s": steps / wall, "updates_per_s": model._n_updates / wall, "wall_s": wall}
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--track", default="oval")
-    p.add_argument("--steps", type=int, default=20_000, help="env steps per trainer")
-    p.add_argument("--num-envs", type=int, default=None, help="ours (default: config default)")
-    p.add_argument("--threads", type=int, default=1, help="torch threads (ours, SB3, pieces)")
-    p.add_argument("--cores", type=int, default=2, help="cores of the limit (default 2)")
-    p.add_argument(
-        "--modes",
-        nargs="+",
-        default=["sync", "async", "async-thread"],
-        choices=list(MODES),
-        help="our trainer's modes to run",
-    )
-    p.add_argument("--updates", type=int, default=1000, help="learner updates to time")
-    p.add_argument("--eps", type=float, default=0.1, help="constant epsilon for both")
-    p.add_argument("--no-sb3", action="store_true", help="skip the SB3 run")
-    p.add_argument("--json", metavar="PATH", help="write every figure to this JSON file")
-    args = p.parse_args(argv)
-
-    from mjdrive.train.config import TrainConfig
-
-    d = TrainConfig()
-    hp = dict(
-        hidden=d.hidden,
-        lr=d.lr,
-        gamma=d.gamma,
-        batch=d.batch_size,
-        buffer=d.buffer_size,
-        starts=min(d.learning_starts, args.steps // 4),
-        train_freq=d.train_freq,
-        gradient_steps=d.gradient_steps,
-        target_updates=d.target_update_interval,
-        eps=args.eps,
-        num_envs=args.num_envs or d.num_envs,
-        threads=args.threads,
-    )
-    torch.set_num_threads(args.threads)
-    out: dict = {
-        "machine": machine(),
-        "load_average_start": list(os.getloadavg()),
-        "track": args.track,
-        "steps": args.steps,
-        "hyperparameters": hp,
-        "cores": args.cores,
-    }
-    print(f"machine: {out['machine']}; load average {out['load_average_start']}")
-    print(f"track {args.track}; {args.steps} env steps per trainer; hyperparameters {hp}")
-    sys.stdout.flush()
-
+def repetition(args, hp: dict) -> dict:
+    """The pieces alone, the limit, the pieces side by side and our trainer in each mode."""
+    out: dict = {}
     env = env_cost(args.track, hp["num_envs"], min(args.steps, 4000))
     upd = learner_cost(hp, args.updates)
     per_step = upd["cpu_s"] * hp["gradient_steps"] / hp["train_freq"]
@@ -284,6 +314,21 @@ def main(argv: list[str] | None = None) -> int:
         f"{args.cores}-core limit: {args.cores} / ({env['cpu_s'] * 1e6:.0f} + "
         f"{per_step * 1e6:.0f}) us = {limit:.0f} env steps/s"
     )
+    if args.side_by_side > 0:
+        sbs = pieces_side_by_side(args.track, hp, args.side_by_side)
+        sbs_step = sbs["learner_cpu_s"] * hp["gradient_steps"] / hp["train_freq"]
+        sbs_limit = args.cores / (sbs["env_cpu_s"] + sbs_step)
+        out["side_by_side"] = {
+            "env_cpu_us_per_step": sbs["env_cpu_s"] * 1e6,
+            "learner_cpu_ms_per_update": sbs["learner_cpu_s"] * 1e3,
+            "limit_steps_per_s": sbs_limit,
+        }
+        print(
+            f"side by side: env {sbs['env_cpu_s'] * 1e6:.0f} us, learner "
+            f"{sbs['learner_cpu_s'] * 1e3:.2f} ms per update: {args.cores} / "
+            f"({sbs['env_cpu_s'] * 1e6:.0f} + {sbs_step * 1e6:.0f}) us = {sbs_limit:.0f} env "
+            f"steps/s ({sbs_limit / limit:.2f}x the limit)"
+        )
     sys.stdout.flush()
 
     best_mode, best = None, 0.0
@@ -300,14 +345,97 @@ def main(argv: list[str] | None = None) -> int:
         if "actor_cpu_us_per_env_step" in r:
             print(
                 f"    actor {r['actor_cpu_us_per_env_step']:.0f} us CPU per env step, learner "
-                f"{r['learner_cpu_ms_per_update']:.2f} ms CPU per update, the actor waited "
-                f"{r['actor_wait_s']:.1f} s of {r['wall_s']:.1f} s"
+                f"{r['learner_cpu_ms_per_update']:.2f} ms CPU per update; of {r['wall_s']:.1f} "
+                f"s the actor waited {r['actor_wait_s']:.1f} s, the learner "
+                f"{r['learner_wait_s']:.1f} s"
             )
         sys.stdout.flush()
         if r["steps_per_s"] > best:
             best_mode, best = mode, r["steps_per_s"]
     out.update(ours_mode=best_mode, ours_steps_per_s=best, ours_over_limit=best / limit)
     print(f"ours ({best_mode}) / limit: {best / limit:.2f}x (target >= 0.85)")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--track", default="oval")
+    p.add_argument("--steps", type=int, default=20_000, help="env steps per trainer")
+    p.add_argument("--num-envs", type=int, default=None, help="ours (default: config default)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads (ours, SB3, pieces)")
+    p.add_argument("--env-threads", type=int, default=0, help="ours: env threads (0: the default)")
+    p.add_argument("--cores", type=int, default=2, help="cores of the limit (default 2)")
+    p.add_argument(
+        "--modes",
+        nargs="+",
+        default=["sync", "async", "async-thread"],
+        choices=list(MODES),
+        help="our trainer's modes to run",
+    )
+    p.add_argument("--updates", type=int, default=1000, help="learner updates to time")
+    p.add_argument("--eps", type=float, default=0.1, help="constant epsilon for both")
+    p.add_argument("--no-sb3", action="store_true", help="skip the SB3 run")
+    p.add_argument(
+        "--repeat", type=int, default=1, help="repetitions of the pieces and our trainer"
+    )
+    p.add_argument(
+        "--side-by-side",
+        type=float,
+        default=5.0,
+        metavar="SECONDS",
+        help="seconds of the pieces side by side (0: skip)",
+    )
+    p.add_argument("--json", metavar="PATH", help="write every figure to this JSON file")
+    args = p.parse_args(argv)
+    if args.repeat < 1:
+        p.error(f"--repeat must be >= 1, got {args.repeat}")
+
+    from mjdrive.train.config import TrainConfig
+
+    d = TrainConfig()
+    hp = dict(
+        hidden=d.hidden,
+        lr=d.lr,
+        gamma=d.gamma,
+        batch=d.batch_size,
+        buffer=d.buffer_size,
+        starts=min(d.learning_starts, args.steps // 4),
+        train_freq=d.train_freq,
+        gradient_steps=d.gradient_steps,
+        target_updates=d.target_update_interval,
+        eps=args.eps,
+        num_envs=args.num_envs or d.num_envs,
+        threads=args.threads,
+        env_threads=args.env_threads,
+    )
+    torch.set_num_threads(args.threads)
+    out: dict = {
+        "machine": machine(),
+        "load_average_start": list(os.getloadavg()),
+        "track": args.track,
+        "steps": args.steps,
+        "hyperparameters": hp,
+        "cores": args.cores,
+    }
+    print(f"machine: {out['machine']}; load average {out['load_average_start']}")
+    print(f"track {args.track}; {args.steps} env steps per trainer; hyperparameters {hp}")
+    sys.stdout.flush()
+
+    reps = []
+    for r in range(args.repeat):
+        if args.repeat > 1:
+            print(f"--- repetition {r + 1} of {args.repeat}")
+        reps.append(repetition(args, hp))
+    ratios = [rep["ours_over_limit"] for rep in reps]
+    median = reps[sorted(range(len(reps)), key=ratios.__getitem__)[(len(reps) - 1) // 2]]
+    out.update(median)
+    if args.repeat > 1:
+        out["repetitions"] = reps
+        print(
+            f"ours / limit over {args.repeat} repetitions: "
+            f"{', '.join(f'{x:.2f}' for x in ratios)}; median {median['ours_over_limit']:.2f}"
+        )
+    best_mode, best, limit = out["ours_mode"], out["ours_steps_per_s"], out["limit_steps_per_s"]
     if not args.no_sb3:
         s = sb3(args.track, args.steps, hp)
         out.update(

@@ -46,6 +46,10 @@ def test_main_writes_the_json_figures(tmp_path):
                 "--modes",
                 "sync",
                 "async-thread",
+                "--repeat",
+                "2",
+                "--side-by-side",
+                "0.5",
                 "--json",
                 str(out),
             ]
@@ -69,3 +73,11 @@ def test_main_writes_the_json_figures(tmp_path):
         d["ours_sync_steps_per_s"], d["ours_async_thread_steps_per_s"]
     )
     assert d["ours_over_limit"] == pytest.approx(d["ours_steps_per_s"] / d["limit_steps_per_s"])
+    # the reported repetition is one of the two, the one with the lower ratio (median of 2)
+    reps = d["repetitions"]
+    assert len(reps) == 2 and d["ours_over_limit"] == min(r["ours_over_limit"] for r in reps)
+    sbs = d["side_by_side"]
+    assert sbs["env_cpu_us_per_step"] > 0 and sbs["learner_cpu_ms_per_update"] > 0
+    assert sbs["limit_steps_per_s"] == pytest.approx(
+        2 / (sbs["env_cpu_us_per_step"] + sbs["learner_cpu_ms_per_update"] * 1e3 / 4) * 1e6
+    )

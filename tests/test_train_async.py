@@ -89,6 +89,22 @@ def test_shared_weights_hand_over_only_complete_versions():
     )
 
 
+def test_shared_weights_stay_shared_through_a_process_pickle():
+    # the learner process gets its SharedWeights pickled: its publish must reach the actor's
+    import pickle
+    from multiprocessing.reduction import ForkingPickler
+
+    import torch.multiprocessing  # noqa: F401  (registers the shared-memory reductions)
+
+    torch.manual_seed(0)
+    src, dst = QNetwork(10, 7, (8,)), QNetwork(10, 7, (8,))
+    w = SharedWeights(dst)
+    other = pickle.loads(ForkingPickler.dumps(w))
+    other.publish(src)
+    assert w.current == 2 and w.pull(dst, -1) == 2
+    assert all(torch.equal(a, b) for a, b in zip(src.parameters(), dst.parameters(), strict=True))
+
+
 def test_learner_loop_never_runs_ahead_of_the_updates_due():
     cfg = TrainConfig(hidden=(8,), batch_size=8, buffer_size=100, weight_sync_every=3)
     learner = Learner(cfg, 10, 7)

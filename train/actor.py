@@ -130,13 +130,15 @@ class Actor:
         self.ep_ret += rewards
         self.ep_len += 1
         for j, name in enumerate(REWARD_TERMS):
-            col = np.zeros(n)
-            if name in infos:
-                col[:] = np.where(infos.get("_" + name, True), infos[name], 0.0)
+            col = infos.get(name)  # this step's term; an ended episode's is in final_info
+            if col is not None and "_" + name in infos:
+                col = np.where(infos["_" + name], col, 0.0)
             if name in fin_info:
                 m = done & fin_info.get("_" + name, True)
-                col[m] = np.asarray(fin_info[name], dtype=np.float64)[m]
-            self.ep_terms[:, j] += col
+                fin = np.asarray(fin_info[name], dtype=np.float64)
+                col = np.where(m, fin, 0.0 if col is None else col)
+            if col is not None:
+                self.ep_terms[:, j] += col
         learn = rewards.astype(np.float32)
         if self.reward_scale != 1.0:
             learn = learn * self.reward_scale

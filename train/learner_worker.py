@@ -367,7 +367,7 @@ class LearnerWorker:
             self._policy_net = copy.deepcopy(q_net)
         while True:  # until the copy is whole and current (a torn read is taken again)
             v = self.policy_weights.pull(self._policy_net, self._policy_version)
-            if v == int(self.policy_weights.version[0]):
+            if v == self.policy_weights.current:
                 break
             self._policy_version = -1  # what we hold may be torn
             self.check()

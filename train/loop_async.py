@@ -170,4 +170,5 @@ def train_async(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict
         "actor_wait_s": actor_wait,
         "actor_cpu_s": time.thread_time() - actor_cpu0,
         "learner_cpu_s": worker.ctl.get("learner_cpu_s"),
+        "learner_wait_s": worker.ctl.get("learner_wait_s"),
     }

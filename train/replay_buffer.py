@@ -74,13 +74,19 @@ class ReplayBuffer:
                 np.asarray(next_obs).reshape(-1, self.obs_dim)[sl],
                 np.asarray(done).reshape(-1)[sl],
             )
-        idx = (self.pos + np.arange(n)) % self.capacity
+        pos = self.pos
+        # a slice where the batch does not wrap: the actor adds every vector step
+        idx = (
+            slice(pos, pos + n)
+            if pos + n <= self.capacity
+            else (pos + np.arange(n)) % self.capacity
+        )
         self.obs[idx] = obs
         self.next_obs[idx] = np.asarray(next_obs, dtype=np.float32).reshape(-1, self.obs_dim)
         self.actions[idx] = np.asarray(action).reshape(-1)
         self.rewards[idx] = np.asarray(reward, dtype=np.float32).reshape(-1)
         self.dones[idx] = np.asarray(done, dtype=np.bool_).reshape(-1)
-        self.pos = int((self.pos + n) % self.capacity)
+        self.pos = int((pos + n) % self.capacity)
         self.size = int(min(self.size + n, self.capacity))
 
     def sample_indices(self, batch_size: int) -> np.ndarray:

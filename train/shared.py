@@ -127,42 +127,60 @@ class SharedReplayBuffer(ReplayBuffer):
 class SharedWeights:
     """A flat shared copy of a Q-network's parameters with a version number.
 
-    The learner :meth:`publish`es, the actor :meth:`pull`s when the version moved on.
+    The learner :meth:`publish`es, the actor :meth:`pull`s when the version moved on. The
+    actor checks the version once per vector step, so the check reads a numpy view of it
+    (a torch index costs ~20x more) and the per-parameter views are built once.
 
     Args:
         q_net: the network whose parameter shapes are shared.
     """
 
     def __init__(self, q_net: torch.nn.Module) -> None:
-        n = sum(p.numel() for p in q_net.parameters())
-        self.flat = torch.zeros(n, dtype=torch.float32).share_memory_()
+        shapes = [tuple(p.shape) for p in q_net.parameters()]
+        self.flat = torch.zeros(sum(int(np.prod(s)) for s in shapes), dtype=torch.float32)
+        self.flat.share_memory_()
         self.version = torch.zeros(1, dtype=torch.int64).share_memory_()  # odd: writing
+        self._shapes = shapes
+        self._bind()
 
-    def _views(self, q_net: torch.nn.Module) -> list[torch.Tensor]:
-        out, k = [], 0
-        for p in q_net.parameters():
-            out.append(self.flat[k : k + p.numel()].view_as(p))
-            k += p.numel()
-        return out
+    def _bind(self) -> None:
+        self._seq = self.version.numpy()
+        self._views, k = [], 0
+        for shape in self._shapes:
+            n = int(np.prod(shape))
+            self._views.append(self.flat[k : k + n].view(shape))
+            k += n
+
+    def __getstate__(self) -> dict:
+        return {"flat": self.flat, "version": self.version, "shapes": self._shapes}
+
+    def __setstate__(self, st: dict) -> None:
+        self.flat, self.version, self._shapes = st["flat"], st["version"], st["shapes"]
+        self._bind()
 
     @torch.no_grad()
     def publish(self, q_net: torch.nn.Module) -> None:
         """Copy ``q_net``'s parameters in (the learner side)."""
-        self.version += 1
-        for dst, p in zip(self._views(q_net), q_net.parameters(), strict=True):
+        self._seq[0] += 1
+        for dst, p in zip(self._views, q_net.parameters(), strict=True):
             dst.copy_(p.detach())
-        self.version += 1
+        self._seq[0] += 1
 
     @torch.no_grad()
     def pull(self, q_net: torch.nn.Module, have: int) -> int:
         """Copy the parameters into ``q_net`` if a newer complete version than ``have`` is
         there (the actor side). Returns the version ``q_net`` now holds."""
-        v = int(self.version[0])
+        v = int(self._seq[0])
         if v == have or v % 2:
             return have
-        for p, src in zip(q_net.parameters(), self._views(q_net), strict=True):
+        for p, src in zip(q_net.parameters(), self._views, strict=True):
             p.copy_(src)
-        return v if int(self.version[0]) == v else have  # torn: take it again next time
+        return v if int(self._seq[0]) == v else have  # torn: take it again next time
+
+    @property
+    def current(self) -> int:
+        """The version number now (odd while a publish is under way)."""
+        return int(self._seq[0])
 
 
 class Control:
