@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import queue
 import threading
+import time
 
 import gymnasium
 import numpy as np
@@ -305,6 +307,49 @@ def test_an_error_in_a_worker_reaches_the_caller_and_the_pool_keeps_working():
         pool.run(20)
     pool.run(20)  # no hang, no stale state
     pool.close()
+
+
+def test_every_item_runs_once_per_run_and_never_after_it():
+    current, seen = [0], []
+    lock = threading.Lock()
+
+    def fn(thread, item):
+        if item % 3 == 0:
+            time.sleep(1e-5)
+        with lock:
+            seen.append((current[0], item))
+
+    pool = StepPool(fn, 4)
+    try:
+        for run in range(200):
+            current[0] = run  # what fn reads changes only between runs
+            pool.run(run % 7)
+        want = sorted((run, i) for run in range(200) for i in range(run % 7))
+        assert sorted(seen) == want
+    finally:
+        pool.close()
+
+
+def test_run_never_waits_for_a_worker_that_has_not_woken():
+    # a worker whose core another process holds: the caller steps every item itself
+    ran = []
+    pool = StepPool(lambda thread, item: ran.append((thread, item)), 2)
+    try:
+        asleep = queue.SimpleQueue()
+        pool._go[0], awake = asleep, pool._go[0]  # the worker never gets this run's wake-up
+        done = threading.Event()
+        t = threading.Thread(target=lambda: (pool.run(8), done.set()), daemon=True)
+        t.start()
+        assert done.wait(10), "run() waited for a worker that never woke"
+        assert sorted(ran) == [(0, i) for i in range(8)]
+        pool._go[0] = awake
+        awake.put(True)  # a late wake-up between two runs takes no item
+        ran.clear()
+        pool.run(8)
+        assert sorted(item for _, item in ran) == list(range(8))
+    finally:
+        pool._go[0] = awake
+        pool.close()
 
 
 @pytest.mark.skipif(gl.backend() == "", reason="no OpenGL backend (install libegl1 or libosmesa6)")
