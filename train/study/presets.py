@@ -79,8 +79,10 @@ PRESETS: dict[str, dict[str, Any]] = {
         "protocol, one run at a time with the whole machine (--jobs 1), the actor-learner, "
         "10 % of dynamic start draws at the fixed start, the evaluated policy an average of "
         "the weights (--policy-ema 3e-5), eq. 9's epsilon throughout (no 1 % phase after "
-        "the first traversal: --fine-tune-eps -1), 15 min per run, final policy best.pt; "
-        "generalisation of 20 jittered fixed starts and 20 unseen starts",
+        "the first traversal: --fine-tune-eps -1), each evaluation also driving 8 starts "
+        "along the track and best.pt the policy that completed most of them (--eval-starts "
+        "8 --best-by starts), 15 min per run, final policy best.pt; generalisation of 20 "
+        "jittered fixed starts and 20 unseen starts",
         "tracks": ["paper"],
         "seeds": 5,
         "generalization_seconds": 0.0,
@@ -94,6 +96,8 @@ PRESETS: dict[str, dict[str, Any]] = {
             "task_kwargs": {"fixed_start_fraction": 0.1},
             "policy_ema": 3e-5,
             "fine_tune_eps": -1.0,
+            "eval_starts": 8,
+            "best_by": "starts",
         },
     },
     "paper-plain": {
