@@ -69,6 +69,33 @@ def test_traversal_run(out):
     assert r["stall_episode"] == 50  # 170 >= 0.95 * 174
 
 
+def test_the_final_policy_lap_is_the_best_by_rules_not_the_fastest(out):
+    # without best.pt the rule is replayed on eval.csv: with best-by fixed, the fastest lap
+    r = summary.summarize_run(out / "runs" / "dynamic-s0")
+    assert r["lap_time_final_min"] == r["lap_time_best_min"] == pytest.approx(1.5)
+    assert r["final_policy_episode"] == 90
+    # with best-by starts, the evaluation that completed most starts, whatever its lap
+    run = out / "runs" / "dynamic-s0"
+    cfg = json.loads((run / "config.json").read_text())
+    cfg.update(best_by="starts", eval_starts=2)
+    (run / "config.json").write_text(json.dumps(cfg))
+    e = summary.read_columns(run / "eval.csv")
+    completed = np.nan_to_num(e["completed"]) > 0.5
+    slow = int(np.argmax(np.where(completed, e["completion_time_min"], -np.inf)))
+    lines = (run / "eval.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    rows = [dict(zip(header, line.split(","), strict=True)) for line in lines[1:]]
+    for i, row in enumerate(rows):
+        row["starts_distance"] = "10"
+        row["starts_completed"] = "2" if i == slow else "1"
+    header += [] if "starts_completed" in header else ["starts_distance", "starts_completed"]
+    body = [",".join(row.get(h, "") for h in header) for row in rows]
+    (run / "eval.csv").write_text("\n".join([",".join(header), *body]) + "\n")
+    r = summary.summarize_run(run)
+    assert r["lap_time_final_min"] == pytest.approx(float(e["completion_time_min"][slow]))
+    assert r["lap_time_final_min"] > r["lap_time_best_min"]
+
+
 def test_headline_counts_a_seed_without_a_traversal_as_later_than_any():
     def run(name, wall, lap=None, held=None):
         return {
@@ -79,7 +106,8 @@ def test_headline_counts_a_seed_without_a_traversal_as_later_than_any():
             "first_traversal_wall_time_s": wall,
             "eval_completion_after_first_traversal": held,
             "lap_time_first_min": lap,
-            "lap_time_best_min": None if lap is None else lap - 1,
+            "lap_time_best_min": None if lap is None else lap - 2,
+            "lap_time_final_min": None if lap is None else lap - 1,
         }
 
     runs = [run("a", 300.0, 20.0, 0.5), run("b", 100.0, 24.0, 1.0), run("c", None)]

@@ -43,7 +43,7 @@ PER_SEED_HEAD = (
     "stall episode",
     *(f"greedy (m) at {f:g} of run" for f in FRACTIONS),
     "first traversal: episode / env steps / wall (s)",
-    "lap first -> best (min)",
+    "lap first -> best (min); final policy",
     "reduction",
 )
 
@@ -199,7 +199,8 @@ def _per_seed_row(r: dict) -> list[str]:
         "-"
         if r["lap_time_first_min"] is None
         else f"{_f(r['lap_time_first_min'], '.2f')} -> {_f(r['lap_time_best_min'], '.2f')}"
-        f" (ep {_f(r['lap_time_best_episode'], 'd')})"
+        f" (ep {_f(r['lap_time_best_episode'], 'd')}); "
+        f"best.pt {_f(r.get('lap_time_final_min'), '.2f')}"
     )
     red = r["lap_time_reduction_pct"]
     return [

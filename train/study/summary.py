@@ -64,6 +64,7 @@ AGG_METRICS = (
     ("first_traversal_wall_time_s", "first traversal: wall time (s)"),
     ("lap_time_first_min", "lap time at first traversal (min)"),
     ("lap_time_best_min", "best lap time (min)"),
+    ("lap_time_final_min", "lap time of the final policy, best.pt (min)"),
     ("lap_time_reduction_pct", "lap time reduction (%)"),
     ("episodes", "episodes"),
     ("env_steps", "env steps"),
@@ -185,6 +186,8 @@ def summarize_run(run_dir: Path) -> dict:
         "lap_time_best_min",
         "lap_time_best_episode",
         "lap_time_reduction_pct",
+        "lap_time_final_min",
+        "final_policy_episode",
         "eval_completion_after_first_traversal",
     )
     out.update(dict.fromkeys(keys_none))
@@ -227,7 +230,50 @@ def summarize_run(run_dir: Path) -> dict:
             first = out["lap_time_first_min"]
             if first:
                 out["lap_time_reduction_pct"] = 100.0 * (first - laps[j]) / first
+    final = _final_policy_eval(run_dir, cfg, e)
+    if final is not None:
+        out["final_policy_episode"] = _int(final.get("episode"))
+        if final.get("completed"):
+            out["lap_time_final_min"] = num(final.get("completion_time_min"))
     return out
+
+
+def _final_policy_eval(run_dir: Path, cfg: dict, e: dict) -> dict | None:
+    """The evaluation that made ``best.pt`` (the final policy): the record best.pt holds, or,
+    without one, the eval.csv row the run's ``--best-by`` rule picks (the first best).
+
+    Under ``--best-by starts`` that is not the fastest lap, so the final policy's lap is
+    read here and not taken from the fastest evaluation.
+    """
+    best = run_dir / "best.pt"
+    if best.is_file():
+        from ..checkpoint import CheckpointError, load_checkpoint
+
+        try:
+            record = load_checkpoint(best).get("eval")
+        except CheckpointError:
+            record = None
+        if isinstance(record, dict):
+            return record
+    n = len(e.get("episode", ()))
+    if not n:
+        return None
+    from ..evaluator import eval_key
+
+    rule = TrainConfig(
+        best_by=cfg.get("best_by", "fixed"), eval_starts=int(cfg.get("eval_starts") or 0)
+    )
+    rows = [
+        {
+            "episode": e["episode"][i],
+            "completed": bool(np.nan_to_num(e["completed"][i]) > 0.5),
+            "completion_time_min": e["completion_time_min"][i],
+            "distance": e["distance"][i],
+            **{k: e[k][i] for k in ("starts_distance", "starts_completed") if k in e},
+        }
+        for i in range(n)
+    ]
+    return max(rows, key=lambda r: eval_key(r, rule))  # max keeps the first of equals
 
 
 def failure_summary(run_dir: Path, cfg: dict) -> dict | None:
@@ -308,7 +354,8 @@ def headline(runs: list[dict], gen_rows: list[dict] | None = None) -> dict:
     medians over the seeds that have them (lap times: the seeds that traversed).
 
     ``lap_final_min`` is the lap of each run's final policy, ``best.pt`` (the rule, fixed in
-    advance: the fixed-start evaluation that completed with the shortest lap; ``--best-by``);
+    advance, is the run's ``--best-by``: with ``fixed`` the fixed-start evaluation that
+    completed with the shortest lap, with ``starts`` the one that completed most starts);
     the generalisation rates are that policy's, in the ``train_jittered_fixed`` and
     ``train_unseen_starts`` cells.
     """
@@ -342,7 +389,7 @@ def headline(runs: list[dict], gen_rows: list[dict] | None = None) -> dict:
                 completion_rate_jittered_fixed=_median(cell(r, "train_jittered_fixed") for r in rs),
                 completion_rate_unseen_starts=_median(cell(r, "train_unseen_starts") for r in rs),
                 lap_first_min_median=_median(r["lap_time_first_min"] for r in traversed),
-                lap_final_min_median=_median(r["lap_time_best_min"] for r in traversed),
+                lap_final_min_median=_median(r["lap_time_final_min"] for r in traversed),
             )
         else:
             h.update(
