@@ -197,7 +197,7 @@ def test_aggregate_only_writes_reports(out, capsys):
         "53 000-54 000",
         "11.0 min -> 6.2 min",
         "1 of 2 seeds",
-        "2.00 min -> 1.50 min (-25 %)",
+        "2.00 min -> 1.50 min, the final policy (the fastest evaluation: 1.50 min)",
         "| dynamic-s0 | dynamic | 0 |",
         "mjdrive-reproduce --out",
         "figs/distance.png",

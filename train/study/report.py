@@ -165,8 +165,8 @@ def paper_rows(agg: dict, track_len: float | None) -> list[list[str]]:
             )
             lap = (
                 f"{_med(dy['lap_time_first_min'], '.2f')} min -> "
-                f"{_med(dy['lap_time_best_min'], '.2f')} min "
-                f"(-{_med(dy['lap_time_reduction_pct'], '.0f')} %)"
+                f"{_med(dy['lap_time_final_min'], '.2f')} min, the final policy "
+                f"(the fastest evaluation: {_med(dy['lap_time_best_min'], '.2f')} min)"
             )
         else:
             first = f"none in {dy['n_runs']} seeds{length}"
@@ -225,6 +225,7 @@ def _aggregate_table(agg: dict) -> str:
     fmts = {
         "lap_time_first_min": ".2f",
         "lap_time_best_min": ".2f",
+        "lap_time_final_min": ".2f",
         "early_mean_distance": ".1f",
         "max_distance": ".1f",
     }
