@@ -123,8 +123,8 @@ def env_cost(track: str, num_envs: int, steps: int) -> dict:
     return {"cpu_s": cpu / (n * num_envs), "wall_s": wall / (n * num_envs)}
 
 
-def learner_cost(hp: dict, n: int) -> dict:
-    """CPU and wall seconds of one update of the trainer's Learner (batch sampling included)."""
+def _learner_and_full_replay(hp: dict):
+    """The learner piece's setup: the trainer's Learner and a replay of random transitions."""
     from mjdrive.train.learner import Learner
     from mjdrive.train.replay_buffer import ReplayBuffer
 
@@ -140,6 +140,12 @@ def learner_cost(hp: dict, n: int) -> dict:
         rng.random(size) < 0.01,
     )
     learner = Learner(cfg, 10, 7)
+    return cfg, buf, learner
+
+
+def learner_cost(hp: dict, n: int) -> dict:
+    """CPU and wall seconds of one update of the trainer's Learner (batch sampling included)."""
+    cfg, buf, learner = _learner_and_full_replay(hp)
     for _ in range(min(100, n)):
         learner.update(buf.sample(cfg.batch_size))
     c, t = time.process_time(), time.perf_counter()
@@ -151,21 +157,7 @@ def learner_cost(hp: dict, n: int) -> dict:
 def _learner_piece(hp: dict, ready, go, stop, results) -> None:
     """The learner piece in its own process: updates from ``go`` until ``stop``."""
     torch.set_num_threads(hp["threads"])
-    from mjdrive.train.learner import Learner
-    from mjdrive.train.replay_buffer import ReplayBuffer
-
-    cfg = _cfg("oval", hp)
-    size = min(hp["buffer"], 100_000)
-    buf = ReplayBuffer(size, 10, seed=0)
-    rng = np.random.default_rng(0)
-    buf.add(
-        rng.random((size, 10)),
-        rng.integers(0, 7, size),
-        rng.random(size),
-        rng.random((size, 10)),
-        rng.random(size) < 0.01,
-    )
-    learner = Learner(cfg, 10, 7)
+    cfg, buf, learner = _learner_and_full_replay(hp)
     for _ in range(50):
         learner.update(buf.sample(cfg.batch_size))
     ready.set()
