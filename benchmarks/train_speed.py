@@ -102,18 +102,23 @@ def _cfg(track: str, hp: dict, **kw):
     )
 
 
-def env_cost(track: str, num_envs: int, steps: int) -> dict:
-    """CPU and wall seconds per env step of the trainer's vector env (``mjdrive.vector``, one
-    thread), random actions."""
+def _warm_envs(track: str, num_envs: int):
+    """The env piece: the trainer's vector env on one thread, reset and warmed up."""
     from mjdrive.train.config import TrainConfig
     from mjdrive.train.envs import make_train_envs
 
-    cfg = TrainConfig(track=track, num_envs=num_envs, env_threads=1)
-    envs = make_train_envs(cfg)
+    envs = make_train_envs(TrainConfig(track=track, num_envs=num_envs, env_threads=1))
     rng = np.random.default_rng(0)
     envs.reset()
     for _ in range(20):
         envs.step(rng.integers(0, 7, num_envs))
+    return envs, rng
+
+
+def env_cost(track: str, num_envs: int, steps: int) -> dict:
+    """CPU and wall seconds per env step of the trainer's vector env (``mjdrive.vector``, one
+    thread), random actions."""
+    envs, rng = _warm_envs(track, num_envs)
     n = max(steps // num_envs, 1)
     c, t = time.process_time(), time.perf_counter()
     for _ in range(n):
@@ -174,19 +179,12 @@ def pieces_side_by_side(track: str, hp: dict, seconds: float) -> dict:
     learner piece (a spawned process) running at the same time for ``seconds``."""
     import multiprocessing as mp
 
-    from mjdrive.train.config import TrainConfig
-    from mjdrive.train.envs import make_train_envs
-
     ctx = mp.get_context("spawn")
     ready, go, stop, results = ctx.Event(), ctx.Event(), ctx.Event(), ctx.Queue()
     proc = ctx.Process(target=_learner_piece, args=(hp, ready, go, stop, results), daemon=True)
     proc.start()
     n_envs = hp["num_envs"]
-    envs = make_train_envs(TrainConfig(track=track, num_envs=n_envs, env_threads=1))
-    rng = np.random.default_rng(0)
-    envs.reset()
-    for _ in range(20):
-        envs.step(rng.integers(0, 7, n_envs))
+    envs, rng = _warm_envs(track, n_envs)
     try:
         if not ready.wait(120):
             raise RuntimeError("the learner piece did not start within 120 s")

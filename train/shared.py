@@ -170,12 +170,12 @@ class SharedWeights:
     def pull(self, q_net: torch.nn.Module, have: int) -> int:
         """Copy the parameters into ``q_net`` if a newer complete version than ``have`` is
         there (the actor side). Returns the version ``q_net`` now holds."""
-        v = int(self._seq[0])
+        v = self.current
         if v == have or v % 2:
             return have
         for p, src in zip(q_net.parameters(), self._views, strict=True):
             p.copy_(src)
-        return v if int(self._seq[0]) == v else have  # torn: take it again next time
+        return v if self.current == v else have  # torn: take it again next time
 
     @property
     def current(self) -> int:
