@@ -11,3 +11,4 @@ python benchmarks/env_speed.py --track oval --json "$out/env_speed_oval.json" | 
 python benchmarks/train_speed.py --track paper --steps 15000 --json "$out/train_speed_paper.json" | tee "$out/train_speed_paper.txt"
 python benchmarks/inference_speed.py --json "$out/inference_speed.json" | tee "$out/inference_speed.txt"
 python benchmarks/render_speed.py | tee "$out/render_speed.txt"
+python benchmarks/eval_cost.py --repeats 3 --json "$out/eval_cost.json" | tee "$out/eval_cost.txt"

@@ -155,7 +155,7 @@ def test_background_evaluation_uses_the_weights_at_submit(tmp_path):
 
 def test_evaluate_batch_drives_each_car_as_a_single_env_would():
     """All drives at once in mjdrive.vector = one single env per drive, seeded seed + i,
-    bit for bit, including the cars that end early and keep being stepped."""
+    bit for bit, including the cars that end early and are paused."""
     from mjdrive.train.evaluate import evaluate_batch, load_policy, make_env
 
     from mjdrive.vector import TrackVectorEnv
@@ -178,3 +178,4 @@ def test_evaluate_batch_drives_each_car_as_a_single_env_would():
             else:
                 assert b[key] == value == a[key], key
     assert len({r["start_arc_length"] for r in batch}) == 3
+    assert len({r["steps"] for r in batch}) > 1  # some cars ended early and were paused

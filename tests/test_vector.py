@@ -153,6 +153,47 @@ def test_one_two_and_three_threads_give_identical_results():
             assert np.array_equal(a, b)
 
 
+def test_a_paused_car_stands_still_and_the_others_step_as_without_it():
+    """pause(): the paused car's physics does not advance until reset() resets it; the other
+    cars give bit for bit what they give without the pause (on 1 and 2 threads)."""
+    for threads in (1, 2):
+        runs = []
+        for paused in (False, True):
+            env = TrackVectorEnv(3, "dynamic_start", "oval", task_kwargs=TASK_KWARGS,
+                                 num_threads=threads)  # fmt: skip
+            obs, _ = env.reset(seed=3)
+            rng = np.random.default_rng(0)
+            trace = []
+            for t in range(60):
+                if paused and t == 10:
+                    env.pause(np.array([False, True, False]))
+                    held = (env.physics.qpos[1].copy(), float(env.physics.time[1]))
+                obs, reward, *_, info = env.step(_policy(obs, t, rng))
+                trace += [obs[[0, 2]], reward[[0, 2]], info["x"][[0, 2]]]
+            if paused:
+                assert np.array_equal(env.physics.qpos[1], held[0])
+                assert env.physics.time[1] == held[1]
+                env.reset(seed=3)  # a reset ends the pause
+                t0 = float(env.physics.time[1])
+                env.step(np.zeros(3, dtype=int))
+                assert env.physics.time[1] > t0
+            env.close()
+            runs.append(trace)
+        for a, b in zip(*runs, strict=True):
+            assert np.array_equal(a, b)
+
+
+def test_pause_refuses_a_mask_that_is_not_one_bool_per_car():
+    env = TrackVectorEnv(2, "dynamic_start", "oval", num_threads=1)
+    try:
+        env.reset(seed=0)
+        for bad in ([True, False, True], np.array([1, 0]), "x"):
+            with pytest.raises(ValueError, match=r"pause\(\) takes a bool array of shape \(2,\)"):
+                env.pause(bad)
+    finally:
+        env.close()
+
+
 def test_batched_projection_and_drive_controller_match_the_scalar_ones():
     rng = np.random.default_rng(0)
     track = load_track("paper")

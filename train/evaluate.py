@@ -277,8 +277,9 @@ def evaluate_batch(
     """One greedy episode in every env of a vector env, all driven at once.
 
     Many starts cost one batched forward pass per step instead of one per drive, and the
-    env's threads step the cars together. A car whose episode has ended keeps being stepped
-    (its autoreset episode is ignored) until the last one ends.
+    env's threads step the cars together. A car whose episode has ended is paused
+    (:meth:`TrackVectorEnv.pause`; in another vector env it keeps being stepped and its
+    autoreset episode is ignored) until the last one ends.
 
     Args:
         act_batch: ``obs (n, obs_dim) -> actions (n,)``, e.g. :meth:`GreedyPolicy.act_batch`.
@@ -299,6 +300,7 @@ def evaluate_batch(
     ret, steps = np.zeros(n), np.zeros(n, dtype=np.int64)
     results: list[dict | None] = [None] * n
     live = np.ones(n, dtype=bool)
+    pause = getattr(envs, "pause", None)  # mjdrive.vector: ended cars cost no physics
     while live.any():
         obs, reward, terminated, truncated, info = envs.step(np.asarray(act_batch(obs)))
         ret[live] += np.asarray(reward)[live]
@@ -314,6 +316,8 @@ def evaluate_batch(
             if last is not None:
                 results[i] = _result(last, ret[i], int(steps[i]))
                 live[i] = False
+        if pause is not None and ended.any():
+            pause(ended & ~live)
     out = [r for r in results if r is not None]
     if trajectory:
         for r, cols in zip(out, tracks, strict=True):

@@ -212,6 +212,7 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
             if not self._started and not mask.all():
                 raise ValueError("the first reset() must reset every car (no reset_mask)")
         rows = np.flatnonzero(mask)
+        self.physics.paused[rows] = False
         for i in rows:
             if seeds[i] is not None:
                 self.task.random[i].seed(seeds[i])
@@ -276,6 +277,26 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
             info["final_obs"], info["final_info"], mask = final
             info["_final_obs"], info["_final_info"] = mask, mask.copy()
         return obs, reward, terminated, truncated, info
+
+    def pause(self, mask) -> None:
+        """Stops simulating the cars of ``mask`` (a bool ``(N,)`` array) until a
+        :meth:`reset` resets them.
+
+        For drivers that want one episode per car, such as
+        :func:`mjdrive.train.evaluate.evaluate_batch`: a car whose episode has ended would
+        otherwise keep costing physics until the last one ends. A paused car stands still, and
+        its rows of what :meth:`step` returns mean nothing; the other cars are stepped exactly
+        as without the pause (the cars are independent).
+
+        Raises:
+            ValueError: ``mask`` is not a bool array of shape ``(N,)``.
+        """
+        mask = np.asarray(mask)
+        if mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
+            raise ValueError(
+                f"pause() takes a bool array of shape ({self.num_envs},), got {mask!r}"
+            )
+        self.physics.paused |= mask
 
     def render(self):
         """The frame of car :attr:`render_env_index` (``(height, width, 3)`` uint8).

@@ -67,6 +67,7 @@ class BatchPhysics:
         diverged: ``(N,)`` the physics went bad this episode (a MuJoCo warning such as
             ``BADQACC`` during a step, or a non-finite ``qpos``).
         x, y, yaw: ``(N,)`` car pose in the map frame.
+        paused: ``(N,)`` cars :meth:`step` leaves as they are (their state stands still).
     """
 
     def __init__(
@@ -115,7 +116,9 @@ class BatchPhysics:
         self._warn_after = np.zeros_like(self._warn_before)
         self.ranges = np.zeros((n, N_RAYS))
         self.x, self.y, self.yaw = np.zeros(n), np.zeros(n), np.zeros(n)
-        self._pool = StepPool(self._step_car, num_threads)
+        self.paused = np.zeros(n, dtype=bool)
+        self._order = list(range(n))  # the cars a step runs, item k -> car _order[k]
+        self._pool = StepPool(self._step_item, num_threads)
 
     @property
     def num_threads(self) -> int:
@@ -144,12 +147,20 @@ class BatchPhysics:
 
     # ------------------------------------------------------------------ stepping
     def step(self) -> None:
-        """One control step of every car with the wheel targets in :attr:`ctrl`."""
-        self._pool.run(self.num_envs)
+        """One control step of every car with the wheel targets in :attr:`ctrl`, but the
+        :attr:`paused` ones."""
+        if self.paused.any():
+            self._order = np.flatnonzero(~self.paused).tolist()
+        elif len(self._order) != self.num_envs:
+            self._order = list(range(self.num_envs))
+        self._pool.run(len(self._order))
         bad = (self._warn_after > self._warn_before).any(axis=1)
         bad |= ~np.isfinite(self.qpos).all(axis=1)
         self.diverged |= bad
         self._refresh(slice(None))
+
+    def _step_item(self, thread: int, k: int) -> None:
+        self._step_car(thread, self._order[k])
 
     def _step_car(self, thread: int, i: int) -> None:
         """Runs on a worker: one control step of car ``i`` (``Physics.step``'s sequence)."""
