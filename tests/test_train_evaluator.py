@@ -120,7 +120,7 @@ def test_record_keeps_the_best_and_notes_the_first_traversal(tmp_path):
     assert set(np.load(run / "eval_trajectory_best.npz").files) == {"x", "y", "arc_length"}
 
 
-def test_best_by_starts_orders_by_completions_then_mean_distance(tmp_path):
+def test_best_by_starts_orders_by_completions_then_mean_distance_then_lap(tmp_path):
     cfg = _cfg(tmp_path, eval_starts=3, best_by="starts")
     lo = {**_summary(10.0), "starts_distance": 30.0, "starts_completed": 1}
     hi = {**_summary(2.0), "starts_distance": 20.0, "starts_completed": 2}
@@ -128,6 +128,10 @@ def test_best_by_starts_orders_by_completions_then_mean_distance(tmp_path):
     assert eval_key(
         {**_summary(60.0, True, 3.0), "starts_distance": 0.0, "starts_completed": 0}, cfg
     ) > eval_key(hi, cfg)
+    # every drive completed: the faster lap wins, whatever the cars rolled past their goals
+    slow = {**_summary(60.3, True, 18.7), "starts_distance": 40.2, "starts_completed": 3}
+    fast = {**_summary(60.1, True, 17.7), "starts_distance": 40.0, "starts_completed": 3}
+    assert eval_key(fast, cfg) > eval_key(slow, cfg)
     fixed = _cfg(tmp_path)
     assert eval_key(lo, fixed) > eval_key(hi, fixed)
     assert eval_key(_summary(60.0, True, 2.0), fixed) > eval_key(_summary(60.0, True, 2.5), fixed)

@@ -191,7 +191,8 @@ class TrainConfig:
     best_by: str = "fixed"
     """What best.pt keeps: 'fixed' (completed, then distance or lap time of the fixed-start
     drive; the paper's) or 'starts' (fixed-start completion first, then completions and mean
-    distance over the fixed start and the --eval-starts points)."""
+    distance over the fixed start and the --eval-starts points, then lap time; when every
+    drive completed, lap time alone)."""
     video_every: int = 0
     """Render one greedy fixed-start episode to <run>/videos/ every this many evaluations
     (0: off). Needs an OpenGL backend (MUJOCO_GL=egl or osmesa)."""

@@ -40,13 +40,17 @@ def eval_key(s: dict, cfg: TrainConfig) -> tuple:
 
     'fixed': completed first, then distance (not completed) or lower lap time. 'starts':
     fixed-start completion first, then completions and mean distance over all the
-    evaluation's drives, then lap time.
+    evaluation's drives, then lap time. When every drive completed, the distances are the
+    start-to-goal arcs plus how far each car rolled past its goal, so the lap alone decides.
     """
     time_key = -s["completion_time_min"] if s["completed"] else 0.0
     if cfg.best_by == "starts":
         n = cfg.eval_starts
+        done = int(s.get("starts_completed", 0))
         mean = (s["distance"] + n * s.get("starts_distance", 0.0)) / (n + 1)
-        return (int(s["completed"]), s.get("starts_completed", 0), mean, time_key)
+        if s["completed"] and done == n:
+            mean = 0.0  # every drive reached its goal: no distance to compare
+        return (int(s["completed"]), done, mean, time_key)
     if s["completed"]:
         return (1, 0.0, time_key)
     return (0, s["distance"], 0.0)
