@@ -51,3 +51,23 @@ def test_linear_lr_constant_then_line_then_constant():
     assert linear_lr(3000, **kw) == pytest.approx(3e-5)
     assert linear_lr(10**9, **kw) == pytest.approx(3e-5)
     assert linear_lr(5000, lr=3e-4, lr_final=0.0, start=0, steps=0) == 3e-4  # decay off
+
+
+def test_resuming_a_traversed_run_with_a_fine_tuning_epsilon_starts_the_phase():
+    """--resume RUN --fine-tune-eps E on a run that traversed without a fine-tuning epsilon:
+    E applies from the next episode (the option is not silently ignored); a run that had the
+    phase keeps the episode it started at."""
+    from mjdrive.train.config import TrainConfig
+    from mjdrive.train.session import RunState, new_counters
+
+    traversed = {**new_counters(), "episodes": 1600, "first_traversal_episode": 1250}
+    state = RunState(TrainConfig(fine_tune_eps=-1.0))
+    state.restore({"counters": dict(traversed)})
+    assert state.sched.fine_tune_from is None and state.eps_now() > 0.01
+    state = RunState(TrainConfig(fine_tune_eps=0.01))
+    state.restore({"counters": dict(traversed)})
+    assert state.counters["fine_tune_from"] == state.sched.fine_tune_from == 1601
+    assert state.eps_now() == 0.01
+    state = RunState(TrainConfig(fine_tune_eps=0.01))
+    state.restore({"counters": {**traversed, "fine_tune_from": 1251}})
+    assert state.sched.fine_tune_from == 1251

@@ -64,7 +64,13 @@ class RunState:
         """Counters, best eval and fine-tune phase of a checkpoint; the wall clock goes on."""
         self.counters.update(ckpt["counters"])
         self.best = ckpt.get("best")
-        self.sched.fine_tune_from = self.counters["fine_tune_from"]
+        c = self.counters
+        if c["fine_tune_from"] is None and c["first_traversal_episode"] is not None:
+            # traversed under a run without a fine-tuning epsilon, resumed with one
+            # (--resume ... --fine-tune-eps E): the phase starts with the next episode
+            if self.sched.fine_tune_eps is not None:
+                c["fine_tune_from"] = c["episodes"] + 1
+        self.sched.fine_tune_from = c["fine_tune_from"]
 
     def start_clock(self) -> None:
         """Wall time is cumulative over resumes; this process's share starts now."""
