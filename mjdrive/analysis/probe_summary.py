@@ -12,7 +12,10 @@ Windows of env steps compare runs fairly when they ran at different speeds (wall
 depends on what else the machine was doing). The third line per run counts the greedy
 evaluations of at least 1 000 m in each window, the fourth the mean speed of the training
 episodes (their distance over their sim time: how fast the car drives, crashes included),
-the fifth how many greedy evaluations completed the track; the last line sums up the run,
+the fifth how many greedy evaluations completed the track, the sixth the fastest lap among
+them (sim min); with ``--eval-starts`` two more lines: the median of the starts completed
+per evaluation, and how many evaluations completed the fixed start and every start. The last
+line sums up the run,
 its greedy evaluations included (how many, their median, how many completed the track),
 then how many training episodes began near the fixed start (``--near-start`` m) and, after
 the first greedy traversal, how many episodes ran, how far and at what wall-time cost each
@@ -22,6 +25,7 @@ the first greedy traversal, how many episodes ran, how far and at what wall-time
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import numpy as np
@@ -56,7 +60,8 @@ def main(argv: list[str] | None = None) -> None:
         if not m:
             print(f"{run.name}: no episodes yet")
             continue
-        means, best, long, speed, full = [], [], [], [], []
+        means, best, long, speed, full, lap, starts, every = [], [], [], [], [], [], [], []
+        n_starts = _eval_starts(run) if e and "starts_completed" in e else 0
         for t in ends:
             sel = (m[a.by] > t - a.window) & (m[a.by] <= t)
             means.append(f"{m['distance'][sel].mean():6.0f}" if sel.any() else "     -")
@@ -65,6 +70,13 @@ def main(argv: list[str] | None = None) -> None:
             win = (e[a.by] > t - a.window) & done if e else np.zeros(0, bool)
             long.append(f"{int((e['distance'][win] >= 1000).sum()):6d}" if win.any() else "     -")
             full.append(f"{int(e['completed'][win].sum()):6d}" if win.any() else "     -")
+            laps = e["completion_time_min"][win & (e["completed"] > 0.5)] if e else []
+            lap.append(f"{np.min(laps):6.2f}" if len(laps) else "     -")
+            if n_starts:
+                k = e["starts_completed"][win]
+                starts.append(f"{np.median(k):6.1f}" if win.any() else "     -")
+                all_done = (e["completed"][win] > 0.5) & (k >= n_starts)
+                every.append(f"{int(all_done.sum()):6d}" if win.any() else "     -")
             sim = m["sim_time"][sel].sum() if sel.any() else 0.0
             speed.append(f"{m['distance'][sel].sum() / sim:6.2f}" if sim > 0 else "     -")
         label = str(run) if [r.name for r in a.runs].count(run.name) > 1 else run.name
@@ -73,6 +85,11 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{'':>20}  greedy evals >= 1000 m:     {' '.join(long)}")
         print(f"{'':>20}  mean training speed (m/s):  {' '.join(speed)}")
         print(f"{'':>20}  greedy evals completed:     {' '.join(full)}")
+        print(f"{'':>20}  fastest lap (sim min):      {' '.join(lap)}")
+        if n_starts:
+            print(f"{'':>20}  starts completed (median):  {' '.join(starts)}")
+            label = f"evals completing all {n_starts + 1}:"
+            print(f"{'':>20}  {label:<28}{' '.join(every)}")
         last = int(m["episode"][-1]), int(m["env_steps"][-1]), float(m["wall_time"][-1])
         evals = (
             f", {len(e['distance'])} greedy evals (median {np.median(e['distance']):.0f} m,"
@@ -99,6 +116,14 @@ def main(argv: list[str] | None = None) -> None:
                     f"{m['distance'][ft].mean():.0f} m, {wall / ft.sum():.1f} s of wall "
                     f"time each"
                 )
+
+
+def _eval_starts(run: Path) -> int:
+    """The run's ``--eval-starts`` (config.json), 0 if unknown."""
+    try:
+        return int(json.loads((run / "config.json").read_text(encoding="utf-8"))["eval_starts"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0
 
 
 if __name__ == "__main__":
