@@ -156,6 +156,7 @@ class BatchPhysics:
         self._pool.run(len(self._order))
         bad = (self._warn_after > self._warn_before).any(axis=1)
         bad |= ~np.isfinite(self.qpos).all(axis=1)
+        bad &= ~self.paused  # a paused car's warning counts are those of its last step
         self.diverged |= bad
         self._refresh(slice(None))
 
