@@ -25,12 +25,11 @@ the first greedy traversal, how many episodes ran, how far and at what wall-time
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 
-from mjdrive.run_folder import read_columns
+from mjdrive.run_folder import read_columns, read_config
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -121,8 +120,8 @@ def main(argv: list[str] | None = None) -> None:
 def _eval_starts(run: Path) -> int:
     """The run's ``--eval-starts`` (config.json), 0 if unknown."""
     try:
-        return int(json.loads((run / "config.json").read_text(encoding="utf-8"))["eval_starts"])
-    except (OSError, ValueError, KeyError, TypeError):
+        return int(read_config(run).get("eval_starts") or 0)
+    except (OSError, ValueError, TypeError):
         return 0
 
 
