@@ -25,10 +25,15 @@ def _rows(path):
 
 def test_resume_continues_without_gaps_or_duplicates(tmp_path):
     n = 15
-    cfg = TrainConfig(name="r", runs_dir=str(tmp_path), max_episodes=n, save_buffer=True, **BASE)
+    cfg = TrainConfig(name="r", runs_dir=str(tmp_path), max_episodes=n, **BASE)
     r1 = dqn.train(cfg, env_fn=make_standin)
     run = tmp_path / "r"
-    ck = load_checkpoint(run / "checkpoint.pt")["counters"]
+    saved = load_checkpoint(run / "checkpoint.pt")
+    # by default the replay goes into the checkpoint: the resumed run learns from it (all but
+    # the transitions still in the n-step queues of episodes in progress)
+    pending = cfg.num_envs * (cfg.n_step - 1)
+    assert r1["env_steps"] - pending <= saved["buffer"]["size"] <= r1["env_steps"]
+    ck = saved["counters"]
     assert ck["episodes"] == n and ck["env_steps"] == r1["env_steps"] > 0
     assert ck["updates"] == r1["updates"] > 0
     # simulate a hard kill after the checkpoint: rows the checkpoint does not cover

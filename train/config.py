@@ -205,8 +205,10 @@ class TrainConfig:
     """Also write checkpoint.pt once this many seconds of wall time have passed since the last
     one (0: by episodes only); a hard kill (SIGKILL, the OOM killer, a lost node) then loses at
     most this much work: --resume drops what came after the checkpoint."""
-    save_buffer: bool = False
-    """Also store the replay buffer in checkpoint.pt (exact resume; bigger file)."""
+    save_buffer: bool = True
+    """Store the replay buffer in checkpoint.pt (86 bytes per stored transition), so that a
+    resumed run learns from the replay it had; --no-save-buffer: ~1 MB checkpoints, and a
+    resumed run starts from an empty replay."""
     tensorboard: bool = True
     """Write TensorBoard events under <run>/tb."""
     progress: bool = True
