@@ -41,12 +41,15 @@ PER_RUN_FIELDS = {
 }
 
 #: Trainer settings of every study run: no progress bar, one torch thread per run, and a
-#: checkpoint every 100 episodes (a run whose worker dies resumes from it).
+#: checkpoint (with the replay buffer) every 500 episodes or 5 minutes, whichever comes first:
+#: a run whose worker dies resumes from it, and a full 5 M-transition buffer (about 6 s to
+#: write here) costs about 2 % of the run.
 _STUDY_TRAIN: dict[str, Any] = {
     "max_episodes": 0,
     "progress": False,
     "torch_threads": 1,
-    "checkpoint_every": 100,
+    "checkpoint_every": 500,
+    "checkpoint_every_seconds": 300.0,
 }
 #: The paper's plain learner: 1-step eq. 1, Huber, constant lr 1e-4, eq. 9 over 40 000
 #: episodes (the trainer's defaults before 0.2.0; docs/RESULTS.md measured it as "Huber").
