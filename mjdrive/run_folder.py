@@ -3,7 +3,8 @@
 One schema for the trainer (which writes), the plots and analysis tools (which read) and the
 study (which aggregates). A run lives in ``runs/<name>/``::
 
-    config.json        the TrainConfig of the run (plus the env id and versions)
+    config.json        the TrainConfig of the run
+    provenance.json    one record per start or resume: time, code (version, git commit), machine
     metrics.csv        one row per training episode (METRICS_COLUMNS)
     eval.csv           one row per greedy evaluation (EVAL_COLUMNS [+ EVAL_STARTS_COLUMNS])
     checkpoint.pt      the latest resumable state; best.pt the best greedy policy
@@ -33,6 +34,7 @@ EVAL = "eval.csv"
 CHECKPOINT = "checkpoint.pt"
 BEST = "best.pt"
 TENSORBOARD = "tb"
+PROVENANCE = "provenance.json"
 
 #: The five reward terms of eq. 2, as the task reports them.
 REWARD_TERMS = ("r_goal", "r_col", "r_cp", "r_rev", "r_time")
@@ -264,6 +266,22 @@ def read_config(run_dir: str | os.PathLike) -> dict:
     if not path.exists():
         return {}
     return json.loads(path.read_text(encoding="utf-8"))
+
+
+def read_provenance(run_dir: str | os.PathLike) -> list[dict]:
+    """The run's ``provenance.json`` records, oldest first ([] if the run has none: runs
+    written before 2026-12-17 evening)."""
+    path = Path(run_dir) / PROVENANCE
+    if not path.exists():
+        return []
+    return json.loads(path.read_text(encoding="utf-8")).get("sessions", [])
+
+
+def append_provenance(run_dir: str | os.PathLike, record: dict, *, fresh: bool) -> None:
+    """Add one start's record to ``provenance.json`` (``fresh``: the run starts over, so the
+    records of an earlier run in this folder go)."""
+    sessions = [] if fresh else read_provenance(run_dir)
+    write_json(Path(run_dir) / PROVENANCE, {"sessions": [*sessions, record]})
 
 
 def is_run_dir(path: str | os.PathLike) -> bool:

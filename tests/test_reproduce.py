@@ -15,6 +15,7 @@ from mjdrive.train.config import TrainConfig
 from mjdrive.train.study import cli, launch, report, summary
 from mjdrive.train.study import generalization as gen
 
+import mjdrive
 from mjdrive.run_folder import METRICS_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -478,7 +479,14 @@ def test_quick_smoke_run(tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     for name in ("fixed-s0", "dynamic-s0"):
         run = out / "runs" / name
-        for f in ("config.json", "metrics.csv", "eval.csv", "checkpoint.pt", "DONE"):
+        for f in (
+            "config.json",
+            "metrics.csv",
+            "eval.csv",
+            "checkpoint.pt",
+            "provenance.json",
+            "DONE",
+        ):
             assert (run / f).is_file(), f"{name}/{f}"
         assert (out / "runs" / f"{name}.log").is_file()
         assert json.loads((run / "config.json").read_text()) == json.loads(
@@ -498,6 +506,9 @@ def test_quick_smoke_run(tmp_path):
         assert (out / f).is_file(), f
     s = json.loads((out / "summary.json").read_text())
     assert {r["run"] for r in s["runs"]} == {"fixed-s0", "dynamic-s0"}
+    # the invocation records the code it ran (the version; the commit when from a checkout)
+    (inv,) = s["train_commands"]
+    assert inv["code"]["mjdrive"] == mjdrive.__version__
     assert all(j["returncode"] == 0 for j in s["jobs"])
     # a second invocation skips the finished runs
     again = _reproduce([*TINY_QUICK, "--out", str(out), "--jobs", "2"], tmp_path, 300)

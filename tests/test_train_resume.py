@@ -15,6 +15,9 @@ from mjdrive.train import dqn
 from mjdrive.train.checkpoint import load_checkpoint
 from mjdrive.train.config import TrainConfig
 
+from mjdrive.provenance import code_info
+from mjdrive.run_folder import read_provenance
+
 BASE = dict(TINY_TRAIN)
 
 
@@ -56,6 +59,11 @@ def test_resume_continues_without_gaps_or_duplicates(tmp_path):
     evals = [int(r["episode"]) for r in _rows(run / "eval.csv")]
     assert evals == list(range(5, 2 * n + 1, 5))
     assert sorted(os.listdir(run / "tb"))  # events written by both processes
+    # provenance.json: one record per start, the resume's at the checkpoint's env step
+    first, second = read_provenance(run)
+    assert first["resumed_at_env_step"] is None
+    assert second["resumed_at_env_step"] == r1["env_steps"]
+    assert second["code"] == code_info() and second["machine"]["cpu_count"] == os.cpu_count()
 
 
 def test_same_seed_same_run(tmp_path):

@@ -1,4 +1,5 @@
-"""The run folder's writer: metrics.csv, eval.csv, TensorBoard, config.json, the progress bar.
+"""The run folder's writer: metrics.csv, eval.csv, TensorBoard, config.json, provenance.json,
+the progress bar.
 
 File names and columns come from :mod:`mjdrive.run_folder`. On resume the CSV rows past the
 checkpoint's episode counter (written after it, before a hard kill) are dropped first and
@@ -10,6 +11,7 @@ the actor-learner), x axis = env steps.
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections import deque
 from pathlib import Path
@@ -17,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from mjdrive import run_folder
+from mjdrive.provenance import code_info, machine_info, now
 from mjdrive.run_folder import (
     EVAL_COLUMNS,
     EVAL_STARTS_COLUMNS,
@@ -59,6 +62,17 @@ class RunLogger:
             self.run_dir / run_folder.EVAL, EVAL_COLUMNS + (EVAL_STARTS_COLUMNS if starts else [])
         )
         write_json(self.run_dir / run_folder.CONFIG, cfg.to_dict())
+        run_folder.append_provenance(
+            self.run_dir,
+            {
+                "time": now(),
+                "resumed_at_env_step": None if resume_from is None else resume_from["env_steps"],
+                "argv": list(sys.argv),
+                "code": code_info(),
+                "machine": machine_info(),
+            },
+            fresh=resume_from is None,
+        )
         self.tb = None
         if cfg.tensorboard:
             from torch.utils.tensorboard import SummaryWriter

@@ -27,12 +27,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from mjdrive.analysis import stats
+from mjdrive.provenance import code_info, machine_info
 
 from ..config import TrainConfig, add_field_options
 from .aggregate import aggregate_track, find_track_dirs, write_index
 from .launch import EXIT_INTERRUPTED, map_local, now, plan_jobs, run_jobs_local, track_out
 from .presets import PER_RUN_FIELDS, PRESETS, PROTOCOLS, StudyConfig, make_study, preset
-from .report import machine_info
 
 __all__ = ["build_parser", "resolve", "main"]
 
@@ -280,6 +280,7 @@ def _record_invocation(out: Path, command: str, study: StudyConfig, backend: str
             "study": study.to_dict(),
             "backend": backend,
             "machine": machine_info(),
+            "code": code_info(),
         }
     )
     (out / "reproduce.json").write_text(

@@ -10,7 +10,6 @@ The local backend runs one trainer process per run, at most ``jobs`` at once.
 
 from __future__ import annotations
 
-import datetime as _dt
 import os
 import shlex
 import signal
@@ -20,6 +19,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mjdrive.provenance import now
 from mjdrive.run_folder import write_json
 
 from .presets import StudyConfig, run_name
@@ -46,11 +46,6 @@ TRAINER_BOOTSTRAP = (
     "import sys; sys.path[:] = [p for p in sys.path if p not in ('', '.')]; "
     "from mjdrive.train.dqn import main; sys.exit(main())"
 )
-
-
-def now() -> str:
-    """The local time, ISO 8601 with the offset."""
-    return _dt.datetime.now().astimezone().isoformat(timespec="seconds")
 
 
 @dataclass

@@ -9,12 +9,12 @@ from __future__ import annotations
 import functools
 import json
 import math
-import os
-import platform
 from importlib import resources
 from pathlib import Path
 from string import Template
 from typing import Any
+
+from mjdrive.provenance import machine_info
 
 from .summary import AGG_METRICS, FAILURE_EPISODES, FRACTIONS
 
@@ -63,25 +63,6 @@ def sections() -> dict[str, Template]:
 
 def _fill(section: str, **values: Any) -> str:
     return sections()[section].substitute(**values)
-
-
-def machine_info() -> dict:
-    """Platform, CPU count, python and the versions of torch, mujoco and dm-control."""
-    from importlib import metadata
-
-    info = {
-        "platform": platform.platform(),
-        "machine": platform.machine(),
-        "processor": platform.processor() or None,
-        "cpu_count": os.cpu_count(),
-        "python": platform.python_version(),
-    }
-    for pkg in ("torch", "mujoco", "dm-control", "ray"):
-        try:
-            info[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            info[pkg] = None
-    return info
 
 
 def md_table(head: list[str] | tuple[str, ...], rows: list[list[Any]]) -> str:
@@ -372,6 +353,14 @@ def _generalization(summary: dict) -> str:
     return ""
 
 
+def _code_text(code: dict | None) -> str:
+    """ ", commit abc1234 (with local changes)" of an invocation's code record, if it has one."""
+    if not code or not code.get("git_commit"):
+        return ""
+    dirty = " with local changes" if code.get("git_dirty") else ""
+    return f", commit {code['git_commit'][:7]}{dirty}"
+
+
 def write_results_md(summary: dict, path: Path) -> None:
     """Write one track's report (``RESULTS.md``) from its ``summary.json`` content."""
     mi = summary["machine"]
@@ -381,7 +370,7 @@ def write_results_md(summary: dict, path: Path) -> None:
         + f", python {mi['python']}, torch {mi.get('torch')}, mujoco {mi.get('mujoco')}"
     )
     commands = "\n".join(
-        f"- training command ({c['time']}): `{c['command']}`"
+        f"- training command ({c['time']}{_code_text(c.get('code'))}): `{c['command']}`"
         for c in summary.get("train_commands", [])
     )
     shared = summary.get("shared_settings", {})

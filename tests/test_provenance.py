@@ -1,0 +1,68 @@
+"""The code and machine records of mjdrive.provenance."""
+
+import shutil
+import subprocess
+
+import pytest
+
+import mjdrive
+from mjdrive.provenance import code_info, machine_info, source_root
+
+needs_git = pytest.mark.skipif(shutil.which("git") is None, reason="needs the git binary")
+
+
+def _git(root, *args):
+    return subprocess.run(
+        ["git", "-C", str(root), *args], capture_output=True, text=True, check=True
+    ).stdout.strip()
+
+
+@needs_git
+def test_a_checkout_reports_its_commit_and_local_changes(tmp_path):
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    _git(repo, "init", "-q")
+    (repo / "a.txt").write_text("one\n")
+    _git(repo, "add", "a.txt")
+    _git(repo, "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "first")
+    info = code_info(repo)
+    assert info == {
+        "mjdrive": mjdrive.__version__,
+        "git_commit": _git(repo, "rev-parse", "HEAD"),
+        "git_dirty": False,
+    }
+    (repo / "a.txt").write_text("two\n")  # a tracked file changed
+    assert code_info(repo)["git_dirty"] is True
+    (repo / "a.txt").write_text("one\n")
+    (repo / "new.txt").write_text("untracked\n")  # untracked files do not count
+    assert code_info(repo)["git_dirty"] is False
+
+
+@needs_git
+def test_a_folder_inside_another_repository_reports_no_commit(tmp_path):
+    """An installed package under some repository's tree (its site-packages has no .git) must
+    not take that repository's commit for its own."""
+    _git(tmp_path, "init", "-q")
+    inner = tmp_path / "site-packages"
+    inner.mkdir()
+    assert code_info(inner) == {
+        "mjdrive": mjdrive.__version__,
+        "git_commit": None,
+        "git_dirty": None,
+    }
+
+
+@needs_git
+def test_this_install_reports_the_commit_of_its_checkout():
+    root = source_root()
+    info = code_info()
+    if (root / ".git").exists():  # an editable install of a checkout (the tests' own)
+        assert info["git_commit"] == _git(root, "rev-parse", "HEAD")
+    else:  # a wheel in site-packages
+        assert info["git_commit"] is None
+
+
+def test_machine_info_names_the_versions():
+    info = machine_info()
+    assert info["cpu_count"] >= 1 and info["python"]
+    assert set(info) >= {"platform", "torch", "mujoco", "dm-control", "ray"}
