@@ -66,3 +66,14 @@ def test_machine_info_names_the_versions():
     info = machine_info()
     assert info["cpu_count"] >= 1 and info["python"]
     assert set(info) >= {"platform", "torch", "mujoco", "dm-control", "ray"}
+
+
+def test_a_fresh_start_replaces_the_records_of_an_earlier_run(tmp_path):
+    from mjdrive.run_folder import append_provenance, read_provenance
+
+    assert read_provenance(tmp_path) == []  # a run folder from before provenance.json
+    append_provenance(tmp_path, {"n": 1}, fresh=True)
+    append_provenance(tmp_path, {"n": 2}, fresh=False)  # a resume
+    assert [r["n"] for r in read_provenance(tmp_path)] == [1, 2]
+    append_provenance(tmp_path, {"n": 3}, fresh=True)  # the run starts over
+    assert [r["n"] for r in read_provenance(tmp_path)] == [3]
