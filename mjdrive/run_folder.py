@@ -280,7 +280,12 @@ def read_provenance(run_dir: str | os.PathLike) -> list[dict]:
 def append_provenance(run_dir: str | os.PathLike, record: dict, *, fresh: bool) -> None:
     """Add one start's record to ``provenance.json`` (``fresh``: the run starts over, so the
     records of an earlier run in this folder go)."""
-    sessions = [] if fresh else read_provenance(run_dir)
+    sessions: list[dict] = []
+    if not fresh:
+        try:
+            sessions = read_provenance(run_dir)
+        except (OSError, ValueError, AttributeError) as exc:  # informational: never stop a run
+            sessions = [{"unreadable": f"the earlier provenance.json could not be read: {exc}"}]
     write_json(Path(run_dir) / PROVENANCE, {"sessions": [*sessions, record]})
 
 

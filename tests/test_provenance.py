@@ -77,3 +77,12 @@ def test_a_fresh_start_replaces_the_records_of_an_earlier_run(tmp_path):
     assert [r["n"] for r in read_provenance(tmp_path)] == [1, 2]
     append_provenance(tmp_path, {"n": 3}, fresh=True)  # the run starts over
     assert [r["n"] for r in read_provenance(tmp_path)] == [3]
+
+
+def test_an_unreadable_provenance_file_does_not_stop_a_resume(tmp_path):
+    from mjdrive.run_folder import PROVENANCE, append_provenance, read_provenance
+
+    (tmp_path / PROVENANCE).write_text("{not json")
+    append_provenance(tmp_path, {"n": 2}, fresh=False)
+    old, new = read_provenance(tmp_path)
+    assert "could not be read" in old["unreadable"] and new == {"n": 2}
