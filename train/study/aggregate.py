@@ -12,11 +12,12 @@ from typing import Any
 import numpy as np
 
 from mjdrive.analysis import stats
+from mjdrive.provenance import machine_info, now
 
 from .generalization import generalization_matrix, generalization_settings, run_generalization
-from .launch import Job, now
+from .launch import Job
 from .presets import PROTOCOLS, StudyConfig
-from .report import machine_info, write_index_md, write_results_md
+from .report import write_index_md, write_results_md
 from .statistics import study_statistics
 from .summary import (
     STALL_FRACTION,

@@ -27,11 +27,11 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from mjdrive.analysis import stats
-from mjdrive.provenance import code_info, machine_info
+from mjdrive.provenance import code_info, machine_info, now
 
 from ..config import TrainConfig, add_field_options
 from .aggregate import aggregate_track, find_track_dirs, write_index
-from .launch import EXIT_INTERRUPTED, map_local, now, plan_jobs, run_jobs_local, track_out
+from .launch import EXIT_INTERRUPTED, map_local, plan_jobs, run_jobs_local, track_out
 from .presets import PER_RUN_FIELDS, PRESETS, PROTOCOLS, StudyConfig, make_study, preset
 
 __all__ = ["build_parser", "resolve", "main"]

@@ -34,7 +34,6 @@ __all__ = [
     "attempt_argv",
     "mark_done",
     "run_jobs_local",
-    "now",
 ]
 
 EXIT_INTERRUPTED = 130

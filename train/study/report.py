@@ -14,13 +14,10 @@ from pathlib import Path
 from string import Template
 from typing import Any
 
-from mjdrive.provenance import machine_info
-
 from .summary import AGG_METRICS, FAILURE_EPISODES, FRACTIONS
 
 __all__ = [
     "PAPER_TRACK_M",
-    "machine_info",
     "md_table",
     "paper_rows",
     "seeds_text",
