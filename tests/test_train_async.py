@@ -17,10 +17,11 @@ import pytest
 import torch
 from helpers import TINY_TRAIN, make_standin
 from mjdrive.train import dqn
+from mjdrive.train.affinity import learner_split
 from mjdrive.train.checkpoint import load_checkpoint
 from mjdrive.train.config import TrainConfig
 from mjdrive.train.learner import Learner
-from mjdrive.train.learner_worker import learner_loop
+from mjdrive.train.learner_worker import LearnerWorker, learner_loop
 from mjdrive.train.q_network import QNetwork
 from mjdrive.train.replay_buffer import ReplayBuffer
 from mjdrive.train.session import LearnerDied
@@ -221,6 +222,76 @@ def test_async_cuda_without_gpu_is_a_clear_error(capsys):
         == 2
     )
     assert "torch.cuda.is_available() is False" in capsys.readouterr().err
+
+
+# --- cores ---------------------------------------------------------------------------------
+def test_the_learner_gets_the_last_core_and_the_actor_the_others():
+    assert learner_split(None) is None and learner_split(frozenset({3})) is None
+    s = learner_split(frozenset({0, 2, 5}))
+    assert (s.actor, s.learner, s.all) == ({0, 2}, {5}, {0, 2, 5})
+
+
+@pytest.mark.skipif(
+    not hasattr(os, "sched_setaffinity") or len(os.sched_getaffinity(0)) < 2,
+    reason="needs Linux and 2 or more cores",
+)
+@pytest.mark.parametrize("pin", [True, False])
+def test_a_pinned_learner_process_runs_on_its_own_core(tmp_path, monkeypatch, pin):
+    before = os.sched_getaffinity(0)
+    split = learner_split(frozenset(before))
+    seen = {}
+    real = LearnerWorker.wait_running
+
+    def record(self, timeout=600.0):  # the learner pins itself before its loop starts
+        waited = real(self, timeout)
+        seen["learner"] = os.sched_getaffinity(self.pid)
+        seen["actor"] = os.sched_getaffinity(0)
+        return waited
+
+    monkeypatch.setattr(LearnerWorker, "wait_running", record)
+    cfg = TrainConfig(
+        name="pin",
+        runs_dir=str(tmp_path),
+        max_episodes=6,
+        **{**BASE, "async_learner": "process", "pin_learner": pin, "tensorboard": False},
+    )
+    dqn.train(cfg, env_fn=make_standin)
+    report = json.loads((tmp_path / "pin" / "learner.json").read_text())
+    if pin:
+        assert seen == {"learner": split.learner, "actor": split.actor}
+        assert report["learner_cores"] == sorted(split.learner)
+    else:
+        assert seen == {"learner": before, "actor": before}
+        assert report["learner_cores"] is None
+    assert os.sched_getaffinity(0) == before  # the caller's cores come back
+
+
+NO_MAIN_GUARD = textwrap.dedent("""
+    import sys
+    sys.path.insert(0, {tests!r})
+    from helpers import make_standin
+    from mjdrive.train import dqn
+    from mjdrive.train.config import TrainConfig
+
+    cfg = TrainConfig(name="g", runs_dir={runs!r}, max_episodes=3, **{base!r})
+    dqn.train(cfg, env_fn=make_standin)
+""")
+
+
+def test_a_script_without_a_main_guard_gets_a_clear_error_not_a_hang(tmp_path):
+    # the spawned learner imports this script again and dies at start-up; the trainer once
+    # blocked for ever handing it its (larger than a pipe) arguments
+    path = tmp_path / "noguard.py"
+    path.write_text(
+        NO_MAIN_GUARD.format(
+            tests=str(Path(__file__).parent),
+            runs=str(tmp_path),
+            base={**BASE, "hidden": (256, 256)},
+        )
+    )
+    r = subprocess.run([sys.executable, str(path)], capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0
+    assert "LearnerDied" in r.stderr and 'if __name__ == "__main__":' in r.stderr
 
 
 SCRIPT = textwrap.dedent("""

@@ -62,6 +62,8 @@ class Actor:
         gamma: discount of the n-step returns.
         reward_scale: rewards are multiplied by this before they enter the replay.
         device: device of ``q_net``.
+        numpy_greedy: pick greedy actions with :meth:`QNetwork.greedy_numpy` (a CPU
+            ``q_net``; the actor-learner's, which need not repeat exactly).
     """
 
     def __init__(
@@ -75,6 +77,7 @@ class Actor:
         gamma: float = 0.99,
         reward_scale: float = 1.0,
         device: torch.device | str = "cpu",
+        numpy_greedy: bool = False,
     ) -> None:
         self.envs = envs
         self.q_net = q_net
@@ -82,6 +85,7 @@ class Actor:
         self.explore_rng = explore_rng
         self.reward_scale = float(reward_scale)
         self.device = torch.device(device)
+        self.numpy_greedy = bool(numpy_greedy)
         self.n = int(envs.num_envs)
         self.n_actions = int(envs.single_action_space.n)
         self.obs_dim = int(np.prod(envs.single_observation_space.shape))
@@ -103,6 +107,8 @@ class Actor:
 
     def greedy(self, obs: np.ndarray) -> np.ndarray:
         """``argmax_a Q(obs, a)`` for a batch of observations."""
+        if self.numpy_greedy:
+            return self.q_net.greedy_numpy(obs)
         with torch.inference_mode():
             return self.q_net(torch.from_numpy(obs).to(self.device)).argmax(dim=1).cpu().numpy()
 

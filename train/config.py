@@ -79,6 +79,10 @@ class TrainConfig:
     """--mode async: the actor waits while the learner is more than this many updates behind
     the train_freq / gradient_steps ratio, so the acting policy is at most max_update_lag +
     weight_sync_every updates old."""
+    pin_learner: bool = True
+    """--mode async with a learner process, on 2 or more CPU cores (Linux): the learner runs on
+    the last core this process may use, the actor and its env threads on the others
+    (docs/TRAINING.md, "Throughput"). --no-pin-learner leaves the cores to the scheduler."""
 
     # --- environment ---------------------------------------------------------------------
     track: str = "paper"

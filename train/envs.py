@@ -43,11 +43,12 @@ def default_env_fn(cfg) -> EnvFn:
 
 def env_threads(cfg) -> int:
     """Threads that step the training envs: ``cfg.env_threads``, or with 0 one per CPU core
-    this process may use (the vector env caps it at ``num_envs``).
+    the calling thread may use (the vector env caps it at ``num_envs``).
 
-    An async learner process gets no core of its own: the env threads share its core while it
-    waits, which measured 1820 against 1660 env steps/s with one env thread (2 cores, paper
-    track, ``benchmarks/train_speed.py``)."""
+    With ``--pin-learner`` an async learner process has a core of its own and the actor's
+    thread the others, so "per core" counts the actor's; with ``--no-pin-learner`` the env
+    threads share the learner's core while it waits (1820 against 1660 env steps/s with one
+    env thread, 2 cores, paper track, ``benchmarks/train_speed.py``, before pinning)."""
     if cfg.env_threads > 0:
         return int(cfg.env_threads)
     try:

@@ -25,6 +25,7 @@ import torch
 from mjdrive import run_folder, seeds
 from mjdrive.run_folder import atomic_write_bytes
 
+from .affinity import pin_this_thread
 from .checkpoint import save_checkpoint
 from .config import TrainConfig
 from .envs import EnvFn, default_env_fn, make_eval_envs
@@ -91,6 +92,9 @@ class Evaluator:
         self._video_env = None
         self.n_evals = 0
         self._pool: ThreadPoolExecutor | None = None
+        self.thread_cores: frozenset[int] | None = None
+        """The CPU cores of the background evaluation thread (``None``: those of the thread
+        that starts it)."""
         self._pending: list[tuple[Future, dict]] = []
 
     def due(self, episode: int) -> bool:
@@ -195,7 +199,12 @@ class Evaluator:
             wall: the run's wall time at this moment.
         """
         if self._pool is None:
-            self._pool = ThreadPoolExecutor(1, thread_name_prefix="mjdrive-eval")
+            self._pool = ThreadPoolExecutor(
+                1,
+                thread_name_prefix="mjdrive-eval",
+                initializer=pin_this_thread,
+                initargs=(self.thread_cores,),
+            )
         frozen = copy.deepcopy(q_net).cpu().eval()
         fut = self._pool.submit(self.evaluate, frozen, "cpu", at["episodes"])
         self._pending.append((fut, {"at": dict(at), "wall": wall, "q": frozen.state_dict()}))

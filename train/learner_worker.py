@@ -23,6 +23,7 @@ import traceback
 
 import torch
 
+from .affinity import pin_this_thread
 from .config import TrainConfig
 from .learner import Learner
 from .session import LearnerDied
@@ -130,13 +131,14 @@ def _process_main(
     cfg_dict: dict,
     obs_dim: int,
     n_actions: int,
-    state: bytes,
+    state: torch.Tensor,
     replay: SharedReplayBuffer,
     ctl: Control,
     weights: SharedWeights,
     out,
     parent_pid: int,
     policy_weights: SharedWeights | None,
+    cores: frozenset[int] | None,
 ) -> None:
     """Entry point of the learner process (spawned)."""
     for s in (signal.SIGINT, signal.SIGTERM):  # the actor decides when to stop
@@ -144,12 +146,13 @@ def _process_main(
     try:
         from .evaluate import resolve_device
 
+        pin_this_thread(cores)  # before torch starts any thread of its own
         cfg = TrainConfig.from_dict(cfg_dict)
         device = resolve_device(cfg.device)
         if device.type == "cpu" and cfg.torch_threads > 0:
             torch.set_num_threads(cfg.torch_threads)
         learner = Learner(cfg, obs_dim, n_actions, device)
-        snap = _unpack(state)
+        snap = _unpack(state.numpy().tobytes())
         learner.load_state_dict(snap["learner"], source="the actor's learner state")
         replay.rng.bit_generator.state = snap["buffer_rng"]
         learner_loop(cfg, learner, replay, ctl, weights, out, parent_pid, policy_weights)
@@ -167,6 +170,8 @@ class LearnerWorker:
             process backend sends its state to a new process).
         replay: the shared replay the actor fills.
         backend: ``"process"`` or ``"thread"``.
+        cores: the CPU cores of the learner process (``None``: any; see
+            :mod:`mjdrive.train.affinity`).
     """
 
     def __init__(
@@ -175,8 +180,10 @@ class LearnerWorker:
         learner: Learner,
         replay: SharedReplayBuffer,
         backend: str = "process",
+        cores: frozenset[int] | None = None,
     ) -> None:
         self.cfg, self.learner, self.replay, self.backend = cfg, learner, replay, backend
+        self.cores = cores
         self.ctl = Control()
         self.ctl.set("updates_done", learner.updates)
         self.ctl.set("lr", learner.lr)
@@ -207,6 +214,11 @@ class LearnerWorker:
     def start(self) -> None:
         """Start the learner (a spawned process imports torch first: a few seconds)."""
         if self.backend == "process":
+            # the learner's state travels in shared memory, not in the spawn arguments: a
+            # child that dies before it has read its arguments (a script without a main
+            # guard) would leave a start() writing more than a pipe holds blocked for ever
+            packed = _pack(self.learner, self.replay)
+            state = torch.frombuffer(bytearray(packed), dtype=torch.uint8).share_memory_()
             self._proc = self._ctx.Process(
                 target=_process_main,
                 name="mjdrive-learner",
@@ -215,13 +227,14 @@ class LearnerWorker:
                     self.cfg.to_dict(),
                     self.learner.obs_dim,
                     self.learner.n_actions,
-                    _pack(self.learner, self.replay),
+                    state,
                     self.replay,
                     self.ctl,
                     self.weights,
                     self._out,
                     os.getpid(),
                     self.policy_weights,
+                    self.cores,
                 ),
             )
             # started with SIGINT / SIGTERM ignored (kept across exec): a Ctrl-C reaches the
@@ -300,6 +313,13 @@ class LearnerWorker:
                 else f"exited with code {code}"
             )
             what = f"the learner process (pid {self._proc.pid}) {how}"
+            if not self.ctl.get("running") and not self.error:
+                what += (
+                    " before it started its loop (its error is above, on stderr). The learner "
+                    "process is spawned: it imports the main module of the program again, so "
+                    "a script that calls train() must do so under "
+                    '`if __name__ == "__main__":`'
+                )
         else:
             what = "the learner thread stopped"
         return what + (f":\n{self.error.rstrip()}" if self.error else "")

@@ -7,7 +7,8 @@ ratio allows. The learner never runs ahead of that count; the actor waits while 
 is more than ``--max-update-lag`` updates behind it. Weights come back every
 ``--weight-sync-every`` updates. Greedy evaluations run in a background thread on a frozen
 copy of the actor's weights (of the ``--policy-ema`` average, if on), so neither side stops
-for them. A checkpoint asks the learner
+for them. With ``--pin-learner`` the learner process has a core of its own
+(:mod:`mjdrive.train.affinity`). A checkpoint asks the learner
 for its state between two updates. If the learner dies, the actor writes a checkpoint with the
 learner's last handed-over state and raises :class:`LearnerDied`.
 """
@@ -18,6 +19,7 @@ import time
 
 import torch
 
+from .affinity import CoreSplit, allowed_cores, learner_split, pin_this_thread
 from .config import TrainConfig
 from .envs import EnvFn
 from .learner import UpdateBudget
@@ -50,6 +52,7 @@ def _report(
         "max_update_lag": cfg.max_update_lag,
         "weight_sync_every": cfg.weight_sync_every,
         "max_policy_lag_updates": cfg.max_update_lag + cfg.weight_sync_every,
+        "learner_cores": sorted(worker.cores) if worker.cores else None,
         "actor_wait_s": actor_wait,
         "learner_wait_s": worker.ctl.get("learner_wait_s"),
         "actor_cpu_s": time.thread_time() - actor_cpu0,
@@ -61,6 +64,19 @@ def _report(
 def train_async(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict:
     """Train with the actor-learner; see :func:`mjdrive.train.dqn.train`."""
     process = cfg.async_learner == "process"
+    cores = learner_split(allowed_cores()) if process and cfg.pin_learner else None
+    if cores is not None:  # the env threads (and so their count) follow this thread's cores
+        pin_this_thread(cores.actor)
+    try:
+        return _train_async(cfg, resume, env_fn, process, cores)
+    finally:
+        if cores is not None:
+            pin_this_thread(cores.all)  # train() may be called again from the same thread
+
+
+def _train_async(
+    cfg: TrainConfig, resume: bool, env_fn: EnvFn | None, process: bool, cores: CoreSplit | None
+) -> dict:
     run = build_run(
         cfg,
         resume=resume,
@@ -69,6 +85,8 @@ def train_async(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict
         actor_on_cpu=True,
         learner_on_cpu=process,
     )
+    if cores is not None:
+        run.evaluator.thread_cores = cores.all  # background evaluations may run anywhere
     if process:  # --torch-threads is the learner's; the actor's forward pass is tiny
         torch.set_num_threads(1)
     actor, replay, state = run.actor, run.replay, run.state
@@ -78,7 +96,9 @@ def train_async(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict
     # has them: the learner would wait for a refill the throttled actor could not make
     carried = max(c.get("updates_due", 0), c["updates"]) if len(replay) else c["updates"]
     budget = UpdateBudget(cfg, due=carried)
-    worker = LearnerWorker(cfg, run.learner, replay, backend=cfg.async_learner)
+    worker = LearnerWorker(
+        cfg, run.learner, replay, backend=cfg.async_learner, cores=cores and cores.learner
+    )
     actor_wait, actor_cpu0 = 0.0, time.thread_time()
 
     def payload() -> dict:

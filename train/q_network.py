@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -38,11 +39,26 @@ class QNetwork(nn.Module):
         # (weight, bias) of each Linear: indexing an nn.Sequential walks its modules, ~20 us
         # of every forward on one CPU core
         self._layers = tuple((m.weight, m.bias) for m in self.net if isinstance(m, nn.Linear))
+        # numpy views of the same memory (CPU only): in-place weight copies show through
+        self._np_layers = (
+            tuple((w.detach().numpy(), b.detach().numpy()) for w, b in self._layers)
+            if all(w.device.type == "cpu" and w.dtype == torch.float32 for w, _ in self._layers)
+            else None
+        )
 
     def _apply(self, fn, recurse=True):  # .to() / .cuda() / .share_memory_() may swap tensors
         out = super()._apply(fn, recurse)
         self._cache_layers()
         return out
+
+    def __getstate__(self):  # copy.deepcopy, pickle: numpy views would come back as copies
+        state = dict(self.__dict__)
+        state.pop("_np_layers", None)
+        return state
+
+    def __setstate__(self, state):
+        super().__setstate__(state)
+        self._cache_layers()
 
     def load_state_dict(self, state_dict, strict=True, assign=False):  # assign swaps them too
         out = super().load_state_dict(state_dict, strict=strict, assign=assign)
@@ -65,6 +81,28 @@ class QNetwork(nn.Module):
             x = torch.relu_(F.linear(x, weight, bias))
         weight, bias = self._layers[-1]
         return F.linear(x, weight, bias)
+
+    def greedy_numpy(self, obs: np.ndarray) -> np.ndarray:
+        """``argmax_a Q(obs, a)`` computed by numpy on views of the CPU weights.
+
+        For the actor-learner's actor, one small batch per step: right after an env step
+        the caches are cold, and a 4 x 10 batch took ~50 us here against ~130 us through
+        torch. The Q-values can differ from torch's in the last bits (another matrix
+        product), so a near-tie may pick another action: the synchronous loop, which must
+        repeat a run exactly, keeps :meth:`forward`.
+
+        Raises:
+            RuntimeError: the weights are not float32 on the CPU.
+        """
+        if self._np_layers is None:
+            raise RuntimeError("greedy_numpy needs float32 weights on the CPU; use forward()")
+        x = np.asarray(obs, dtype=np.float32)
+        for weight, bias in self._np_layers[:-1]:
+            x = x @ weight.T
+            x += bias
+            np.maximum(x, 0.0, out=x)
+        weight, bias = self._np_layers[-1]
+        return (x @ weight.T + bias).argmax(axis=1)
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor) -> torch.Tensor:

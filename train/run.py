@@ -150,6 +150,7 @@ def build_run(
         gamma=cfg.gamma,
         reward_scale=cfg.reward_scale,
         device=act_device,
+        numpy_greedy=actor_on_cpu,
     )
     return Run(
         cfg=cfg,
