@@ -14,7 +14,8 @@ since SB3 has no Double DQN; a constant epsilon):
   that keeps ``cores`` cores busy with nothing but env steps and updates would reach;
 * our trainer in each ``--modes`` (``sync``; ``async`` = learner process; ``async-thread``)
   and SB3 ``DQN("MlpPolicy")`` on ``gymnasium.make("mjdrive/Track-v1")``: env steps/s and
-  updates/s over the training loop (setup excluded, learning_starts included, for all);
+  updates/s over the training loop (setup and teardown excluded; learning_starts and the final
+  checkpoint included, for all);
 * the ratios ours / SB3 and ours / limit, ours being the fastest mode;
 * the pieces side by side: the same two pieces run at once, in two processes, as a trainer
   runs them. Each may be slower than alone (shared cache, memory bandwidth, clock), so the

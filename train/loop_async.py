@@ -159,6 +159,7 @@ def _train_async(
                 actor_wait += worker.throttle(0)  # the learner catches up: the ratio holds
             ckpt.save()
             worker.check()  # a learner that died during the final checkpoint
+            wall = state.elapsed()  # training ends here; closing the learner is teardown
     except LearnerDied as exc:
         msg = str(exc)
         try:
@@ -183,7 +184,7 @@ def _train_async(
         "interrupted": stop.signum,
         "stop_reason": reason,
         "run_dir": str(run.run_dir),
-        "wall_time_this_process": state.elapsed(),
+        "wall_time_this_process": wall,
         "mode": "async",
         "updates_per_env_step": c["updates"] / max(c["env_steps"], 1),
         "updates_due": budget.due,

@@ -71,6 +71,7 @@ def train_sync(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict:
                     ckpt.maybe(episode_end=False)
                 logger.progress(state.eps_now(), state.best, c["env_steps"])
             ckpt.save()
+            wall = state.elapsed()  # training ends here; closing the envs is teardown
     finally:
         run.close()
     return {
@@ -82,7 +83,7 @@ def train_sync(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict:
         "interrupted": stop.signum,
         "stop_reason": reason,
         "run_dir": str(run.run_dir),
-        "wall_time_this_process": state.elapsed(),
+        "wall_time_this_process": wall,
         "mode": "sync",
         "updates_per_env_step": c["updates"] / max(c["env_steps"], 1),
     }
