@@ -99,6 +99,7 @@ def _cfg(track: str, hp: dict, **kw):
         progress=False,
         num_envs=hp["num_envs"],
         env_threads=hp.get("env_threads", 0),
+        pin_learner=hp.get("pin_learner", True),
         **kw,
     )
 
@@ -355,6 +356,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--num-envs", type=int, default=None, help="ours (default: config default)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (ours, SB3, pieces)")
     p.add_argument("--env-threads", type=int, default=0, help="ours: env threads (0: the default)")
+    p.add_argument(
+        "--no-pin-learner",
+        action="store_true",
+        help="ours: leave the learner process's core to the scheduler (--no-pin-learner)",
+    )
     p.add_argument("--cores", type=int, default=2, help="cores of the limit (default 2)")
     p.add_argument(
         "--modes",
@@ -398,6 +404,7 @@ def main(argv: list[str] | None = None) -> int:
         num_envs=args.num_envs or d.num_envs,
         threads=args.threads,
         env_threads=args.env_threads,
+        pin_learner=not args.no_pin_learner,
     )
     torch.set_num_threads(args.threads)
     out: dict = {
