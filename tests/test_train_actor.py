@@ -1,5 +1,7 @@
 """The Actor on its own: epsilon-greedy steps of a vector env of stand-ins into a replay buffer."""
 
+import copy
+
 import numpy as np
 import pytest
 import torch
@@ -12,7 +14,9 @@ from mjdrive.train.replay_buffer import ReplayBuffer
 from mjdrive.run_folder import REWARD_TERMS
 
 
-def _actor(n_envs=3, n_step=1, reward_scale=1.0, seed=0, q_net=None, capacity=10_000):
+def _actor(
+    n_envs=3, n_step=1, reward_scale=1.0, seed=0, q_net=None, capacity=10_000, numpy_greedy=False
+):
     envs = make_vector_env(make_standin, "dynamic", n_envs, seed)
     q_net = q_net or QNetwork(10, 7, (8,))
     replay = ReplayBuffer(capacity, 10, seed=0)
@@ -24,6 +28,7 @@ def _actor(n_envs=3, n_step=1, reward_scale=1.0, seed=0, q_net=None, capacity=10
         n_step=n_step,
         gamma=0.9,
         reward_scale=reward_scale,
+        numpy_greedy=numpy_greedy,
     )
     return actor, replay
 
@@ -83,6 +88,30 @@ def test_greedy_actor_takes_the_networks_action():
     for _ in range(20):
         actor.step()
     assert len(set(replay.actions[60:120].tolist())) > 3
+
+
+def test_numpy_greedy_actions_are_torchs_and_follow_in_place_weight_copies():
+    # the actor-learner's actor: numpy on views of the weights, which a pull copies into
+    torch.manual_seed(0)
+    q = QNetwork(10, 7, (64, 64))
+    runs = {}
+    for numpy_greedy in (False, True):
+        actor, replay = _actor(seed=2, q_net=copy.deepcopy(q), numpy_greedy=numpy_greedy)
+        actor.reset(eps=0.0)
+        for k in range(120):
+            if k == 60:  # new weights arrive the way SharedWeights.pull hands them over
+                with torch.no_grad():
+                    for p in actor.q_net.parameters():
+                        p.mul_(-1.5)
+            actor.step()
+        runs[numpy_greedy] = replay.actions[: replay.pos].copy()
+    np.testing.assert_array_equal(runs[True], runs[False])
+    assert set(runs[True][: 60 * 3]) != set(runs[True][60 * 3 :])  # the new weights acted
+    x = np.random.default_rng(1).random((256, 10), dtype=np.float32)
+    with torch.no_grad():
+        np.testing.assert_array_equal(q.greedy_numpy(x), q(torch.from_numpy(x)).argmax(1).numpy())
+    with pytest.raises(RuntimeError, match="float32 weights on the CPU"):
+        QNetwork(10, 7, (8,)).double().greedy_numpy(x)
 
 
 def test_each_env_keeps_the_epsilon_its_episode_started_with():
