@@ -332,6 +332,8 @@ def test_plan_jobs_fresh_resume_skip(tmp_path):
         str(runs / "dynamic-s1"),
     ]
     assert resumed.resumed and done.skipped
+    # a run that may share its machine leaves its cores to the scheduler
+    assert launch.attempt_argv(resumed, alone=False)[2] == "--no-pin-learner"
     # a folder without checkpoint.pt is moved aside before a fresh start
     (runs / "dynamic-s0").mkdir()
     assert launch.attempt_argv(fresh)[-1] == str(fresh.config_file)

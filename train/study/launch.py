@@ -116,12 +116,13 @@ def plan_jobs(study: StudyConfig, out: Path) -> list[Job]:
     return jobs
 
 
-def attempt_argv(job: Job) -> list[str]:
+def attempt_argv(job: Job, alone: bool = True) -> list[str]:
     """The trainer's arguments for this attempt of ``job`` (decided now, on this node).
 
     A folder with ``checkpoint.pt`` is resumed; one without (a run killed before its first
     checkpoint) is moved aside to ``<run>.stale-<time>``, so that the fresh run does not
-    append to its CSVs.
+    append to its CSVs. A run that may share its machine with other runs (``alone`` False)
+    gets ``--no-pin-learner``: each trainer would pin its learner to the same last core.
     """
     if not job.config_file.is_file():
         raise FileNotFoundError(
@@ -129,6 +130,8 @@ def attempt_argv(job: Job) -> list[str]:
             "on storage every node mounts at the same path (docs/REPRODUCE.md)"
         )
     argv = ["--config", str(job.config_file)]
+    if not alone:
+        argv.append("--no-pin-learner")
     job.resumed = (job.run_dir / "checkpoint.pt").is_file()
     if job.resumed:
         return argv + ["--resume", str(job.run_dir)]
@@ -195,8 +198,8 @@ def child_env() -> dict[str, str]:
     return env
 
 
-def _start(job: Job) -> None:
-    job.argv = attempt_argv(job)
+def _start(job: Job, alone: bool) -> None:
+    job.argv = attempt_argv(job, alone)
     log = open(job.log, "a", encoding="utf-8")  # noqa: SIM115 (closed in _finish)
     log.write(log_header(job, "local"))
     log.flush()
@@ -279,7 +282,7 @@ def run_jobs_local(jobs: list[Job], n_parallel: int) -> bool:
         while pending or running:
             while pending and len(running) < n_parallel and state["signum"] is None:
                 job = pending.pop(0)
-                _start(job)
+                _start(job, alone=n_parallel == 1)
                 running.append(job)
             if state["signum"] is not None and not running:
                 break
