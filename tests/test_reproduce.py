@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from helpers import PLATEAU, TINY_QUICK, TRAVERSE, make_run, write_csv
+from mjdrive.train.checkpoint import save_checkpoint
 from mjdrive.train.config import TrainConfig
 from mjdrive.train.study import cli, launch, report, summary
 from mjdrive.train.study import generalization as gen
@@ -332,6 +333,15 @@ def test_plan_jobs_fresh_resume_skip(tmp_path):
         str(runs / "dynamic-s1"),
     ]
     assert resumed.resumed and done.skipped
+    # a resume gets what its run has left of the budget (120 s), not the whole budget again
+    save_checkpoint(
+        runs / "dynamic-s1" / "checkpoint.pt", {"q_net": {}, "counters": {"wall_time": 100.25}}
+    )
+    assert launch.attempt_argv(resumed)[2:4] == ["--max-wall-time", "19.750"]
+    save_checkpoint(
+        runs / "dynamic-s1" / "checkpoint.pt", {"q_net": {}, "counters": {"wall_time": 130.0}}
+    )
+    assert launch.attempt_argv(resumed)[2:4] == ["--max-wall-time", "0.001"]
     # a run that may share its machine leaves its cores to the scheduler
     assert launch.attempt_argv(resumed, alone=False)[2] == "--no-pin-learner"
     # a folder without checkpoint.pt is moved aside before a fresh start

@@ -10,6 +10,7 @@ The local backend runs one trainer process per run, at most ``jobs`` at once.
 
 from __future__ import annotations
 
+import json
 import os
 import shlex
 import signal
@@ -121,8 +122,10 @@ def attempt_argv(job: Job, alone: bool = True) -> list[str]:
 
     A folder with ``checkpoint.pt`` is resumed; one without (a run killed before its first
     checkpoint) is moved aside to ``<run>.stale-<time>``, so that the fresh run does not
-    append to its CSVs. A run that may share its machine with other runs (``alone`` False)
-    gets ``--no-pin-learner``: each trainer would pin its learner to the same last core.
+    append to its CSVs. A resumed run gets the rest of its wall-time budget
+    (:func:`remaining_wall_time`). A run that may share its machine with other runs
+    (``alone`` False) gets ``--no-pin-learner``: each trainer would pin its learner to the
+    same last core.
     """
     if not job.config_file.is_file():
         raise FileNotFoundError(
@@ -134,7 +137,7 @@ def attempt_argv(job: Job, alone: bool = True) -> list[str]:
         argv.append("--no-pin-learner")
     job.resumed = (job.run_dir / "checkpoint.pt").is_file()
     if job.resumed:
-        return argv + ["--resume", str(job.run_dir)]
+        return argv + remaining_wall_time(job) + ["--resume", str(job.run_dir)]
     if job.run_dir.exists():
         stale = job.run_dir.with_name(f"{job.name}.stale-{time.strftime('%Y%m%d-%H%M%S')}")
         job.run_dir.rename(stale)
@@ -144,6 +147,28 @@ def attempt_argv(job: Job, alone: bool = True) -> list[str]:
             flush=True,
         )
     return argv
+
+
+def remaining_wall_time(job: Job) -> list[str]:
+    """``--max-wall-time`` for resuming ``job``: what its run has left of the budget.
+
+    The study's budget is per run and the trainer's ``--max-wall-time`` per process, so
+    without this every resume of a stopped study would grant a run its whole budget again.
+    The time used is the checkpoint's (cumulative over the run's processes; work after it
+    is dropped on resume). Empty without a budget, or when the checkpoint cannot be read:
+    the trainer then reports that itself.
+    """
+    from ..checkpoint import CheckpointError, load_checkpoint
+
+    budget = float(json.loads(job.config_file.read_text()).get("max_wall_time") or 0.0)
+    if budget <= 0:
+        return []
+    try:
+        used = float(load_checkpoint(job.run_dir / "checkpoint.pt")["counters"]["wall_time"])
+    except (CheckpointError, KeyError, TypeError, ValueError):
+        return []
+    # a run at or past its budget gets a moment: it stops at its first step and is DONE
+    return ["--max-wall-time", f"{max(budget - used, 0.001):.3f}"]
 
 
 def log_header(job: Job, where: str) -> str:
