@@ -342,8 +342,11 @@ def test_plan_jobs_fresh_resume_skip(tmp_path):
         runs / "dynamic-s1" / "checkpoint.pt", {"q_net": {}, "counters": {"wall_time": 130.0}}
     )
     assert launch.attempt_argv(resumed)[2:4] == ["--max-wall-time", "0.001"]
-    # a run that may share its machine leaves its cores to the scheduler
-    assert launch.attempt_argv(resumed, alone=False)[2] == "--no-pin-learner"
+    # runs that may share a machine leave their cores to the scheduler
+    assert cfg["pin_learner"] is True
+    shared = launch.plan_jobs(study, tmp_path, shared_machine=True)
+    assert _run_file(shared[0])["pin_learner"] is False
+    launch.plan_jobs(study, tmp_path)  # the files as the rest of the test expects them
     # a folder without checkpoint.pt is moved aside before a fresh start
     (runs / "dynamic-s0").mkdir()
     assert launch.attempt_argv(fresh)[-1] == str(fresh.config_file)

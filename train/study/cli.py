@@ -338,7 +338,9 @@ def _study(args, study: StudyConfig, out: Path, command: str, backend) -> int:
             return 2
     else:
         _record_invocation(out, command, study, args.backend)
-        jobs = plan_jobs(study, out)
+        n_runs = len(study.tracks) * len(study.protocols) * study.seeds
+        shared = backend is not None or min(args.jobs, n_runs) > 1  # runs side by side
+        jobs = plan_jobs(study, out, shared_machine=shared)
         todo = sum(not j.skipped for j in jobs)
         print(
             f"[reproduce] {len(jobs)} runs ({todo} to train) on the {args.backend} backend",

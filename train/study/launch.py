@@ -86,12 +86,15 @@ def track_out(out: Path, study: StudyConfig, track: str) -> Path:
     return out if len(study.tracks) == 1 else out / Path(track).stem
 
 
-def plan_jobs(study: StudyConfig, out: Path) -> list[Job]:
+def plan_jobs(study: StudyConfig, out: Path, shared_machine: bool = False) -> list[Job]:
     """One job per (track, protocol, seed), its config file written; DONE runs are skipped.
 
     Args:
         study: the validated study.
         out: the study's output folder (absolute, so that every node resolves it alike).
+        shared_machine: runs may train side by side on one machine (``--jobs`` above 1, or
+            Ray): their configs get ``pin_learner`` False unless the study sets it, since
+            every trainer would pin its learner to the same last core.
     """
     jobs = []
     for track in study.tracks:
@@ -109,23 +112,22 @@ def plan_jobs(study: StudyConfig, out: Path) -> list[Job]:
                     runs / f"{name}.json",
                 )
                 runs.mkdir(parents=True, exist_ok=True)
-                write_json(
-                    job.config_file, study.run_config(track, protocol, seed, str(runs)).to_dict()
-                )
+                cfg = study.run_config(track, protocol, seed, str(runs)).to_dict()
+                if shared_machine and "pin_learner" not in study.train:
+                    cfg["pin_learner"] = False
+                write_json(job.config_file, cfg)
                 job.skipped = (job.run_dir / DONE).is_file()
                 jobs.append(job)
     return jobs
 
 
-def attempt_argv(job: Job, alone: bool = True) -> list[str]:
+def attempt_argv(job: Job) -> list[str]:
     """The trainer's arguments for this attempt of ``job`` (decided now, on this node).
 
     A folder with ``checkpoint.pt`` is resumed; one without (a run killed before its first
     checkpoint) is moved aside to ``<run>.stale-<time>``, so that the fresh run does not
     append to its CSVs. A resumed run gets the rest of its wall-time budget
-    (:func:`remaining_wall_time`). A run that may share its machine with other runs
-    (``alone`` False) gets ``--no-pin-learner``: each trainer would pin its learner to the
-    same last core.
+    (:func:`remaining_wall_time`).
     """
     if not job.config_file.is_file():
         raise FileNotFoundError(
@@ -133,8 +135,6 @@ def attempt_argv(job: Job, alone: bool = True) -> list[str]:
             "on storage every node mounts at the same path (docs/REPRODUCE.md)"
         )
     argv = ["--config", str(job.config_file)]
-    if not alone:
-        argv.append("--no-pin-learner")
     job.resumed = (job.run_dir / "checkpoint.pt").is_file()
     if job.resumed:
         return argv + remaining_wall_time(job) + ["--resume", str(job.run_dir)]
@@ -223,8 +223,8 @@ def child_env() -> dict[str, str]:
     return env
 
 
-def _start(job: Job, alone: bool) -> None:
-    job.argv = attempt_argv(job, alone)
+def _start(job: Job) -> None:
+    job.argv = attempt_argv(job)
     log = open(job.log, "a", encoding="utf-8")  # noqa: SIM115 (closed in _finish)
     log.write(log_header(job, "local"))
     log.flush()
@@ -307,7 +307,7 @@ def run_jobs_local(jobs: list[Job], n_parallel: int) -> bool:
         while pending or running:
             while pending and len(running) < n_parallel and state["signum"] is None:
                 job = pending.pop(0)
-                _start(job, alone=n_parallel == 1)
+                _start(job)
                 running.append(job)
             if state["signum"] is not None and not running:
                 break

@@ -70,7 +70,7 @@ def train_attempt(job: Job) -> dict:
     """
     from ..dqn import main as train_main
 
-    job.argv = attempt_argv(job, alone=False)  # other tasks may share this node's cores
+    job.argv = attempt_argv(job)
     where = f"ray, {socket.gethostname()}, pid {os.getpid()}"
     t0 = time.monotonic()
     with open(job.log, "a", encoding="utf-8") as log:
