@@ -33,6 +33,9 @@ def test_lap_and_starts_lines(tmp_path, capsys):
     out = capsys.readouterr().out
     # TRAVERSE: laps 2.0, 1.8, 1.5 at episodes 60, 70, 90 (wall 60.5-90.5; 100.5 is past 100)
     assert "fastest lap (sim min):           -   1.50" in out
+    # the window's evaluations: 10, 30, 80, 150 m, then 170, 174, 174, 50, 174 m
+    assert "best greedy distance (m):      150    174" in out
+    assert "median greedy distance (m):     55    174" in out
     assert "starts completed" not in out  # no --eval-starts in this run
     cfg = json.loads((run / "config.json").read_text())
     (run / "config.json").write_text(json.dumps({**cfg, "eval_starts": 2}))

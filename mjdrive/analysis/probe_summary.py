@@ -1,25 +1,26 @@
 """Compare training runs side by side from their run folders (metrics.csv, eval.csv).
 
-For each run: the best greedy fixed-start distance reached by a given wall time, and the
-mean training-episode distance in consecutive wall-time windows (with the dynamic start
-these episodes begin all along the track, so this is the less noisy learning signal).
+For each run: the mean training-episode distance in consecutive wall-time windows (with the
+dynamic start these episodes begin all along the track, so this is the less noisy learning
+signal), the best greedy fixed-start distance reached by each window's end, and the median
+greedy distance of the window's evaluations (one long drive sets the best for good; the
+median says whether the policy keeps driving that far, or has stopped getting further).
 
     python -m mjdrive.analysis.probe_summary runs/a runs/b --window 150 --until 900
     python -m mjdrive.analysis.probe_summary runs/a runs/b --by env_steps --window 250000 \
         --until 1500000
 
 Windows of env steps compare runs fairly when they ran at different speeds (wall time also
-depends on what else the machine was doing). The third line per run counts the greedy
-evaluations of at least 1 000 m in each window, the fourth the mean speed of the training
+depends on what else the machine was doing). The fourth line per run counts the greedy
+evaluations of at least 1 000 m in each window, the fifth the mean speed of the training
 episodes (their distance over their sim time: how fast the car drives, crashes included),
-the fifth how many greedy evaluations completed the track, the sixth the fastest lap among
+the sixth how many greedy evaluations completed the track, the seventh the fastest lap among
 them (sim min); with ``--eval-starts`` two more lines: the median of the starts completed
 per evaluation, and how many evaluations completed the fixed start and every start. The last
-line sums up the run,
-its greedy evaluations included (how many, their median, how many completed the track),
-then how many training episodes began near the fixed start (``--near-start`` m) and, after
-the first greedy traversal, how many episodes ran, how far and at what wall-time cost each
-(the fine-tuning phase).
+line sums up the run, its greedy evaluations included (how many, their median, how many
+completed the track), then how many training episodes began near the fixed start
+(``--near-start`` m) and, after the first greedy traversal, how many episodes ran, how far and
+at what wall-time cost each (the fine-tuning phase).
 """
 
 from __future__ import annotations
@@ -59,7 +60,8 @@ def main(argv: list[str] | None = None) -> None:
         if not m:
             print(f"{run.name}: no episodes yet")
             continue
-        means, best, long, speed, full, lap, starts, every = [], [], [], [], [], [], [], []
+        means, best, median, long = [], [], [], []
+        speed, full, lap, starts, every = [], [], [], [], []
         n_starts = _eval_starts(run) if e and "starts_completed" in e else 0
         for t in ends:
             sel = (m[a.by] > t - a.window) & (m[a.by] <= t)
@@ -67,6 +69,7 @@ def main(argv: list[str] | None = None) -> None:
             done = e[a.by] <= t if e else np.zeros(0, bool)
             best.append(f"{e['distance'][done].max():6.0f}" if done.any() else "     -")
             win = (e[a.by] > t - a.window) & done if e else np.zeros(0, bool)
+            median.append(f"{np.median(e['distance'][win]):6.0f}" if win.any() else "     -")
             long.append(f"{int((e['distance'][win] >= 1000).sum()):6d}" if win.any() else "     -")
             full.append(f"{int(e['completed'][win].sum()):6d}" if win.any() else "     -")
             laps = e["completion_time_min"][win & (e["completed"] > 0.5)] if e else []
@@ -81,6 +84,7 @@ def main(argv: list[str] | None = None) -> None:
         label = str(run) if [r.name for r in a.runs].count(run.name) > 1 else run.name
         print(f"{label}\n{'':>20}  mean training distance (m): {' '.join(means)}")
         print(f"{'':>20}  best greedy distance (m):   {' '.join(best)}")
+        print(f"{'':>20}  median greedy distance (m): {' '.join(median)}")
         print(f"{'':>20}  greedy evals >= 1000 m:     {' '.join(long)}")
         print(f"{'':>20}  mean training speed (m/s):  {' '.join(speed)}")
         print(f"{'':>20}  greedy evals completed:     {' '.join(full)}")
