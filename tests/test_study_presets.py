@@ -162,6 +162,10 @@ def test_resuming_an_old_run_keeps_the_learner_it_was_trained_with(tmp_path):
         ({"protocols": ("random",)}, "'protocols'"),
         ({"tracks": ("nowhere",)}, "'nowhere' is neither a shipped track"),
         ({"budget": 3}, r"unknown study field\(s\) \['budget'\]"),
+        ({"protocol_train": {"random": {"lr": 1e-3}}}, r"unknown protocol\(s\) \['random'\]"),
+        ({"protocol_train": {"fixed": {"seed": 1}}}, r"\['seed'\] are set per run"),
+        ({"protocol_train": {"fixed": {"lr": -1}}}, "'lr'=-1.0 must be a positive"),
+        ({"protocol_train": {"fixed": 3600}}, "must map a protocol to its trainer overrides"),
     ],
 )
 def test_a_study_override_that_cannot_be_is_named(overrides, match):
@@ -175,3 +179,17 @@ def test_a_recorded_study_rebuilds_with_overrides():
     assert again == dataclasses.replace(study, first_seed=4)
     with pytest.raises(ValueError, match="unknown preset"):
         preset("fast")
+
+
+def test_the_reference_study_gives_the_fixed_start_60_min_and_the_dynamic_start_15():
+    study = preset("reference")
+    budget = {p: study.run_config("paper", p, 0, "runs").max_wall_time for p in study.protocols}
+    assert budget == {"fixed": 3600.0, "dynamic": 900.0}
+    # an option given for the whole study applies to every run, a protocol's own value too
+    short = preset("reference", train={"max_wall_time": 60.0, "lr": 1e-3})
+    for p in ("fixed", "dynamic"):
+        cfg = short.run_config("paper", p, 0, "runs")
+        assert (cfg.max_wall_time, cfg.lr) == (60.0, 1e-3)
+    # and a recorded study keeps its protocols' overrides
+    again = make_study(json.loads(json.dumps(study.to_dict())))
+    assert again == study and again.protocol_train == {"fixed": {"max_wall_time": 3600.0}}

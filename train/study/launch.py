@@ -113,7 +113,8 @@ def plan_jobs(study: StudyConfig, out: Path, shared_machine: bool = False) -> li
                 )
                 runs.mkdir(parents=True, exist_ok=True)
                 cfg = study.run_config(track, protocol, seed, str(runs)).to_dict()
-                if shared_machine and "pin_learner" not in study.train:
+                given = {**study.train, **study.protocol_train.get(protocol, {})}
+                if shared_machine and "pin_learner" not in given:
                     cfg["pin_learner"] = False
                 write_json(job.config_file, cfg)
                 job.skipped = (job.run_dir / DONE).is_file()

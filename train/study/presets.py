@@ -84,8 +84,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "the weights (--policy-ema 3e-5), eq. 9's epsilon throughout (no 1 % phase after "
         "the first traversal: --fine-tune-eps -1), each evaluation also driving 8 starts "
         "along the track and best.pt the policy that completed most of them (--eval-starts "
-        "8 --best-by starts), 15 min per run, final policy best.pt; generalisation of 20 "
-        "jittered fixed starts and 20 unseen starts",
+        "8 --best-by starts), 15 min per dynamic run and 60 min per fixed run, final policy "
+        "best.pt; generalisation of 20 jittered fixed starts and 20 unseen starts",
         "tracks": ["paper"],
         "seeds": 5,
         "generalization_seconds": 0.0,
@@ -102,6 +102,8 @@ PRESETS: dict[str, dict[str, Any]] = {
             "eval_starts": 8,
             "best_by": "starts",
         },
+        # the fixed start does not traverse in 15 min: 60 min shows whether it stalls
+        "protocol_train": {"fixed": {"max_wall_time": 3600.0}},
     },
     "paper-plain": {
         "description": "the paper study with the paper's plain learner (Huber, 1-step, "
@@ -175,6 +177,9 @@ class StudyConfig:
     """Drives from the jittered fixed start (+/- 0.5 m, +/- 0.15 rad) per generalisation."""
     train: dict[str, Any] = field(default_factory=dict)
     """TrainConfig overrides (the trainer's field names) for every run."""
+    protocol_train: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """TrainConfig overrides of one protocol's runs, on top of ``train`` (e.g. a longer
+    budget for the fixed start); an option given on the command line applies to every run."""
     preset: str = ""
     """The preset this config started from ('' for none)."""
 
@@ -220,13 +225,19 @@ class StudyConfig:
                 f"{self.generalization_seconds!r} must be >= 0 (0: the task's "
                 "own limit)"
             )
-        check_fields(self.train)
-        fixed = sorted(set(self.train) & set(PER_RUN_FIELDS))
-        if fixed:
+        bad = sorted(set(self.protocol_train) - set(PROTOCOLS))
+        if bad:
             raise ValueError(
-                f"trainer field(s) {fixed} are set per run by the study; use "
-                + ", ".join(f"{PER_RUN_FIELDS[k]} for {k}" for k in fixed)
+                f"study field 'protocol_train' has unknown protocol(s) {bad}; use {list(PROTOCOLS)}"
             )
+        for overrides in (self.train, *self.protocol_train.values()):
+            check_fields(overrides)
+            fixed = sorted(set(overrides) & set(PER_RUN_FIELDS))
+            if fixed:
+                raise ValueError(
+                    f"trainer field(s) {fixed} are set per run by the study; use "
+                    + ", ".join(f"{PER_RUN_FIELDS[k]} for {k}" for k in fixed)
+                )
         for track in self.tracks:
             for protocol in self.protocols:
                 self.run_config(track, protocol, self.first_seed, "runs")  # validates
@@ -236,6 +247,7 @@ class StudyConfig:
         """The validated TrainConfig of one run of this study."""
         fields = {
             **self.train,
+            **self.protocol_train.get(protocol, {}),
             "track": track,
             "start": protocol,
             "seed": seed,
@@ -277,7 +289,21 @@ def make_study(base: dict, **overrides: Any) -> StudyConfig:
         ValueError: as :func:`preset`.
     """
     base = dict(base)
-    train = {**base.pop("train", {}), **overrides.pop("train", {})}
+    given = overrides.pop("train", {})
+    train = {**base.pop("train", {}), **given}
+    # an option given for the whole study wins over a protocol's own value
+    per_protocol = base.pop("protocol_train", {})
+    per_protocol = overrides.pop("protocol_train", per_protocol)
+    if not isinstance(per_protocol, dict) or not all(
+        isinstance(d, dict) for d in per_protocol.values()
+    ):
+        raise ValueError(
+            f"study field 'protocol_train'={per_protocol!r} must map a protocol to its "
+            'trainer overrides, e.g. {"fixed": {"max_wall_time": 3600}}'
+        )
+    protocol_train = {
+        p: {k: v for k, v in d.items() if k not in given} for p, d in per_protocol.items()
+    }
     fields = {f.name for f in dataclasses.fields(StudyConfig)}
     unknown = sorted((set(base) | set(overrides)) - fields)
     if unknown:
@@ -286,4 +312,6 @@ def make_study(base: dict, **overrides: Any) -> StudyConfig:
     for key in ("tracks", "protocols"):
         if key in values:
             values[key] = tuple(dict.fromkeys(values[key]))
-    return StudyConfig(**values, train=train).validate()
+    return StudyConfig(
+        **values, train=train, protocol_train={p: d for p, d in protocol_train.items() if d}
+    ).validate()
