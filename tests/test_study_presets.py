@@ -144,11 +144,13 @@ def test_resuming_an_old_run_keeps_the_learner_it_was_trained_with(tmp_path):
     old = {
         k: v
         for k, v in TrainConfig(name="old", runs_dir=str(tmp_path)).to_dict().items()
-        if k not in ("loss", "n_step", "lr_decay_steps", "lr_decay_start", "lr_final")
+        if k
+        not in ("loss", "n_step", "lr_decay_steps", "lr_decay_start", "lr_final", "pin_learner")
     }
     (run / "config.json").write_text(json.dumps(old))
     cfg, _, _ = parse_args(["--resume", str(run)])
     assert (cfg.loss, cfg.n_step, cfg.lr_decay_steps) == ("huber", 1, 0)
+    assert cfg.pin_learner is False  # it ran before --pin-learner, on cores the OS chose
 
 
 @pytest.mark.parametrize(

@@ -392,6 +392,7 @@ BEFORE_FIELD: dict[str, Any] = {
     "best_by": "fixed",
     "video_every": 0,
     "video_frame_skip": 2,
+    "pin_learner": False,
 }
 
 
