@@ -8,6 +8,8 @@ paper's state as a flat ``Box(10,)`` (Shimmy gives a ``Dict``), reports the righ
 
 from __future__ import annotations
 
+import math
+import numbers
 from typing import Any
 
 import gymnasium
@@ -132,16 +134,29 @@ class TrackEnv(gymnasium.Env):
         return float(self._env.control_timestep())
 
     def get_rng_state(self) -> dict:
-        """The task's random state (start draws, jitter) and episode counter, for resume."""
+        """The task's random state (start draws, jitter), episode counter and the start it
+        holds (with ``start_period`` > 1 a start serves several episodes), for resume."""
         task = self._env.task
-        return {"random": task.random.get_state(), "episodes": task._episodes}
+        return {
+            "random": task.random.get_state(),
+            "episodes": task._episodes,
+            "start": [float(task._start_s), *map(float, task._start_pose)],
+        }
 
     def set_rng_state(self, state: dict) -> None:
-        """Restores :meth:`get_rng_state`, so a resumed run continues the start sequence."""
+        """Restores :meth:`get_rng_state`, so a resumed run continues the start sequence.
+
+        Raises:
+            ValueError: ``state`` is not a :meth:`get_rng_state` dict (nothing is restored).
+        """
+        episodes = check_rng_state(state, "the env's state")
         task = self._env.task
         task.random.set_state(state["random"])
-        if state.get("episodes") is not None:
-            task._episodes = int(state["episodes"])
+        if episodes is not None:
+            task._episodes = episodes
+        if state.get("start") is not None:  # absent from states saved before mjdrive 0.2.0
+            task._start_s, *pose = state["start"]
+            task._start_pose = tuple(pose)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -167,6 +182,43 @@ class TrackEnv(gymnasium.Env):
         return render_frame(
             self._env.physics, camera=self.camera, width=self.width, height=self.height
         )
+
+
+def check_rng_state(state, what: str) -> int | None:
+    """Checks one ``get_rng_state()`` dict (``random``: a ``np.random.RandomState`` state,
+    ``episodes``: an int >= 0 or ``None``, ``start``: the held start, optional); returns
+    ``episodes``.
+
+    Raises:
+        ValueError: naming ``what`` and what is wrong with it.
+    """
+    if not isinstance(state, dict) or "random" not in state:
+        raise ValueError(
+            f"{what} must be a dict from get_rng_state() with keys 'random' and 'episodes', "
+            f"got {type(state).__name__}"
+            + (f" with keys {sorted(map(str, state))}" if isinstance(state, dict) else "")
+        )
+    try:
+        np.random.RandomState().set_state(state["random"])
+    except (TypeError, ValueError, IndexError) as exc:
+        raise ValueError(
+            f"{what}['random'] is not a numpy RandomState state (RandomState.get_state()): {exc}"
+        ) from None
+    start = state.get("start")
+    if start is not None and not (
+        isinstance(start, (list, tuple))
+        and len(start) == 4
+        and all(isinstance(v, numbers.Real) and math.isfinite(v) for v in start)
+    ):
+        raise ValueError(
+            f"{what}['start'] must be 4 finite numbers (arc length, x, y, yaw), got {start!r}"
+        )
+    episodes = state.get("episodes")
+    if episodes is None:
+        return None
+    if isinstance(episodes, bool) or not isinstance(episodes, numbers.Integral) or episodes < 0:
+        raise ValueError(f"{what}['episodes'] must be an int >= 0 or None, got {episodes!r}")
+    return int(episodes)
 
 
 def register_envs() -> None:

@@ -3,11 +3,28 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 
 from benchmarks import env_speed
 from benchmarks.minimal_env import MinimalTrackEnv
+
+#: The pieces of one dm_control step that profile_dm_step times, in its order.
+STEP_PIECES = [
+    "before_step (action -> ctrl)",
+    "physics.step (substeps + sensors)",
+    "task.after_step (progress, reward terms, diagnostics)",
+    "get_reward",
+    "get_observation (state)",
+    "get_termination + TimeStep",
+]
+
+
+def _cars(name: str) -> int:
+    return {"sync2": 2, "async2": 2}.get(
+        name, env_speed.VECTOR_ENVS if name.startswith("vector") else 1
+    )
 
 
 def test_env_speed_functions_return_positive_numbers():
@@ -16,14 +33,17 @@ def test_env_speed_functions_return_positive_numbers():
     for name, res in results.items():
         assert np.isfinite(res["steps_per_s"]) and res["steps_per_s"] > 0, name
         assert np.isfinite(res["cpu_steps_per_s"]) and res["cpu_steps_per_s"] > 0, name
-        assert res["episodes"] >= 1, name
+        # no car crashes in 12 steps from the start: one episode per car, the first
+        assert res["episodes"] == _cars(name) and len(res["all"]) == 1, name
     lines = env_speed.ratio_lines(results)
     assert any("hand-written" in line and "target" in line for line in lines)
 
     prof = env_speed.profile_dm_step("oval", steps=10)
-    assert prof.pop("episodes") >= 0
-    assert all(mean >= 0 and med >= 0 for mean, med in prof.values())
-    assert sum(mean for mean, _ in prof.values()) > 0
+    assert prof.pop("episodes") == 0  # 10 steps from the start end no episode: no reset
+    assert list(prof) == [*STEP_PIECES, "reset (per episode)"]
+    assert prof.pop("reset (per episode)") == (0.0, 0.0)
+    for piece, (mean, med) in prof.items():  # every piece of every step was timed
+        assert np.isfinite(mean) and mean > 0 and np.isfinite(med) and med > 0, piece
     costs = env_speed.micro_costs("oval", number=5)
     assert all(np.isfinite(v) and v > 0 for v in costs.values())
 
@@ -48,5 +68,12 @@ def test_env_speed_json_has_every_figure_and_the_issue_17_keys(tmp_path):
     assert report["ratios"]["vector_t2_over_single"]["target"] == 1.5
     assert report["ratios"]["vector_t2_over_single"]["clock"] == "wall"
     assert {"vector_t1", "vector_t2", "gym", "raw", "minimal"} <= set(report["variants"])
-    assert report["machine"]["cpus"] >= 1 and report["settings"]["vector_envs"] == 4
-    assert report["micro_costs_us"] and report["profile_dm_step_us"]["episodes"] >= 0
+    assert report["machine"]["cpus"] == os.cpu_count() and report["settings"]["vector_envs"] == 4
+    for name, res in report["variants"].items():
+        cars = 4 if name.startswith("vector") else _cars(name)
+        assert res["episodes"] == cars and res["steps_per_s"] > 0, name
+    assert report["micro_costs_us"] and all(v > 0 for v in report["micro_costs_us"].values())
+    profile = report["profile_dm_step_us"]
+    assert profile["episodes"] == 0  # 16 steps from the start end no episode
+    assert list(profile) == ["episodes", *STEP_PIECES, "reset (per episode)"]
+    assert all(profile[k]["mean"] > 0 and profile[k]["median"] > 0 for k in STEP_PIECES)

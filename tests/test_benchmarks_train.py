@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import require_module
 
 from benchmarks import train_speed
 
@@ -34,7 +35,7 @@ def test_pieces_are_positive():
 
 @pytest.mark.slow
 def test_main_writes_the_json_figures(tmp_path):
-    pytest.importorskip("stable_baselines3")
+    require_module("stable_baselines3", "bench")
     out = tmp_path / "t.json"
     assert (
         train_speed.main(

@@ -3,6 +3,7 @@
 import gymnasium
 import numpy as np
 import pytest
+from conftest import require_module
 from dm_env import specs
 from gymnasium.utils.env_checker import check_env
 
@@ -29,7 +30,7 @@ def test_continuous_ids_pass_both_env_checkers(env_id):
     assert env.action_space == gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float32)
     assert env.observation_space.shape == (10,)
     check_env(env.unwrapped, skip_render_check=True)
-    sb3 = pytest.importorskip("stable_baselines3.common.env_checker")  # the bench extra
+    sb3 = require_module("stable_baselines3.common.env_checker", "bench")
     sb3.check_env(env.unwrapped, warn=True)
 
 

@@ -17,6 +17,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+import torch
 from helpers import make_standin
 from mjdrive.train import dqn, session
 from mjdrive.train.checkpoint import (
@@ -228,10 +229,16 @@ def test_atomic_write_failure_names_the_file_and_keeps_the_old_one(tmp_path, mon
 
 def test_disk_full_at_a_checkpoint_stops_the_run_and_keeps_the_last_one(tmp_path, monkeypatch):
     """fsync of the 3rd checkpoint.pt fails with ENOSPC: train() raises an OSError naming
-    checkpoint.pt, the 2nd checkpoint is intact, no temp file is left, and a resume continues
-    the CSVs with no gap or duplicate."""
+    checkpoint.pt, the 2nd checkpoint is intact (it loads and holds what was saved then), no
+    temp file is left, and a resume continues the CSVs with no gap or duplicate."""
     run = tmp_path / "full"
     real_fsync, calls = os.fsync, []
+    real_save, saved = session.save_checkpoint, []
+
+    def save(path, payload):  # what each checkpoint held, as the trainer handed it over
+        net = {k: v.detach().clone() for k, v in payload["q_net"].items()}
+        saved.append((dict(payload["counters"]), net))
+        real_save(path, payload)
 
     def fsync(fd):
         if ".checkpoint.pt." in os.readlink(f"/proc/self/fd/{fd}"):
@@ -241,12 +248,19 @@ def test_disk_full_at_a_checkpoint_stops_the_run_and_keeps_the_last_one(tmp_path
         real_fsync(fd)
 
     monkeypatch.setattr(os, "fsync", fsync)
+    monkeypatch.setattr(session, "save_checkpoint", save)
     cfg = TrainConfig(name="full", runs_dir=str(tmp_path), max_episodes=40, **TINY)
     with pytest.raises(OSError, match="No space left") as info:
         dqn.train(cfg, env_fn=make_standin)
     assert info.value.filename == str(run / "checkpoint.pt")
-    kept = load_checkpoint(run / "checkpoint.pt")["counters"]["episodes"]
-    assert 3 <= kept < 40 and not list(run.glob(".*.tmp"))
+    assert len(saved) == len(calls) == 3  # the 3rd failed, and no later write was tried
+    on_disk = load_checkpoint(run / "checkpoint.pt")
+    (counters, net), (third, _) = saved[1], saved[2]
+    assert on_disk["counters"] == counters  # the 2nd checkpoint, whole (wall_time included)
+    assert on_disk["q_net"].keys() == net.keys()
+    assert all(torch.equal(on_disk["q_net"][k], v) for k, v in net.items())
+    kept = counters["episodes"]  # checkpoint_every=3: the 2nd at episode 6 (7 if two end at 5)
+    assert 6 <= kept < third["episodes"] < 40 and not list(run.glob(".*.tmp"))
     with RunLock(run) as lock:  # the lock was released on the way out
         assert lock.locked
     monkeypatch.setattr(os, "fsync", real_fsync)

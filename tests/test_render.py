@@ -29,9 +29,8 @@ from mjdrive.render.text import text_lines
 REPO = Path(__file__).resolve().parents[1]
 CUTOFF = 20.0
 
-pytestmark = pytest.mark.skipif(
-    gl.backend() == "", reason="no OpenGL backend (install libegl1 or libosmesa6)"
-)
+# Every test renders: without a usable backend they skip here and fail under CI=true.
+pytestmark = pytest.mark.gl
 
 
 def _mjcf() -> str:
@@ -352,18 +351,14 @@ def _frame_in_subprocess(tmp_path: Path, backend: str) -> tuple[dict, np.ndarray
     return json.loads(proc.stdout.strip().splitlines()[-1]), np.load(out)
 
 
-@pytest.mark.skipif(
-    not gl._library_loads("egl"), reason="libEGL.so.1 not found (apt-get install libegl1)"
-)
+@pytest.mark.gl("egl")
 def test_egl_frame_in_a_fresh_interpreter(tmp_path):
     info, frame = _frame_in_subprocess(tmp_path, "egl")
     assert info["backend"] == "egl" and info["context"].startswith("mujoco.egl")
     assert frame.shape == (120, 160, 3) and info["std"] > 5
 
 
-@pytest.mark.skipif(
-    not gl._library_loads("osmesa"), reason="libOSMesa not found (apt-get install libosmesa6)"
-)
+@pytest.mark.gl("osmesa")
 def test_osmesa_frame_in_a_fresh_interpreter(tmp_path):
     info, frame = _frame_in_subprocess(tmp_path, "osmesa")
     assert info["backend"] == "osmesa" and info["context"].startswith("mujoco.osmesa")

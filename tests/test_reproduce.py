@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import require_module
 from helpers import PLATEAU, TINY_QUICK, TRAVERSE, make_run, write_csv
 from mjdrive.train.checkpoint import save_checkpoint
 from mjdrive.train.config import TrainConfig
@@ -564,7 +565,7 @@ def test_the_ray_backend_without_ray_says_how_to_install_it(tmp_path, monkeypatc
 
 
 def test_an_address_where_nothing_answers_is_named(tmp_path, capsys):
-    pytest.importorskip("ray")
+    require_module("ray", "ray")
     import socket
 
     with socket.socket() as s:  # a port that was free a moment ago

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import require_module
 
 from mjdrive.analysis.stats import (
     aggregate,
@@ -12,7 +13,7 @@ from mjdrive.analysis.stats import (
     probability_of_improvement,
 )
 
-pytest.importorskip("rliable")
+require_module("rliable", "stats")  # in the dev extra: skips here, fails under CI=true
 REPS = 200  # few resamples: these tests check values, not coverage
 
 

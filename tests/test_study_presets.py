@@ -7,6 +7,7 @@ import json
 import pytest
 from mjdrive.train import dqn
 from mjdrive.train.config import TrainConfig, parse_args, read_config_file
+from mjdrive.train.study.cli import default_jobs
 from mjdrive.train.study.presets import PRESETS, StudyConfig, make_study, preset
 
 #: The learner of docs/RESULTS.md's "Three seeds per protocol with the MSE loss".
@@ -195,3 +196,64 @@ def test_the_reference_study_gives_the_fixed_start_60_min_and_the_dynamic_start_
     # and a recorded study keeps its protocols' overrides
     again = make_study(json.loads(json.dumps(study.to_dict())))
     assert again == study and again.protocol_train == {"fixed": {"max_wall_time": 3600.0}}
+
+
+def test_the_reference_study_runs_with_its_documented_settings():
+    """Every setting docs/RESULTS.md gives the reference agent, by value (the budgets are
+    checked above): a changed preset must change this test too."""
+    study = preset("reference")
+    assert (study.tracks, study.protocols, study.seeds, study.first_seed) == (
+        ("paper",),
+        ("fixed", "dynamic"),
+        5,
+        0,
+    )
+    assert (
+        study.generalization,
+        study.generalization_seconds,
+        study.generalization_starts,
+        study.generalization_randomized,
+        study.generalization_jittered,
+    ) == (True, 0.0, 20, 3, 20)
+    assert study.train == {
+        "max_episodes": 0,
+        "progress": False,
+        "torch_threads": 1,
+        "checkpoint_every": 500,
+        "checkpoint_every_seconds": 300.0,
+        "mode": "async",
+        "max_wall_time": 900.0,
+        "fine_tune_episodes": 5000,
+        "task_kwargs": {"fixed_start_fraction": 0.1},
+        "policy_ema": 3e-5,
+        "fine_tune_eps": -1.0,
+        "eval_starts": 8,
+        "best_by": "starts",
+    }
+    assert study.protocol_train == {"fixed": {"max_wall_time": 3600.0}}
+    assert default_jobs("reference") == 1  # one run at a time with the whole machine
+    for protocol, minutes in (("fixed", 60), ("dynamic", 15)):
+        cfg = study.run_config("paper", protocol, 3, "runs")
+        assert (cfg.track, cfg.start, cfg.seed, cfg.name, cfg.runs_dir) == (
+            "paper",
+            protocol,
+            3,
+            f"{protocol}-s3",
+            "runs",
+        )
+        assert cfg.max_wall_time == 60.0 * minutes and cfg.max_episodes == 0
+        assert (cfg.mode, cfg.task_kwargs, cfg.policy_ema, cfg.fine_tune_eps) == (
+            "async",
+            {"fixed_start_fraction": 0.1},
+            3e-5,
+            -1.0,
+        )
+        assert (cfg.fine_tune_episodes, cfg.eval_starts, cfg.best_by) == (5000, 8, "starts")
+        assert (cfg.torch_threads, cfg.checkpoint_every, cfg.checkpoint_every_seconds) == (
+            1,
+            500,
+            300.0,
+        )
+        assert cfg.progress is False
+        # the learner is the trainer's default, the one that drove the paper track
+        assert {k: getattr(cfg, k) for k in PAPER_TRACK_LEARNER} == PAPER_TRACK_LEARNER

@@ -13,9 +13,10 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import require_module
 from helpers import TINY_QUICK
 
-pytest.importorskip("ray")
+require_module("ray", "ray")  # in the dev extra: skips without it here, fails under CI=true
 ROOT = Path(__file__).resolve().parents[1]
 
 

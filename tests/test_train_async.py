@@ -231,6 +231,7 @@ def test_the_learner_gets_the_last_core_and_the_actor_the_others():
     assert (s.actor, s.learner, s.all) == ({0, 2}, {5}, {0, 2, 5})
 
 
+@pytest.mark.slow  # a learner subprocess per case (~4 s each)
 @pytest.mark.skipif(
     not hasattr(os, "sched_setaffinity") or len(os.sched_getaffinity(0)) < 2,
     reason="needs Linux and 2 or more cores",
@@ -278,6 +279,7 @@ NO_MAIN_GUARD = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow  # a script in a subprocess, spawning a learner (~7 s)
 def test_a_script_without_a_main_guard_gets_a_clear_error_not_a_hang(tmp_path):
     # the spawned learner imports this script again and dies at start-up; the trainer once
     # blocked for ever handing it its (larger than a pipe) arguments

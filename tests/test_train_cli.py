@@ -9,8 +9,9 @@ import time
 
 import numpy as np
 import pytest
+from conftest import missing
 
-pytest.importorskip("mjdrive.suite")
+import mjdrive.suite  # noqa: F401  (the env the CLIs train and evaluate on)
 
 TINY = [
     "--track",
@@ -182,8 +183,8 @@ def test_cli_sigterm_checkpoints_and_resume_appends(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.gl  # the subprocess renders with the same MUJOCO_GL
 def test_eval_cli_scripted_video(tmp_path):
-    pytest.importorskip("mjdrive.render")
     out = tmp_path / "pp.mp4"
     r = subprocess.run(
         [
@@ -206,8 +207,8 @@ def test_eval_cli_scripted_video(tmp_path):
         text=True,
         timeout=180,
     )
-    if r.returncode != 0 and ("GL" in r.stderr or "EGL" in r.stderr):
-        pytest.skip(f"no offscreen GL here: {r.stderr[-300:]}")
+    if r.returncode != 0 and "GL" in r.stderr:  # the library loads, but does not render
+        missing(f"no offscreen GL here: {r.stderr[-300:]}")
     assert r.returncode == 0, r.stderr
     assert "traversal yes" in r.stdout
     assert out.stat().st_size > 1000
@@ -308,12 +309,10 @@ def test_eval_cli_rejects_a_bad_fps(tmp_path, capsys):
 
 
 @pytest.mark.slow
+@pytest.mark.gl
 def test_eval_cli_smooth_video_has_5x_the_frames(tmp_path, capsys):
-    pytest.importorskip("mjdrive.render")
     import imageio.v3 as iio
     from mjdrive.train.eval_cli import main
-
-    from mjdrive.gl import GLBackendError
 
     counts = {}
     for fps in ("10", "50"):
@@ -332,11 +331,7 @@ def test_eval_cli_smooth_video_has_5x_the_frames(tmp_path, capsys):
             fps,
             "--json",
         ]
-        try:
-            code = main(argv)
-        except GLBackendError as exc:
-            pytest.skip(f"no offscreen GL here: {exc}")
-        assert code == 0
+        assert main(argv) == 0  # the gl mark checked the backend: a GL error here is a bug
         result = json.loads(capsys.readouterr().out.splitlines()[0])
         assert result["completed"]
         counts[fps] = (result["steps"], sum(1 for _ in iio.imiter(out)))

@@ -53,7 +53,6 @@ class _Random:
 
 @pytest.mark.slow
 def test_short_run_on_oval_beats_random(tmp_path):
-    pytest.importorskip("mjdrive.suite")
     task_kwargs = {"collision_penalty": -10.0, "checkpoint_reward": 5.0}
     cfg = TrainConfig(
         name="oval",

@@ -9,10 +9,10 @@ import time
 import gymnasium
 import numpy as np
 import pytest
+from conftest import require_module
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import mjdrive  # noqa: F401  (registers the ids)
-from mjdrive import gl
 from mjdrive.car import ACTION_TABLE, wheel_targets, wheel_targets_batch
 from mjdrive.gym import ENV_IDS, TrackEnv
 from mjdrive.track import load_track
@@ -393,7 +393,7 @@ def test_run_never_waits_for_a_worker_that_has_not_woken():
         pool.close()
 
 
-@pytest.mark.skipif(gl.backend() == "", reason="no OpenGL backend (install libegl1 or libosmesa6)")
+@pytest.mark.gl  # skips without a usable backend, fails under CI=true
 def test_render_shows_the_chosen_car():
     env = TrackVectorEnv(2, "dynamic_start", "oval", render_mode="rgb_array", width=64,
                          height=48, camera="chase", num_threads=1)  # fmt: skip
@@ -413,7 +413,7 @@ def test_render_shows_the_chosen_car():
 
 @pytest.mark.slow  # imports torch and SB3 and trains: ~10 s
 def test_sb3_trains_on_the_adapter():
-    pytest.importorskip("stable_baselines3")
+    require_module("stable_baselines3", "bench")
     from mjdrive.train.sb3_vec_env import SB3VecEnv
     from stable_baselines3 import DQN
     from stable_baselines3.common.vec_env import VecMonitor

@@ -253,12 +253,14 @@ class UpdateBudget:
     Args:
         cfg: the run's configuration.
         due: updates already allowed (a resumed run's update count).
+        pending: env steps counted since the last training round (a resumed run's, so its
+            rounds fall on the same env steps as the run that never stopped).
     """
 
-    def __init__(self, cfg: TrainConfig, due: int = 0) -> None:
+    def __init__(self, cfg: TrainConfig, due: int = 0, pending: int = 0) -> None:
         self.cfg = cfg
         self.due = int(due)
-        self.pending = 0  # env steps since the last training round
+        self.pending = int(pending)  # env steps since the last training round
 
     def ready(self, env_steps: int, replay_size: int) -> bool:
         """Whether learning may run at ``env_steps`` with ``replay_size`` transitions stored."""

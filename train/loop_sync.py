@@ -22,7 +22,7 @@ def train_sync(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict:
     run = build_run(cfg, resume=resume, env_fn=env_fn)
     actor, learner, replay, state = run.actor, run.learner, run.replay, run.state
     evaluator, logger, c = run.evaluator, run.logger, run.state.counters
-    budget = UpdateBudget(cfg, due=learner.updates)
+    budget = UpdateBudget(cfg, due=learner.updates, pending=c["update_pending"])
     c.pop("updates_due", None)  # an actor-learner's count; here updates are never behind
     ckpt = Checkpointer(
         run.ckpt_path,
@@ -49,6 +49,7 @@ def train_sync(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict:
                         fine_tune=c["first_traversal_episode"] is not None,
                     )
                 c["updates"] = learner.updates
+                c["update_pending"] = budget.pending
                 # episode ends: log, evaluate, stop checks, checkpoint
                 for ep in finished:
                     if reason is not None:

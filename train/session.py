@@ -32,6 +32,7 @@ def new_counters() -> dict:
         "episodes": 0,
         "env_steps": 0,
         "updates": 0,
+        "update_pending": 0,  # env steps since the last training round (UpdateBudget.pending)
         "wall_time": 0.0,
         "first_traversal_episode": None,
         "fine_tune_from": None,

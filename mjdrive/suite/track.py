@@ -227,8 +227,12 @@ class TrackTask(base.Task):
             limit, drawn per episode.
         d_max: Rangefinder cutoff (m).
         v_max: Speed normalisation (m/s).
-        goal_reward, collision_penalty, checkpoint_reward, recross_penalty,
-        backward_penalty, time_penalty: Reward magnitudes (eq. 2); see README.
+        goal_reward: Reward magnitude (eq. 2; see README), as are the five below.
+        collision_penalty: Reward magnitude (eq. 2).
+        checkpoint_reward: Reward magnitude (eq. 2).
+        recross_penalty: Reward magnitude (eq. 2).
+        backward_penalty: Reward magnitude (eq. 2).
+        time_penalty: Reward magnitude (eq. 2).
         stall_time: Sim seconds without 1 m of new forward progress after which the car is stuck:
             the episode ends as a failure (terminal) and pays ``stall_penalty`` in r_col
             (0 disables). Without it, standing still would be worth more than any drive

@@ -334,21 +334,38 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
 
     # ------------------------------------------------------------------ resume support
     def get_rng_state(self) -> list[dict]:
-        """Each car's random state and episode counter (as ``TrackEnv.get_rng_state``)."""
+        """Each car's random state, episode counter and held start (as
+        ``TrackEnv.get_rng_state``)."""
         t = self.task
         return [
-            {"random": r.get_state(), "episodes": int(e)}
-            for r, e in zip(t.random, t.episodes, strict=True)
+            {
+                "random": t.random[i].get_state(),
+                "episodes": int(t.episodes[i]),
+                "start": [float(t.start_s[i]), *map(float, t._start_pose[i])],
+            }
+            for i in range(self.num_envs)
         ]
 
     def set_rng_state(self, states: list[dict]) -> None:
-        """Restores :meth:`get_rng_state`."""
-        if len(states) != self.num_envs:
-            raise ValueError(f"expected {self.num_envs} car states, got {len(states)}")
+        """Restores :meth:`get_rng_state`.
+
+        Raises:
+            ValueError: ``states`` is not a list of one :meth:`get_rng_state` entry per car
+                (nothing is restored then).
+        """
+        from mjdrive.gym import check_rng_state
+
+        if not isinstance(states, (list, tuple)) or len(states) != self.num_envs:
+            got = f"{len(states)}" if isinstance(states, (list, tuple)) else type(states).__name__
+            raise ValueError(f"expected a list of {self.num_envs} car states, got {got}")
+        episodes = [check_rng_state(s, f"car {i}'s state") for i, s in enumerate(states)]
         for i, state in enumerate(states):
             self.task.random[i].set_state(state["random"])
-            if state.get("episodes") is not None:
-                self.task.episodes[i] = int(state["episodes"])
+            if episodes[i] is not None:
+                self.task.episodes[i] = episodes[i]
+            if state.get("start") is not None:  # absent from states saved before 0.2.0
+                self.task.start_s[i], *pose = state["start"]
+                self.task._start_pose[i] = tuple(pose)
 
     # ------------------------------------------------------------------ internals
     def _reset_cars(self, rows: np.ndarray) -> tuple[np.ndarray, dict]:

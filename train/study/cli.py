@@ -34,7 +34,7 @@ from .aggregate import aggregate_track, find_track_dirs, write_index
 from .launch import EXIT_INTERRUPTED, map_local, plan_jobs, run_jobs_local, track_out
 from .presets import PER_RUN_FIELDS, PRESETS, PROTOCOLS, StudyConfig, make_study, preset
 
-__all__ = ["build_parser", "resolve", "main"]
+__all__ = ["PRESET_JOBS", "build_parser", "default_jobs", "jobs_note", "main", "resolve"]
 
 #: Options of mjdrive-reproduce before 0.2.0, and what says the same now.
 RENAMED = {
@@ -47,6 +47,9 @@ RENAMED = {
     "--name": "--out (runs are named <protocol>-s<seed>)",
     "--runs-dir": "--out",
 }
+#: Runs at once by default (``--jobs`` not given), per preset; any other preset gets
+#: ``os.cpu_count()``. The reference study trains one run at a time with the whole machine.
+PRESET_JOBS = {"reference": 1}
 STUDY_OPTIONS = (
     "tracks",
     "protocols",
@@ -141,8 +144,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument(
         "--jobs",
         type=int,
-        default=os.cpu_count() or 1,
-        help="runs at once (local), or the CPUs of the local Ray cluster (default: os.cpu_count())",
+        default=None,
+        help="runs at once (local), or the CPUs of the local Ray cluster (default: 1 for "
+        "the reference preset, one run at a time with the whole machine; os.cpu_count() "
+        "for the others)",
     )
     b.add_argument(
         "--address",
@@ -244,7 +249,7 @@ def resolve(argv: Sequence[str]) -> tuple[argparse.Namespace, StudyConfig]:
     if args.no_generalization:
         overrides["generalization"] = False
     for name, low in (("jobs", 1), ("max_retries", 0), ("bootstrap_reps", 1)):
-        if getattr(args, name) < low:
+        if getattr(args, name) is not None and getattr(args, name) < low:
             parser.error(f"--{name.replace('_', '-')} must be >= {low}")
     if not args.cpus_per_run > 0 or args.gpus_per_run < 0:
         parser.error("--cpus-per-run must be > 0 and --gpus-per-run >= 0")
@@ -256,7 +261,30 @@ def resolve(argv: Sequence[str]) -> tuple[argparse.Namespace, StudyConfig]:
             study = preset(args.preset or "paper", **overrides, train=train)
     except ValueError as exc:
         parser.error(str(exc))
+    args.jobs_default = args.jobs is None
+    if args.jobs_default:
+        args.jobs = default_jobs(study.preset)
     return args, study
+
+
+def default_jobs(preset_name: str) -> int:
+    """Runs at once when ``--jobs`` is not given: :data:`PRESET_JOBS` of the study's preset,
+    else ``os.cpu_count()``."""
+    return PRESET_JOBS.get(preset_name, os.cpu_count() or 1)
+
+
+def jobs_note(args: argparse.Namespace, study: StudyConfig) -> str:
+    """One line saying how many runs train at once, and why."""
+    what = "runs at once" if args.backend == "local" else "CPUs of the local Ray cluster"
+    if not getattr(args, "jobs_default", False):
+        return f"[reproduce] --jobs {args.jobs}: {what} (given)"
+    if study.preset in PRESET_JOBS:
+        why = " (one run at a time with the whole machine)" if args.jobs == 1 else ""
+        return (
+            f"[reproduce] --jobs {args.jobs}: {what}, the {study.preset} preset's default"
+            f"{why}; pass --jobs N to change it"
+        )
+    return f"[reproduce] --jobs {args.jobs}: {what}, os.cpu_count() (pass --jobs N to change it)"
 
 
 def read_history(out: Path) -> list[dict]:
@@ -296,6 +324,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(json.dumps(PRESETS, indent=2))
         return 0
     command = shlex.join(["mjdrive-reproduce", *argv])
+    if not (args.backend == "ray" and args.address):  # a joined cluster decides for itself
+        print(jobs_note(args, study), flush=True)
     out = Path(args.out).resolve()  # absolute: the same path on every node
     out.mkdir(parents=True, exist_ok=True)
     try:
