@@ -100,7 +100,7 @@ class TrackEnv(gymnasium.Env):
         self.render_mode = render_mode
         self.camera, self.width, self.height = camera, width, height
         spec = self._env.observation_spec()["state"]
-        self.observation_space = spaces.Box(spec.minimum, spec.maximum, (10,), np.float32)
+        self.observation_space = spaces.Box(spec.minimum, spec.maximum, spec.shape, np.float32)
         action_spec = self._env.action_spec()
         if self.continuous:
             low = np.broadcast_to(action_spec.minimum, action_spec.shape)
@@ -137,11 +137,7 @@ class TrackEnv(gymnasium.Env):
         """The task's random state (start draws, jitter), episode counter and the start it
         holds (with ``start_period`` > 1 a start serves several episodes), for resume."""
         task = self._env.task
-        return {
-            "random": task.random.get_state(),
-            "episodes": task._episodes,
-            "start": [float(task._start_s), *map(float, task._start_pose)],
-        }
+        return {"random": task.random.get_state(), **task.rules.start_state(0)}
 
     def set_rng_state(self, state: dict) -> None:
         """Restores :meth:`get_rng_state`, so a resumed run continues the start sequence.
@@ -152,11 +148,8 @@ class TrackEnv(gymnasium.Env):
         episodes = check_rng_state(state, "the env's state")
         task = self._env.task
         task.random.set_state(state["random"])
-        if episodes is not None:
-            task._episodes = episodes
-        if state.get("start") is not None:  # absent from states saved before mjdrive 0.2.0
-            task._start_s, *pose = state["start"]
-            task._start_pose = tuple(pose)
+        # "start" is absent from states saved before mjdrive 0.2.0
+        task.rules.set_start_state(0, episodes, state.get("start"))
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

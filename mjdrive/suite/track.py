@@ -16,7 +16,6 @@ accessors are in :mod:`mjdrive.suite.physics`, the car in :mod:`mjdrive.car`.
 from __future__ import annotations
 
 import collections
-import math
 
 import numpy as np
 from dm_control.rl import control
@@ -30,11 +29,13 @@ from mjdrive.car import (
     CONTINUOUS_HIGH,
     CONTINUOUS_LOW,
     D_MAX,
+    STATE_DIM,
     V_MAX,
     continuous_command,
     validate_action,
     validate_continuous_action,
 )
+from mjdrive.rules import BACKWARD_TOLERANCE, STALL_DISTANCE, Rules
 from mjdrive.suite.physics import Physics
 from mjdrive.track import Track, load_track
 
@@ -42,6 +43,8 @@ __all__ = [
     "SUITE",
     "Physics",
     "TrackTask",
+    "STALL_DISTANCE",
+    "BACKWARD_TOLERANCE",
     "get_model_and_assets",
     "fixed_start",
     "dynamic_start",
@@ -56,8 +59,6 @@ _DEFAULT_CONTROL_TIMESTEP = 0.1
 #: Sim seconds without 1 m (:data:`STALL_DISTANCE`) of new forward progress after which the
 #: car counts as stuck.
 _DEFAULT_STALL_TIME = 5.0
-#: New forward progress (m) that restarts the stall clock.
-STALL_DISTANCE = 1.0
 # Reward magnitudes (eq. 2). |r_col| ~ r_goal >> r_cp >> |r_time|, the paper's hierarchy.
 _DEFAULT_GOAL_REWARD = 100.0
 _DEFAULT_COLLISION_PENALTY = -100.0
@@ -70,9 +71,6 @@ _DEFAULT_TIME_PENALTY = -0.01
 _DEFAULT_START_PERIOD = 1
 _DEFAULT_LATERAL_JITTER = 0.5
 _DEFAULT_YAW_JITTER = 0.15
-
-#: Backward motion (m of arc length per step) below which r_rev's backward term is not paid.
-BACKWARD_TOLERANCE = 0.02
 
 
 def get_model_and_assets(track="paper"):
@@ -321,60 +319,23 @@ class TrackTask(base.Task):
         self.rewards["stall_penalty"] = (
             self.rewards["collision_penalty"] if stall_penalty is None else stall_penalty
         )
-        self._cp_s = track.checkpoint_s
-        self._cp_xy = track.checkpoints
-        self._cp_list = self._cp_xy.tolist()
-        self._episodes = 0
         self.control_timestep = _DEFAULT_CONTROL_TIMESTEP  # set by the task factory
-        self._start_s = 0.0
-        self._start_pose = track.start_pose(0.0)
+        self.rules = Rules(self, [self.random])  # the task's rules, for this one car
         self.diagnostics: dict = {}
+
+    @property
+    def _cp_ahead(self) -> np.ndarray:
+        """Unwrapped progress at which each checkpoint is passed, in passing order."""
+        return self.rules.cp_ahead[0]
 
     # ------------------------------------------------------------------ episode start
     def initialize_episode(self, physics: Physics) -> None:
-        if self.dynamic_start:
-            if self._episodes % self.start_period == 0:
-                s = self.random.uniform(0.0, self.track.length)
-                if self.fixed_start_fraction and self.random.uniform() < self.fixed_start_fraction:
-                    s = 0.0
-                lateral = self.random.uniform(-self.lateral_jitter, self.lateral_jitter)
-                yaw = self.random.uniform(-self.yaw_jitter, self.yaw_jitter)
-                self._start_pose = self.track.start_pose(s, lateral, yaw)
-                self._start_s = s
-        else:
-            self._start_s = 0.0
-            lateral = self.random.uniform(-self.lateral_jitter, self.lateral_jitter)
-            yaw = self.random.uniform(-self.yaw_jitter, self.yaw_jitter)
-            self._start_pose = self.track.start_pose(0.0, lateral, yaw)
-        self._episodes += 1
+        rules = self.rules
+        pose = rules.draw_start(0)
         physics.randomize(self.random, self.friction_range, self.motor_gain_range)
-        physics.set_pose(*self._start_pose)
-        x, y, _ = self._start_pose
-        # The drawn arc length, not a projection of the jittered pose: near a polyline vertex
-        # a projection can land just behind the start and put a one-lap goal 1 cm ahead.
-        s = self._start_s
-        self._s = s
-        self._start_s = s
-        self._progress = 0.0  # unwrapped forward arc length from the start
-        self._max_progress = 0.0
-        # Next checkpoint: the first one strictly ahead of the start.
-        ahead = (self._cp_s - s) % self.track.length
-        ahead[ahead < 1e-6] = self.track.length
-        order = np.argsort(ahead)
-        self._cp_order = order
-        self._cp_ahead = ahead[order]  # unwrapped progress at which each checkpoint is passed
-        self._next = 0  # index into _cp_order
-        self._goal_progress = (self.track.goal_s - s) % self.track.length or self.track.length
-        self._prev_xy = (x, y)
-        self._speed = 0.0
-        self._last_progress_time = 0.0
-        self._progress_mark = 0.0
-        self._goal = self._collision = self._stalled = False
-        self._elapsed = 0.0
-        self._start_time = self._prev_time = float(physics.data.time)
-        self._terms = dict.fromkeys(("r_goal", "r_col", "r_cp", "r_rev", "r_time"), 0.0)
-        super().initialize_episode(physics)
-        self._update_diagnostics(physics)
+        physics.set_pose(*pose)
+        rules.begin_episode(0, float(physics.data.time))
+        super().initialize_episode(physics)  # runs after_step once, as dm_control does
 
     # ------------------------------------------------------------------ stepping
     def before_step(self, action, physics: Physics) -> None:
@@ -386,54 +347,15 @@ class TrackTask(base.Task):
 
     def after_step(self, physics: Physics) -> None:
         """Advances progress, checkpoints and reward terms once per control step."""
-        now = float(physics.data.time)
-        dt = max(now - self._prev_time, 1e-9)
-        self._prev_time = now
-        self._elapsed = now - self._start_time
         x, y, yaw = physics.pose()
-        self._speed = math.hypot(x - self._prev_xy[0], y - self._prev_xy[1]) / dt  # eq. 5
-        self._prev_xy = (x, y)
-        r = self.rewards
-        terms = dict.fromkeys(("r_goal", "r_col", "r_cp", "r_rev", "r_time"), 0.0)
-        terms["r_time"] = r["time_penalty"]
-        if physics.diverged or not math.isfinite(x + y):
-            self._terms = terms
-            self._update_diagnostics(physics)
-            return
-        s, _ = self.track.project(x, y, s_hint=self._s)
-        ds = self.track.forward_distance(self._s, s)
-        self._s = s
-        before = self._progress
-        self._progress += ds
-        if ds < -BACKWARD_TOLERANCE:
-            terms["r_rev"] += r["backward_penalty"]
-        # Re-crossing the last passed checkpoint backwards.
-        if self._next > 0 and before >= self._cp_ahead[self._next - 1] > self._progress:
-            terms["r_rev"] += r["recross_penalty"]
-        # New checkpoints (passed for the first time this episode).
-        while self._next < len(self._cp_ahead) and self._progress >= self._cp_ahead[self._next]:
-            if self._cp_ahead[self._next] > self._max_progress:
-                terms["r_cp"] += r["checkpoint_reward"]
-            self._next += 1
-        self._max_progress = max(self._max_progress, self._progress)
-        if self._max_progress >= self._progress_mark + STALL_DISTANCE:
-            self._progress_mark = self._max_progress
-            self._last_progress_time = self._elapsed
-        if self._progress >= self._goal_progress:
-            self._goal = True
-            terms["r_goal"] = r["goal_reward"]
-        if physics.hit_wall:
-            self._collision = True
-            terms["r_col"] = r["collision_penalty"]
-        elif (
-            self.stall_time
-            and not self._goal
-            and self._elapsed - self._last_progress_time > self.stall_time
-        ):
-            self._stalled = True
-            terms["r_col"] = r["stall_penalty"]
-        self._terms = terms
-        self._update_diagnostics(physics, (x, y, yaw))
+        pose = np.array(((x,), (y,), (yaw,)))
+        diverged = np.array((physics.diverged,))
+        self.rules.after_step(
+            np.array((physics.data.time,)), pose[0], pose[1], np.array((physics.hit_wall,)),
+            diverged,
+        )  # fmt: skip
+        diag = self.rules.diagnostics(pose[0], pose[1], pose[2], diverged)
+        self.diagnostics = {key: value.item() for key, value in diag.items()}
 
     # ------------------------------------------------------------------ dm_control hooks
     def get_observation(self, physics: Physics) -> collections.OrderedDict:
@@ -441,44 +363,28 @@ class TrackTask(base.Task):
         return collections.OrderedDict(state=self.state(physics))
 
     def state(self, physics: Physics) -> np.ndarray:
-        ranges = physics.ranges()
-        if self.range_noise:
-            hit = ranges >= 0
-            ranges[hit] += self.random.normal(0.0, self.range_noise, size=int(hit.sum()))
-            ranges[hit] = np.maximum(ranges[hit], 0.0)
-        x, y, yaw = physics.pose()
-        cx, cy = self._cp_list[self._cp_order[min(self._next, len(self._cp_order) - 1)]]
-        err = (yaw - math.atan2(cy - y, cx - x) + math.pi) % (2 * math.pi) - math.pi  # eq. 7
-        out = np.empty(10, dtype=np.float32)
-        out[:8] = ranges
-        out[:8][(ranges < 0) | (ranges > self.d_max)] = self.d_max  # a miss reads d_max
-        out[:8] *= 1.0 / self.d_max
-        np.minimum(out[:8], 1.0, out=out[:8])  # d_max * (1 / d_max) can round to 1 + 1 ulp
-        out[8] = min(self._speed / self.v_max, 1.0)
-        out[9] = math.pi if err == -math.pi else err
-        if not np.isfinite(out).all():
-            out[~np.isfinite(out)] = 0.0
-        return out
+        pose = np.array(physics.pose())[:, None]
+        return self.rules.state(physics.ranges()[None], pose[0], pose[1], pose[2])[0]
 
     def get_reward(self, physics: Physics) -> float:
-        return float(sum(self._terms.values()))
+        return float(self.rules.reward()[0])
 
     def get_termination(self, physics: Physics):
         """Terminal (discount 0) on collision, stall, divergence or goal.
 
         The time limit (a truncation, discount 1) is dm_control's ``Environment``'s job.
         """
-        if self._collision or self._stalled or physics.diverged or self._goal:
+        if self.rules.terminal(np.array((physics.diverged,)))[0]:
             return 0.0
         return None
 
     def observation_spec(self, physics):
         return collections.OrderedDict(
             state=specs.BoundedArray(
-                (10,),
+                (STATE_DIM,),
                 np.float32,
-                minimum=np.array([0.0] * 9 + [-np.pi], np.float32),
-                maximum=np.array([1.0] * 9 + [np.pi], np.float32),
+                minimum=np.array([0.0] * (STATE_DIM - 1) + [-np.pi], np.float32),
+                maximum=np.array([1.0] * (STATE_DIM - 1) + [np.pi], np.float32),
                 name="state",
             )
         )
@@ -489,27 +395,3 @@ class TrackTask(base.Task):
                 (2,), np.float32, CONTINUOUS_LOW, CONTINUOUS_HIGH, name="speed_steer"
             )
         return specs.DiscreteArray(len(ACTION_TABLE), dtype=np.int64, name="action")
-
-    # ------------------------------------------------------------------ diagnostics
-    def _update_diagnostics(self, physics: Physics, pose=None) -> None:
-        x, y, yaw = pose if pose is not None else physics.pose()
-        self.diagnostics = {
-            "arc_length": self._s,
-            "start_arc_length": self._start_s,
-            "distance": self._max_progress,
-            "progress": self._progress,
-            "checkpoint": int(self._cp_order[min(self._next, len(self._cp_order) - 1)]),
-            "checkpoints_passed": int(
-                np.searchsorted(self._cp_ahead, self._max_progress, side="right")
-            ),
-            "collision": self._collision,
-            "stalled": self._stalled,
-            "goal": self._goal,
-            "diverged": bool(physics.diverged),
-            "sim_time": self._elapsed,
-            "speed": self._speed,
-            "x": x,
-            "y": y,
-            "yaw": yaw,
-            **self._terms,
-        }

@@ -23,8 +23,9 @@ from mjdrive.car import (
     validate_continuous_action,
     wheel_targets_batch,
 )
+from mjdrive.car import STATE_DIM
+from mjdrive.rules import DIAGNOSTICS, Rules
 from mjdrive.vector.physics import BatchPhysics
-from mjdrive.vector.task import DIAGNOSTICS, BatchTask
 
 
 class TrackVectorEnv(gymnasium.vector.VectorEnv):
@@ -125,7 +126,7 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         self._randomized = bool(single_task.friction_range or single_task.motor_gain_range)
         self.physics = BatchPhysics(physics.model.ptr, n, threads, n_sub, self._randomized)
         randoms = [np.random.RandomState(None if seed is None else int(seed) + i) for i in range(n)]
-        self.task = BatchTask(single_task, randoms)
+        self.task = Rules(single_task, randoms)
 
         self.num_envs = n
         self.task_name = task
@@ -133,7 +134,7 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         self.render_env_index = render_env_index
         self.camera, self.width, self.height = camera, int(width), int(height)
         spec = single.observation_spec()["state"]
-        self.single_observation_space = spaces.Box(spec.minimum, spec.maximum, (10,), np.float32)
+        self.single_observation_space = spaces.Box(spec.minimum, spec.maximum, (STATE_DIM,), np.float32)
         if self.continuous:
             self.single_action_space = spaces.Box(CONTINUOUS_LOW, CONTINUOUS_HIGH, (2,), np.float32)
         else:
@@ -144,7 +145,7 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, n)
         self.metadata = dict(self.metadata, render_fps=round(1.0 / self._dt))
         self._steps = np.zeros(n, dtype=np.int64)
-        self._obs = np.zeros((n, 10), dtype=np.float32)
+        self._obs = np.zeros((n, STATE_DIM), dtype=np.float32)
         self._started = False
         self._all = np.ones(n, dtype=bool)
         self._all.flags.writeable = False
@@ -248,13 +249,13 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
             ph.top_wheel_speed,
         )  # fmt: skip
         ph.step()
-        task.after_step(ph)
-        obs = task.state(ph)
+        task.after_step(ph.time, ph.x, ph.y, ph.hit_wall, ph.diverged)
+        obs = task.state(ph.ranges.copy(), ph.x, ph.y, ph.yaw)
         reward = task.reward()
         self._steps += 1
         truncated = self._steps >= self._step_limit
-        terminated = task.terminal(ph) & ~truncated
-        diag = task.diagnostics(ph)
+        terminated = task.terminal(ph.diverged) & ~truncated
+        diag = task.diagnostics(ph.x, ph.y, ph.yaw, ph.diverged)
         ended = terminated | truncated
         final = None
         if ended.any():
@@ -337,14 +338,7 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         """Each car's random state, episode counter and held start (as
         ``TrackEnv.get_rng_state``)."""
         t = self.task
-        return [
-            {
-                "random": t.random[i].get_state(),
-                "episodes": int(t.episodes[i]),
-                "start": [float(t.start_s[i]), *map(float, t._start_pose[i])],
-            }
-            for i in range(self.num_envs)
-        ]
+        return [{"random": t.random[i].get_state(), **t.start_state(i)} for i in range(self.num_envs)]
 
     def set_rng_state(self, states: list[dict]) -> None:
         """Restores :meth:`get_rng_state`.
@@ -361,11 +355,8 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         episodes = [check_rng_state(s, f"car {i}'s state") for i, s in enumerate(states)]
         for i, state in enumerate(states):
             self.task.random[i].set_state(state["random"])
-            if episodes[i] is not None:
-                self.task.episodes[i] = episodes[i]
-            if state.get("start") is not None:  # absent from states saved before 0.2.0
-                self.task.start_s[i], *pose = state["start"]
-                self.task._start_pose[i] = tuple(pose)
+            # "start" is absent from states saved before 0.2.0
+            self.task.set_start_state(i, episodes[i], state.get("start"))
 
     # ------------------------------------------------------------------ internals
     def _reset_cars(self, rows: np.ndarray) -> tuple[np.ndarray, dict]:
@@ -381,8 +372,13 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
             task.begin_episode(i, float(ph.time[i]))
         self._steps[rows] = 0
         ph.refresh_rows(rows)
-        task.after_step(ph, rows)  # dm_control's Task.initialize_episode ends with it
-        return task.state(ph, rows), task.diagnostics(ph, rows)
+        # dm_control's Task.initialize_episode ends with after_step
+        x, y = ph.x[rows], ph.y[rows]
+        task.after_step(ph.time[rows], x, y, ph.hit_wall[rows], ph.diverged[rows], rows)
+        yaw = ph.yaw[rows]
+        return task.state(ph.ranges[rows], x, y, yaw, rows), task.diagnostics(
+            x, y, yaw, ph.diverged[rows], rows
+        )
 
     def _info(self, diag: dict, mask: np.ndarray) -> dict:
         info = {}

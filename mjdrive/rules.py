@@ -1,10 +1,16 @@
-"""The ``track`` task of N cars in numpy: progress, checkpoints, reward terms, ends, state.
+"""The rules of the ``track`` task, once, for N cars: start draws, progress, checkpoints, the
+five reward terms of eq. 2, the stall rule, the episode ends, the state S_t and the info keys.
 
-A line-by-line batch of ``mjdrive.suite.track.TrackTask``: every per-step operation is the
-scalar one applied elementwise in the same order (``math`` for the transcendental
-functions, see :func:`mjdrive.vector.physics.map_float`), so each car gets the single env's
-numbers bit for bit. Only the per-episode start (random draws, checkpoint order) runs car
-by car; it happens once an episode.
+Both envs run this one implementation: the single env (``mjdrive.suite.track.TrackTask``,
+behind ``mjdrive.suite.load`` and ``gymnasium.make``) with N = 1, the vector env
+(``mjdrive.vector.TrackVectorEnv``) with N cars. Every per-step operation is elementwise over
+``(N,)`` arrays, with ``math`` for the transcendental functions (:func:`map_float`), so car i
+of N gets exactly the numbers of a car alone. Only the per-episode start (random draws,
+checkpoint order) runs car by car; it happens once an episode. Each car draws from its own
+``np.random.RandomState`` (the single env's ``task.random``), in the same order.
+
+The physics is not read here: the callers pass what the rules need (sim time, pose, wall
+contact, divergence, rangefinder readings) as ``(N,)`` / ``(N, 8)`` arrays.
 """
 
 from __future__ import annotations
@@ -13,39 +19,60 @@ import math
 
 import numpy as np
 
-from mjdrive.suite.track import BACKWARD_TOLERANCE, STALL_DISTANCE, TrackTask
-from mjdrive.vector.physics import BatchPhysics, map_float
+from mjdrive.car import N_RAYS, STATE_DIM
+from mjdrive.track import wrap_angle
 
-#: The reward terms of eq. 2, in the order the single env sums them.
+#: New forward progress (m) that restarts the stall clock.
+STALL_DISTANCE = 1.0
+#: Backward motion (m of arc length per step) below which r_rev's backward term is not paid.
+BACKWARD_TOLERANCE = 0.02
+#: The reward terms of eq. 2, in the order they are summed (and the info keys that hold them).
 TERMS = ("r_goal", "r_col", "r_cp", "r_rev", "r_time")
-#: Diagnostics keys, in the single env's order (``TrackTask._update_diagnostics``).
+#: The info keys (``task.diagnostics`` of the single env), in their order.
 DIAGNOSTICS = (
     "arc_length", "start_arc_length", "distance", "progress", "checkpoint",
     "checkpoints_passed", "collision", "stalled", "goal", "diverged", "sim_time", "speed",
     "x", "y", "yaw", *TERMS,
 )  # fmt: skip
+#: The rows of ``Rules._reported``, by their info key.
+_REPORTED = ("arc_length", "start_arc_length", "distance", "progress", "sim_time", "speed")
+#: Cars up to which the scalar ``Track.project`` (plain Python) beats ``project_batch``
+#: (numpy); the two are bit-identical, so this changes only the speed.
+_SCALAR_PROJECT = 6
 
 
-class BatchTask:
-    """The per-car bookkeeping of N ``TrackTask`` episodes, as ``(N,)`` arrays.
+def map_float(fn, *arrays: np.ndarray) -> np.ndarray:
+    """``fn`` (a ``math`` function) elementwise, as a float64 array.
+
+    ``math`` calls the C library exactly as scalar code does; numpy's own transcendental
+    kernels (SIMD on some CPUs) may differ in the last bit, and one bit is enough for two
+    simulations to drift apart.
+    """
+    n = len(arrays[0])
+    return np.fromiter(map(fn, *(a.tolist() for a in arrays)), dtype=np.float64, count=n)
+
+
+class Rules:
+    """The episode bookkeeping of N cars of one configured ``TrackTask``, as ``(N,)`` arrays.
 
     Args:
-        task: A configured single ``TrackTask`` (from ``mjdrive.suite.load``); its settings
-            (track, start protocol, jitter, reward magnitudes, stall, noise, ``d_max``,
-            ``v_max``) are read, its state is not used.
-        randoms: One ``np.random.RandomState`` per car (starts, jitter, noise, domain
-            randomisation draws), used exactly where the single task uses its own.
+        task: A configured ``TrackTask`` (it validated the options); its settings (track,
+            start protocol, jitter, reward magnitudes, stall, noise, ``d_max``, ``v_max``) are
+            read, its episode state (this object, for the single env) is not.
+        randoms: One ``np.random.RandomState`` per car (starts, jitter, noise), used in the
+            order a single car uses its own.
 
     The per-step cost is a fixed number of numpy calls whatever N is, so it is kept small:
-    the state the diagnostics report lives in one ``(6, N)`` block (one copy per step), and
-    each car's next and last checkpoint are kept at hand instead of looked up every step.
+    the state the diagnostics report lives in one ``(6, N)`` block, and each car's next and
+    last checkpoint are kept at hand instead of looked up every step.
     """
 
-    def __init__(self, task: TrackTask, randoms: list[np.random.RandomState]):
-        n = len(randoms)
+    def __init__(self, task, randoms: list[np.random.RandomState]):
+        n = self.num_cars = len(randoms)
         self.random = randoms
         self.track = task.track
         self.dynamic_start = task.dynamic_start
+        self.continuous = task.continuous
         self.start_period = task.start_period
         self.fixed_start_fraction = task.fixed_start_fraction
         self.lateral_jitter, self.yaw_jitter = task.lateral_jitter, task.yaw_jitter
@@ -59,8 +86,7 @@ class BatchTask:
         self._cp_xy = self.track.checkpoints
         m = self._n_cp = len(self._cp_s)
         self._rows = np.arange(n)
-        # Reported state, one block: arc_length, start_arc_length, distance, progress,
-        # sim_time, speed (the order of _REPORTED).
+        # Reported state, one block (the order of _REPORTED).
         self._reported = np.zeros((len(_REPORTED), n))
         (self.s, self.start_s, self.max_progress, self.progress, self.elapsed,
          self.speed) = self._reported  # fmt: skip
@@ -79,11 +105,16 @@ class BatchTask:
         self._next_cp = np.zeros(n, dtype=int)
         self._next_x, self._next_y = f(n), f(n)
         self.terms = np.zeros((len(TERMS), n))
-        self._start_pose = [self.track.start_pose(0.0)] * n
+        self.start_pose = [self.track.start_pose(0.0)] * n
 
     # ------------------------------------------------------------------ episode start
     def draw_start(self, i: int) -> tuple[float, float, float]:
-        """Car ``i``'s start pose, drawn as ``TrackTask.initialize_episode`` draws it."""
+        """Car ``i``'s start pose for its next episode (counts the episode).
+
+        Dynamic start: every ``start_period`` episodes, arc length uniform on the loop (the
+        fixed start instead with probability ``fixed_start_fraction``), then the lateral and
+        heading jitter; the start is held in between. Fixed start: the jitter only.
+        """
         random, track = self.random[i], self.track
         if self.dynamic_start:
             if self.episodes[i] % self.start_period == 0:
@@ -92,22 +123,28 @@ class BatchTask:
                     s = 0.0
                 lateral = random.uniform(-self.lateral_jitter, self.lateral_jitter)
                 yaw = random.uniform(-self.yaw_jitter, self.yaw_jitter)
-                self._start_pose[i] = track.start_pose(s, lateral, yaw)
+                self.start_pose[i] = track.start_pose(s, lateral, yaw)
                 self.start_s[i] = s
         else:
             self.start_s[i] = 0.0
             lateral = random.uniform(-self.lateral_jitter, self.lateral_jitter)
             yaw = random.uniform(-self.yaw_jitter, self.yaw_jitter)
-            self._start_pose[i] = track.start_pose(0.0, lateral, yaw)
+            self.start_pose[i] = track.start_pose(0.0, lateral, yaw)
         self.episodes[i] += 1
-        return self._start_pose[i]
+        return self.start_pose[i]
 
     def begin_episode(self, i: int, time: float) -> None:
-        """Car ``i``'s episode bookkeeping at its start (before the first ``after_step``)."""
+        """Car ``i``'s episode bookkeeping at its start (before the first :meth:`after_step`).
+
+        Progress counts from the drawn arc length, not a projection of the jittered pose:
+        near a polyline vertex a projection can land just behind the start and put a one-lap
+        goal 1 cm ahead.
+        """
         s = float(self.start_s[i])
         length = self._length
         self.s[i] = s
         self.progress[i] = self.max_progress[i] = 0.0
+        # Next checkpoint: the first one strictly ahead of the start.
         ahead = (self._cp_s - s) % length
         ahead[ahead < 1e-6] = length
         order = np.argsort(ahead)
@@ -116,13 +153,28 @@ class BatchTask:
         self.next[i] = 0
         self._set_next(np.array([i]))
         self.goal_progress[i] = (self.track.goal_s - s) % length or length
-        self.prev_x[i], self.prev_y[i] = self._start_pose[i][:2]
+        self.prev_x[i], self.prev_y[i] = self.start_pose[i][:2]
         self.speed[i] = 0.0
         self.last_progress_time[i] = self.progress_mark[i] = 0.0
         self._flags[:, i] = False
         self.elapsed[i] = 0.0
         self.start_time[i] = self.prev_time[i] = time
         self.terms[:, i] = 0.0
+
+    def start_state(self, i: int) -> dict:
+        """Car ``i``'s episode counter and held start, for ``get_rng_state`` (resume)."""
+        return {
+            "episodes": int(self.episodes[i]),
+            "start": [float(self.start_s[i]), *map(float, self.start_pose[i])],
+        }
+
+    def set_start_state(self, i: int, episodes: int | None, start) -> None:
+        """Restores :meth:`start_state` (``None``: leave that part as it is)."""
+        if episodes is not None:
+            self.episodes[i] = episodes
+        if start is not None:
+            self.start_s[i], *pose = start
+            self.start_pose[i] = tuple(pose)
 
     def _set_next(self, cars: np.ndarray) -> None:
         """Refreshes the checkpoint lookups of ``cars`` after their ``next`` changed."""
@@ -137,36 +189,48 @@ class BatchTask:
         self._next_x[cars], self._next_y[cars] = self._cp_xy[cp].T
 
     # ------------------------------------------------------------------ stepping
-    def after_step(self, ph: BatchPhysics, rows=slice(None)) -> None:
-        """``TrackTask.after_step`` for the cars ``rows`` (a slice or index array).
+    def after_step(self, time, x, y, hit_wall, diverged, rows=slice(None)) -> None:
+        """Advances progress, checkpoints and reward terms of the cars ``rows`` (a slice or
+        index array) by one control step.
 
-        Computed as if every car's physics were valid; the rare diverged car (the single
-        task returns early for it) is patched back to "no progress" before anything is
-        stored.
+        Args:
+            time: ``(n,)`` sim time of those cars after the step.
+            x: ``(n,)`` car x after the step (m).
+            y: ``(n,)`` car y after the step (m).
+            hit_wall: ``(n,)`` any wall contact during the step.
+            diverged: ``(n,)`` the physics went bad (its pose means nothing then).
+
+        A diverged car makes no progress and pays only r_time (its episode ends): it is
+        computed as if valid, then patched back before anything is stored.
         """
         r = self.rewards
-        now = ph.time[rows]
-        dt = np.maximum(now - self.prev_time[rows], 1e-9)
-        self.prev_time[rows] = now
-        elapsed = now - self.start_time[rows]
+        dt = np.maximum(time - self.prev_time[rows], 1e-9)
+        self.prev_time[rows] = time
+        elapsed = time - self.start_time[rows]
         self.elapsed[rows] = elapsed
-        x, y = ph.x[rows], ph.y[rows]
         self.speed[rows] = map_float(math.hypot, x - self.prev_x[rows], y - self.prev_y[rows]) / dt
-        self.prev_x[rows], self.prev_y[rows] = x, y
-        terms = np.zeros((len(TERMS), len(now)))
+        self.prev_x[rows], self.prev_y[rows] = x, y  # eq. 5's speed, from the pose
+        n = len(time)
+        terms = np.zeros((len(TERMS), n))
         terms[4] = r["time_penalty"]
-        valid = ~ph.diverged[rows]  # not diverged: qpos is finite (BatchPhysics.step)
-        all_valid = bool(valid.all())
-        if not all_valid:
+        all_valid = not diverged.any()
+        if all_valid:
+            valid = True
+        else:
             with np.errstate(invalid="ignore"):
-                valid &= np.isfinite(x + y)
-        if not all_valid:
+                valid = ~diverged & np.isfinite(x + y)
             x, y = np.where(valid, x, 0.0), np.where(valid, y, 0.0)
         s_old = self.s[rows].copy()
-        s_new = self.track.project_batch(x, y, s_old)[0]
+        if n <= _SCALAR_PROJECT:
+            project = self.track.project
+            s_new = np.array(
+                [project(a, b, s_hint=h)[0] for a, b, h in zip(x.tolist(), y.tolist(), s_old)]
+            )
+        else:
+            s_new = self.track.project_batch(x, y, s_old)[0]
         length = self._length
         d = np.mod(s_new - s_old, length)
-        ds = np.where(d > length / 2, d - length, d)
+        ds = np.where(d > length / 2, d - length, d)  # the shorter way around the loop
         before = self.progress[rows].copy()
         if not all_valid:  # diverged: no progress, no reward terms but r_time
             s_new, ds = np.where(valid, s_new, s_old), np.where(valid, ds, 0.0)
@@ -177,8 +241,8 @@ class BatchTask:
         recross = (before >= last) & (last > progress)
         if recross.any():
             terms[3] = np.where(recross, terms[3] + r["recross_penalty"], terms[3])
-        # New checkpoints (passed for the first time this episode): the single task's while
-        # loop, one checkpoint per pass for all cars at once; rarely more than the check.
+        # New checkpoints (passed for the first time this episode): one checkpoint per pass
+        # for all cars at once; rarely more than the check.
         max_before = self.max_progress[rows].copy()
         adv = progress >= self._next_ahead[rows]
         if adv.any():
@@ -195,13 +259,14 @@ class BatchTask:
             self.next[cars] = nxt
             self._set_next(cars)
         max_progress = np.where(progress > max_before, progress, max_before)
+        # The stall clock restarts at each new metre of forward progress.
         mark_old = self.progress_mark[rows]
         mark = max_progress >= mark_old + STALL_DISTANCE
         last_time = np.where(mark, elapsed, self.last_progress_time[rows])
         goal_now = progress >= self.goal_progress[rows]
         goal = self.goal[rows] | goal_now
         terms[0] = np.where(goal_now, r["goal_reward"], 0.0)
-        hit = ph.hit_wall[rows] & valid
+        hit = hit_wall & valid
         terms[1] = np.where(hit, r["collision_penalty"], 0.0)
         if self.stall_time:
             stall = ~(hit | goal) & (elapsed - last_time > self.stall_time)
@@ -219,50 +284,53 @@ class BatchTask:
         self.terms[:, rows] = terms
 
     def reward(self) -> np.ndarray:
-        """``(N,)`` rewards of the last step: the terms summed in the single env's order."""
+        """``(N,)`` rewards of the last step: the terms summed in :data:`TERMS` order."""
         t = self.terms
         return 0.0 + t[0] + t[1] + t[2] + t[3] + t[4]
 
-    def terminal(self, ph: BatchPhysics) -> np.ndarray:
+    def terminal(self, diverged: np.ndarray) -> np.ndarray:
         """``(N,)`` episode ends (collision, stall, divergence or goal), time limit aside."""
-        return self._flags.any(axis=0) | ph.diverged
+        return self._flags.any(axis=0) | diverged
 
     # ------------------------------------------------------------------ observation, info
-    def state(self, ph: BatchPhysics, rows=slice(None)) -> np.ndarray:
-        """``(len(rows), 10)`` float32 states S_t of the cars ``rows`` (``TrackTask.state``)."""
-        ranges = ph.ranges[rows].copy()
+    def state(self, ranges, x, y, yaw, rows=slice(None)) -> np.ndarray:
+        """``(n, 10)`` float32 states S_t (eq. 4-8) of the cars ``rows``.
+
+        Args:
+            ranges: ``(n, 8)`` rangefinder readings (m; -1 = no wall in sight); noised in
+                place when ``range_noise`` is set (pass a copy).
+            x, y, yaw: ``(n,)`` car pose.
+        """
         if self.range_noise:
             for k, i in enumerate(self._rows[rows]):
                 row = ranges[k]
                 hit = row >= 0
                 row[hit] += self.random[i].normal(0.0, self.range_noise, size=int(hit.sum()))
                 row[hit] = np.maximum(row[hit], 0.0)
-        x, y, yaw = ph.x[rows], ph.y[rows], ph.yaw[rows]
         cx, cy = self._next_x[rows], self._next_y[rows]
-        out = np.empty((len(x), 10), dtype=np.float32)
+        out = np.empty((len(x), STATE_DIM), dtype=np.float32)
         with np.errstate(invalid="ignore"):
             heading = map_float(math.atan2, cy - y, cx - x)
-            err = np.mod(yaw - heading + math.pi, 2 * math.pi) - math.pi  # eq. 7
-            rays = out[:, :8]
+            rays = out[:, :N_RAYS]
             rays[:] = ranges
             rays[(ranges < 0) | (ranges > self.d_max)] = self.d_max  # a miss reads d_max
             rays *= 1.0 / self.d_max
-            np.minimum(rays, 1.0, out=rays)  # as TrackTask.state: 1 + 1 ulp rounds back to 1
+            np.minimum(rays, 1.0, out=rays)  # d_max * (1 / d_max) can round to 1 + 1 ulp
             v = self.speed[rows] / self.v_max
-            out[:, 8] = np.where(1.0 < v, 1.0, v)
-            out[:, 9] = np.where(err == -math.pi, math.pi, err)
+            out[:, N_RAYS] = np.where(1.0 < v, 1.0, v)
+            out[:, N_RAYS + 1] = wrap_angle(yaw - heading)  # eq. 7
             bad = ~np.isfinite(out)
         if bad.any():
             out[bad] = 0.0
         return out
 
-    def diagnostics(self, ph: BatchPhysics, rows=slice(None)) -> dict[str, np.ndarray]:
-        """The single env's ``info`` keys as fresh ``(len(rows),)`` arrays (views of a few
-        fresh blocks, so nothing aliases the live state)."""
+    def diagnostics(self, x, y, yaw, diverged, rows=slice(None)) -> dict[str, np.ndarray]:
+        """The info keys (:data:`DIAGNOSTICS`) of the cars ``rows`` as fresh ``(n,)`` arrays
+        (views of a few fresh blocks, so nothing aliases the live state)."""
         reported = self._reported[:, rows].copy()
         flags = self._flags[:, rows].copy()
         terms = self.terms[:, rows].copy()
-        pose = np.array((ph.x[rows], ph.y[rows], ph.yaw[rows]))
+        pose = np.array((x, y, yaw))
         passed = (self.cp_ahead[rows] <= self.max_progress[rows, None]).sum(axis=1)
         out = dict(zip(_REPORTED, reported, strict=True))
         out.update(
@@ -271,14 +339,10 @@ class BatchTask:
             goal=flags[0],
             collision=flags[1],
             stalled=flags[2],
-            diverged=ph.diverged[rows].copy(),
+            diverged=np.array(diverged, dtype=bool),
             x=pose[0],
             y=pose[1],
             yaw=pose[2],
         )
         out.update(zip(TERMS, terms, strict=True))
         return {key: out[key] for key in DIAGNOSTICS}
-
-
-#: The rows of ``BatchTask._reported``, by their diagnostics name.
-_REPORTED = ("arc_length", "start_arc_length", "distance", "progress", "sim_time", "speed")
