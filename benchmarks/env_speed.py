@@ -410,7 +410,7 @@ def micro_costs(track: str, number: int = 2000, seed: int = 0) -> dict[str, floa
     for _ in range(3):  # drive a little so the car is mid-track
         env.step(0)
     x, y, _ = physics.pose()
-    s = task._s
+    s = float(task.rules.s[0])
     minimal = MinimalTrackEnv(track)
     minimal.reset(seed=seed)
     model, data = physics.model.ptr, physics.data.ptr  # the same model and state
@@ -455,7 +455,10 @@ def micro_costs(track: str, number: int = 2000, seed: int = 0) -> dict[str, floa
             ),
             ("validate_action(np.int64)", lambda: validate_action(np.int64(3))),
             ("wrap_angle(float)", lambda: wrap_angle(0.3)),
-            ("task._update_diagnostics", lambda: task._update_diagnostics(physics)),
+            (
+                "task.rules.diagnostics (info keys)",
+                lambda: task.rules.diagnostics(x, y, 0.0, False, 0),
+            ),
             ("task.state (observation)", lambda: task.state(physics)),
             ("task.after_step (whole)", lambda: task.after_step(physics)),
             ("TrackEnv: dict(diagnostics) copy", lambda: dict(task.diagnostics)),

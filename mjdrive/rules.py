@@ -41,15 +41,28 @@ _REPORTED = ("arc_length", "start_arc_length", "distance", "progress", "sim_time
 _SCALAR_PROJECT = 6
 
 
-def map_float(fn, *arrays: np.ndarray) -> np.ndarray:
-    """``fn`` (a ``math`` function) elementwise, as a float64 array.
+def map_float(fn, *arrays):
+    """``fn`` (a ``math`` function) elementwise, as a float64 array (scalars: one call).
 
     ``math`` calls the C library exactly as scalar code does; numpy's own transcendental
     kernels (SIMD on some CPUs) may differ in the last bit, and one bit is enough for two
     simulations to drift apart.
     """
+    if not isinstance(arrays[0], np.ndarray):
+        return fn(*arrays)
     n = len(arrays[0])
     return np.fromiter(map(fn, *(a.tolist() for a in arrays)), dtype=np.float64, count=n)
+
+
+def _where(cond, a, b):
+    """``np.where`` over cars; for one car's scalars a plain ``if`` (no numpy call)."""
+    if isinstance(cond, np.ndarray):
+        return np.where(cond, a, b)
+    return a if cond else b
+
+
+def _any(cond) -> bool:
+    return bool(cond.any()) if isinstance(cond, np.ndarray) else bool(cond)
 
 
 class Rules:
@@ -190,159 +203,168 @@ class Rules:
 
     # ------------------------------------------------------------------ stepping
     def after_step(self, time, x, y, hit_wall, diverged, rows=slice(None)) -> None:
-        """Advances progress, checkpoints and reward terms of the cars ``rows`` (a slice or
-        index array) by one control step.
+        """Advances progress, checkpoints and reward terms of the cars ``rows`` by one
+        control step.
 
         Args:
-            time: ``(n,)`` sim time of those cars after the step.
-            x: ``(n,)`` car x after the step (m).
-            y: ``(n,)`` car y after the step (m).
-            hit_wall: ``(n,)`` any wall contact during the step.
-            diverged: ``(n,)`` the physics went bad (its pose means nothing then).
+            time: Sim time of those cars after the step.
+            x: Car x after the step (m).
+            y: Car y after the step (m).
+            hit_wall: Any wall contact during the step.
+            diverged: The physics went bad (the pose means nothing then).
+            rows: The cars: a slice or an index array (the arguments are ``(n,)`` arrays),
+                or one car's int index (the arguments are scalars; how the single env runs,
+                without numpy's per-call cost on one-element arrays).
 
         A diverged car makes no progress and pays only r_time (its episode ends): it is
         computed as if valid, then patched back before anything is stored.
         """
         r = self.rewards
-        dt = np.maximum(time - self.prev_time[rows], 1e-9)
+        dt = time - self.prev_time[rows]
+        dt = _where(dt > 1e-9, dt, 1e-9)
         self.prev_time[rows] = time
         elapsed = time - self.start_time[rows]
         self.elapsed[rows] = elapsed
+        # eq. 5's speed, from the pose
         self.speed[rows] = map_float(math.hypot, x - self.prev_x[rows], y - self.prev_y[rows]) / dt
-        self.prev_x[rows], self.prev_y[rows] = x, y  # eq. 5's speed, from the pose
-        n = len(time)
-        terms = np.zeros((len(TERMS), n))
-        terms[4] = r["time_penalty"]
-        all_valid = not diverged.any()
-        if all_valid:
-            valid = True
-        else:
+        self.prev_x[rows], self.prev_y[rows] = x, y
+        all_valid = not _any(diverged)
+        valid = True
+        if not all_valid:
             with np.errstate(invalid="ignore"):
-                valid = ~diverged & np.isfinite(x + y)
-            x, y = np.where(valid, x, 0.0), np.where(valid, y, 0.0)
+                valid = np.logical_not(diverged) & np.isfinite(x + y)
+            x, y = _where(valid, x, 0.0), _where(valid, y, 0.0)
         s_old = self.s[rows].copy()
-        if n <= _SCALAR_PROJECT:
-            project = self.track.project
-            s_new = np.array(
-                [project(a, b, s_hint=h)[0] for a, b, h in zip(x.tolist(), y.tolist(), s_old)]
-            )
-        else:
-            s_new = self.track.project_batch(x, y, s_old)[0]
+        s_new = self._project(x, y, s_old)
         length = self._length
-        d = np.mod(s_new - s_old, length)
-        ds = np.where(d > length / 2, d - length, d)  # the shorter way around the loop
+        d = (s_new - s_old) % length
+        ds = _where(d > length / 2, d - length, d)  # the shorter way around the loop
         before = self.progress[rows].copy()
         if not all_valid:  # diverged: no progress, no reward terms but r_time
-            s_new, ds = np.where(valid, s_new, s_old), np.where(valid, ds, 0.0)
+            s_new, ds = _where(valid, s_new, s_old), _where(valid, ds, 0.0)
         progress = before + ds
-        terms[3] = np.where(ds < -BACKWARD_TOLERANCE, 0.0 + r["backward_penalty"], 0.0)
+        r_rev = _where(ds < -BACKWARD_TOLERANCE, 0.0 + r["backward_penalty"], 0.0)
         # Re-crossing the last passed checkpoint backwards.
         last = self._last_ahead[rows]
         recross = (before >= last) & (last > progress)
-        if recross.any():
-            terms[3] = np.where(recross, terms[3] + r["recross_penalty"], terms[3])
+        if _any(recross):
+            r_rev = _where(recross, r_rev + r["recross_penalty"], r_rev)
         # New checkpoints (passed for the first time this episode): one checkpoint per pass
         # for all cars at once; rarely more than the check.
         max_before = self.max_progress[rows].copy()
+        r_cp = 0.0
         adv = progress >= self._next_ahead[rows]
-        if adv.any():
-            cars = self._rows[rows]
-            nxt = self.next[rows]
-            ahead, m = self.cp_ahead[rows], self._n_cp
-            ar = np.arange(len(nxt))
-            while adv.any():
-                cand = ahead[ar, np.minimum(nxt, m - 1)]
+        if _any(adv):
+            cars, nxt, m = self._rows[rows], self.next[rows], self._n_cp
+            while _any(adv):
+                cand = self.cp_ahead[cars, np.minimum(nxt, m - 1)]
                 pay = adv & (cand > max_before)
-                terms[2] = np.where(pay, terms[2] + r["checkpoint_reward"], terms[2])
+                r_cp = _where(pay, r_cp + r["checkpoint_reward"], r_cp)
                 nxt = nxt + adv
-                adv = (nxt < m) & (progress >= ahead[ar, np.minimum(nxt, m - 1)])
+                adv = (nxt < m) & (progress >= self.cp_ahead[cars, np.minimum(nxt, m - 1)])
             self.next[cars] = nxt
             self._set_next(cars)
-        max_progress = np.where(progress > max_before, progress, max_before)
+        max_progress = _where(progress > max_before, progress, max_before)
         # The stall clock restarts at each new metre of forward progress.
         mark_old = self.progress_mark[rows]
         mark = max_progress >= mark_old + STALL_DISTANCE
-        last_time = np.where(mark, elapsed, self.last_progress_time[rows])
+        last_time = _where(mark, elapsed, self.last_progress_time[rows])
         goal_now = progress >= self.goal_progress[rows]
         goal = self.goal[rows] | goal_now
-        terms[0] = np.where(goal_now, r["goal_reward"], 0.0)
+        r_goal = _where(goal_now, r["goal_reward"], 0.0)
         hit = hit_wall & valid
-        terms[1] = np.where(hit, r["collision_penalty"], 0.0)
+        r_col = _where(hit, r["collision_penalty"], 0.0)
         if self.stall_time:
-            stall = ~(hit | goal) & (elapsed - last_time > self.stall_time)
+            stall = (elapsed - last_time > self.stall_time) & np.logical_not(hit | goal)
             if not all_valid:
                 stall &= valid
-            terms[1] = np.where(stall, r["stall_penalty"], terms[1])
+            r_col = _where(stall, r["stall_penalty"], r_col)
             self.stalled[rows] |= stall
         self.collision[rows] |= hit
         self.goal[rows] = goal
         self.s[rows] = s_new
         self.progress[rows] = progress
         self.max_progress[rows] = max_progress
-        self.progress_mark[rows] = np.where(mark, max_progress, mark_old)
+        self.progress_mark[rows] = _where(mark, max_progress, mark_old)
         self.last_progress_time[rows] = last_time
-        self.terms[:, rows] = terms
+        terms = self.terms
+        terms[0, rows], terms[1, rows], terms[2, rows] = r_goal, r_col, r_cp
+        terms[3, rows], terms[4, rows] = r_rev, r["time_penalty"]
 
-    def reward(self) -> np.ndarray:
-        """``(N,)`` rewards of the last step: the terms summed in :data:`TERMS` order."""
-        t = self.terms
+    def _project(self, x, y, s_hint):
+        """Arc lengths of the cars' positions (``Track.project`` near the hint)."""
+        if not isinstance(x, np.ndarray):
+            return self.track.project(x, y, s_hint=s_hint)[0]
+        if len(x) <= _SCALAR_PROJECT:
+            project = self.track.project
+            hints = s_hint.tolist()
+            return np.array(
+                [
+                    project(a, b, s_hint=h)[0]
+                    for a, b, h in zip(x.tolist(), y.tolist(), hints, strict=True)
+                ]
+            )
+        return self.track.project_batch(x, y, s_hint)[0]
+
+    def reward(self, rows=slice(None)):
+        """Rewards of the last step: the terms summed in :data:`TERMS` order."""
+        t = self.terms[:, rows]
         return 0.0 + t[0] + t[1] + t[2] + t[3] + t[4]
 
-    def terminal(self, diverged: np.ndarray) -> np.ndarray:
-        """``(N,)`` episode ends (collision, stall, divergence or goal), time limit aside."""
-        return self._flags.any(axis=0) | diverged
+    def terminal(self, diverged, rows=slice(None)):
+        """Episode ends (collision, stall, divergence or goal), the time limit aside."""
+        goal, collision, stalled = self._flags[:, rows]
+        return goal | collision | stalled | diverged
 
     # ------------------------------------------------------------------ observation, info
     def state(self, ranges, x, y, yaw, rows=slice(None)) -> np.ndarray:
-        """``(n, 10)`` float32 states S_t (eq. 4-8) of the cars ``rows``.
+        """``(n, 10)`` float32 states S_t (eq. 4-8) of the cars ``rows`` (``(10,)`` for an
+        int ``rows``).
 
         Args:
             ranges: ``(n, 8)`` rangefinder readings (m; -1 = no wall in sight); noised in
                 place when ``range_noise`` is set (pass a copy).
-            x, y, yaw: ``(n,)`` car pose.
+            x, y, yaw: The car pose.
         """
         if self.range_noise:
-            for k, i in enumerate(self._rows[rows]):
-                row = ranges[k]
+            cars = np.atleast_1d(self._rows[rows])
+            for row, i in zip(ranges.reshape(len(cars), N_RAYS), cars, strict=True):
                 hit = row >= 0
                 row[hit] += self.random[i].normal(0.0, self.range_noise, size=int(hit.sum()))
                 row[hit] = np.maximum(row[hit], 0.0)
         cx, cy = self._next_x[rows], self._next_y[rows]
-        out = np.empty((len(x), STATE_DIM), dtype=np.float32)
+        out = np.empty(np.shape(x) + (STATE_DIM,), dtype=np.float32)
         with np.errstate(invalid="ignore"):
             heading = map_float(math.atan2, cy - y, cx - x)
-            rays = out[:, :N_RAYS]
+            rays = out[..., :N_RAYS]
             rays[:] = ranges
             rays[(ranges < 0) | (ranges > self.d_max)] = self.d_max  # a miss reads d_max
             rays *= 1.0 / self.d_max
             np.minimum(rays, 1.0, out=rays)  # d_max * (1 / d_max) can round to 1 + 1 ulp
             v = self.speed[rows] / self.v_max
-            out[:, N_RAYS] = np.where(1.0 < v, 1.0, v)
-            out[:, N_RAYS + 1] = wrap_angle(yaw - heading)  # eq. 7
+            out[..., N_RAYS] = _where(1.0 < v, 1.0, v)
+            out[..., N_RAYS + 1] = wrap_angle(yaw - heading)  # eq. 7
             bad = ~np.isfinite(out)
         if bad.any():
             out[bad] = 0.0
         return out
 
-    def diagnostics(self, x, y, yaw, diverged, rows=slice(None)) -> dict[str, np.ndarray]:
-        """The info keys (:data:`DIAGNOSTICS`) of the cars ``rows`` as fresh ``(n,)`` arrays
-        (views of a few fresh blocks, so nothing aliases the live state)."""
-        reported = self._reported[:, rows].copy()
-        flags = self._flags[:, rows].copy()
-        terms = self.terms[:, rows].copy()
-        pose = np.array((x, y, yaw))
-        passed = (self.cp_ahead[rows] <= self.max_progress[rows, None]).sum(axis=1)
-        out = dict(zip(_REPORTED, reported, strict=True))
-        out.update(
-            checkpoint=self._next_cp[rows].copy(),
-            checkpoints_passed=passed,
-            goal=flags[0],
-            collision=flags[1],
-            stalled=flags[2],
-            diverged=np.array(diverged, dtype=bool),
-            x=pose[0],
-            y=pose[1],
-            yaw=pose[2],
-        )
-        out.update(zip(TERMS, terms, strict=True))
-        return {key: out[key] for key in DIAGNOSTICS}
+    def diagnostics(self, x, y, yaw, diverged, rows=slice(None)) -> dict:
+        """The info keys (:data:`DIAGNOSTICS`) of the cars ``rows``: fresh ``(n,)`` arrays
+        (views of a few fresh blocks, so nothing aliases the live state), or Python scalars
+        for an int ``rows``."""
+        reported, flags, terms = self._reported[:, rows], self._flags[:, rows], self.terms[:, rows]
+        checkpoint = self._next_cp[rows]
+        passed = (self.cp_ahead[rows] <= self.max_progress[rows][..., None]).sum(axis=-1)
+        if isinstance(rows, (int, np.integer)):
+            reported, flags, terms = reported.tolist(), flags.tolist(), terms.tolist()
+            checkpoint, passed, diverged = int(checkpoint), int(passed), bool(diverged)
+        else:
+            reported, flags, terms = reported.copy(), flags.copy(), terms.copy()
+            checkpoint, diverged = checkpoint.copy(), np.array(diverged, dtype=bool)
+            x, y, yaw = np.array((x, y, yaw))
+        arc, start, distance, progress, sim_time, speed = reported
+        goal, collision, stalled = flags
+        values = (arc, start, distance, progress, checkpoint, passed, collision, stalled, goal,
+                  diverged, sim_time, speed, x, y, yaw, *terms)  # fmt: skip
+        return dict(zip(DIAGNOSTICS, values, strict=True))

@@ -577,7 +577,11 @@ def _wrap(angle):
 
 
 def wrap_angle(angle):
-    """Wraps an angle (rad) to ``(-pi, pi]``, the ``wrap`` of the paper's eq. 7."""
+    """Wraps an angle (rad) to ``(-pi, pi]``, the ``wrap`` of the paper's eq. 7 (a float for
+    a float, an array for an array; the same bits either way)."""
+    if isinstance(angle, float):  # Python's % is numpy's mod (fmod, then the sign fixed)
+        a = (angle + math.pi) % (2 * math.pi) - math.pi
+        return math.pi if a == -math.pi else float(a)
     out = _wrap(angle)
     return float(out) if np.ndim(out) == 0 else out
 

@@ -348,14 +348,9 @@ class TrackTask(base.Task):
     def after_step(self, physics: Physics) -> None:
         """Advances progress, checkpoints and reward terms once per control step."""
         x, y, yaw = physics.pose()
-        pose = np.array(((x,), (y,), (yaw,)))
-        diverged = np.array((physics.diverged,))
-        self.rules.after_step(
-            np.array((physics.data.time,)), pose[0], pose[1], np.array((physics.hit_wall,)),
-            diverged,
-        )  # fmt: skip
-        diag = self.rules.diagnostics(pose[0], pose[1], pose[2], diverged)
-        self.diagnostics = {key: value.item() for key, value in diag.items()}
+        diverged, rules = physics.diverged, self.rules
+        rules.after_step(float(physics.data.time), x, y, physics.hit_wall, diverged, 0)
+        self.diagnostics = rules.diagnostics(x, y, yaw, diverged, 0)
 
     # ------------------------------------------------------------------ dm_control hooks
     def get_observation(self, physics: Physics) -> collections.OrderedDict:
@@ -363,18 +358,18 @@ class TrackTask(base.Task):
         return collections.OrderedDict(state=self.state(physics))
 
     def state(self, physics: Physics) -> np.ndarray:
-        pose = np.array(physics.pose())[:, None]
-        return self.rules.state(physics.ranges()[None], pose[0], pose[1], pose[2])[0]
+        x, y, yaw = physics.pose()
+        return self.rules.state(physics.ranges(), x, y, yaw, 0)
 
     def get_reward(self, physics: Physics) -> float:
-        return float(self.rules.reward()[0])
+        return float(self.rules.reward(0))
 
     def get_termination(self, physics: Physics):
         """Terminal (discount 0) on collision, stall, divergence or goal.
 
         The time limit (a truncation, discount 1) is dm_control's ``Environment``'s job.
         """
-        if self.rules.terminal(np.array((physics.diverged,)))[0]:
+        if self.rules.terminal(physics.diverged, 0):
             return 0.0
         return None
 

@@ -19,11 +19,11 @@ from mjdrive.car import (
     CONTINUOUS_HIGH,
     CONTINUOUS_LOW,
     N_ACTIONS,
+    STATE_DIM,
     continuous_command,
     validate_continuous_action,
     wheel_targets_batch,
 )
-from mjdrive.car import STATE_DIM
 from mjdrive.rules import DIAGNOSTICS, Rules
 from mjdrive.vector.physics import BatchPhysics
 
@@ -134,7 +134,9 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         self.render_env_index = render_env_index
         self.camera, self.width, self.height = camera, int(width), int(height)
         spec = single.observation_spec()["state"]
-        self.single_observation_space = spaces.Box(spec.minimum, spec.maximum, (STATE_DIM,), np.float32)
+        self.single_observation_space = spaces.Box(
+            spec.minimum, spec.maximum, (STATE_DIM,), np.float32
+        )
         if self.continuous:
             self.single_action_space = spaces.Box(CONTINUOUS_LOW, CONTINUOUS_HIGH, (2,), np.float32)
         else:
@@ -338,7 +340,9 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         """Each car's random state, episode counter and held start (as
         ``TrackEnv.get_rng_state``)."""
         t = self.task
-        return [{"random": t.random[i].get_state(), **t.start_state(i)} for i in range(self.num_envs)]
+        return [
+            {"random": t.random[i].get_state(), **t.start_state(i)} for i in range(self.num_envs)
+        ]
 
     def set_rng_state(self, states: list[dict]) -> None:
         """Restores :meth:`get_rng_state`.
