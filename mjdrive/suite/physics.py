@@ -1,8 +1,13 @@
 """The ``track`` domain's physics: named accessors for the car, and a control step that
-checks for wall contact after every physics sub-step but reads the rangefinders once."""
+checks for wall contact after every physics sub-step but reads the rangefinders once.
+
+:func:`read_layout` (the model's names) and :func:`control_step` (the call sequence of one
+control step) are shared with ``mjdrive.vector.physics``, which steps N cars.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import mujoco
@@ -13,62 +18,116 @@ from dm_control.rl import control
 from mjdrive import scene
 from mjdrive.car import N_RAYS, wheel_targets
 
+_SENSOR_BIT = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+
+
+@dataclasses.dataclass(frozen=True)
+class Layout:
+    """Where the car is in a ``track`` model: ids, addresses and sizes, read once by name.
+
+    ``walls`` is a set, not a mask: a contact list holds a few geom ids, and a set lookup of
+    those costs less than a numpy mask lookup (run on every sub-step).
+    """
+
+    walls: frozenset[int]  # the geoms named wall_*
+    range_adr: np.ndarray  # sensordata address of range_0 .. range_7
+    car_body: int
+    wheel_geoms: np.ndarray  # wheel_left, wheel_right
+    motors: np.ndarray  # motor_left, motor_right
+    top_wheel_speed: float  # the servos' control range (rad/s)
+    wheel_radius: float
+    half_track: float  # half the distance between the wheels
+    qpos_adr: int  # the free joint car_root
+    qvel_adr: int
+
+
+def read_layout(model: mujoco.MjModel) -> Layout:
+    """The :class:`Layout` of ``model`` (both the single and the vector physics read it)."""
+    left, right = model.body("wheel_left").id, model.body("wheel_right").id
+    return Layout(
+        walls=frozenset(
+            i
+            for i in range(model.ngeom)
+            if (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or "").startswith("wall_")
+        ),
+        range_adr=np.array(
+            [model.sensor_adr[model.sensor(f"range_{i}").id] for i in range(N_RAYS)]
+        ),
+        car_body=model.body("car").id,
+        wheel_geoms=np.array([model.geom("wheel_left").id, model.geom("wheel_right").id]),
+        motors=np.array([model.actuator("motor_left").id, model.actuator("motor_right").id]),
+        top_wheel_speed=float(model.actuator_ctrlrange[model.actuator("motor_left").id, 1]),
+        wheel_radius=float(model.geom_size[model.geom("wheel_left").id, 0]),
+        half_track=0.5 * abs(float(model.body_pos[left, 1] - model.body_pos[right, 1])),
+        qpos_adr=int(model.jnt_qposadr[model.joint("car_root").id]),
+        qvel_adr=int(model.jnt_dofadr[model.joint("car_root").id]),
+    )
+
+
+def control_step(model, data, opt, n_sub: int, walls: frozenset[int]) -> bool:
+    """One control step of ``n_sub`` physics steps, sensors evaluated after the last only;
+    whether any contact of any sub-step touched a wall.
+
+    ``mj_step2``, ``n_sub - 1`` times ``mj_step`` with a wall check after each, then
+    ``mj_step1`` with the sensors on, so the rangefinders (about half the physics time) run
+    once, on the new state. Wall contact is checked after *every* sub-step: a car that hits a
+    wall at speed can bounce clear within one control step, and a check at its end alone
+    would miss the crash. ``opt`` is ``model.opt`` (passed, as callers keep it at hand).
+    """
+    hit = False
+    opt.disableflags |= _SENSOR_BIT
+    try:
+        mujoco.mj_step2(model, data)
+        for _ in range(n_sub - 1):
+            mujoco.mj_step(model, data)  # collision runs on each sub-step's state
+            if not hit and data.ncon:
+                hit = not walls.isdisjoint(data.contact.geom.flat)
+        opt.disableflags &= ~_SENSOR_BIT
+        mujoco.mj_step1(model, data)
+        if not hit and data.ncon:
+            hit = not walls.isdisjoint(data.contact.geom.flat)
+    finally:
+        opt.disableflags &= ~_SENSOR_BIT
+    return hit
+
 
 class Physics(dm_mujoco.Physics):
     """Physics with named accessors for the car; rangefinders run once per control step."""
 
-    _SENSOR_BIT = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
-
     def _reload_from_data(self, data):
         super()._reload_from_data(data)
         model = self.model.ptr
+        layout = self.layout = read_layout(model)
+        self._walls = layout.walls
         self._wall_mask = np.zeros(model.ngeom, dtype=bool)
-        for i in range(model.ngeom):
-            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or ""
-            self._wall_mask[i] = name.startswith("wall_")
-        self._range_adr = np.array(
-            [model.sensor_adr[model.sensor(f"range_{i}").id] for i in range(N_RAYS)]
-        )
-        self._car_body = model.body("car").id
-        self._wheel_geoms = np.array([model.geom("wheel_left").id, model.geom("wheel_right").id])
-        self._motors = np.array([model.actuator("motor_left").id, model.actuator("motor_right").id])
-        self._top_wheel_speed = float(model.actuator_ctrlrange[model.actuator("motor_left").id, 1])
-        self._wheel_radius = float(model.geom_size[model.geom("wheel_left").id, 0])
-        left, right = model.body("wheel_left").id, model.body("wheel_right").id
-        self._half_track = 0.5 * abs(float(model.body_pos[left, 1] - model.body_pos[right, 1]))
-        self._qpos_adr = model.jnt_qposadr[model.joint("car_root").id]
-        self._qvel_adr = model.jnt_dofadr[model.joint("car_root").id]
+        self._wall_mask[list(layout.walls)] = True
+        self._range_adr = layout.range_adr
+        self._car_body = layout.car_body
+        self._wheel_geoms = layout.wheel_geoms
+        self._motors = layout.motors
+        self._top_wheel_speed = layout.top_wheel_speed
+        self._wheel_radius = layout.wheel_radius
+        self._half_track = layout.half_track
+        self._qpos_adr = layout.qpos_adr
+        self._qvel_adr = layout.qvel_adr
         self.diverged = False
         self.hit_wall = False  # any wall contact during the last step() (all sub-steps)
         self._mj_model, self._mj_data = model, self.data.ptr
         self._qpos = self._mj_data.qpos
 
     def step(self, nstep: int = 1) -> None:
-        """Advances ``nstep`` physics steps, evaluating sensors only after the last one.
-
-        Rangefinders cost about half the physics time; the agent reads them once per
-        control step, so they are disabled during the sub-steps. Wall contact is checked
-        after *every* sub-step (:attr:`hit_wall`): a car that hits a wall at speed can bounce
-        clear within one control step, and a check at its end alone would miss the crash. A
+        """Advances ``nstep`` physics steps, evaluating sensors only after the last one
+        (:func:`control_step`); :attr:`hit_wall` is any wall contact of any sub-step. A
         divergent state sets :attr:`diverged` instead of raising, and the task ends the
         episode.
         """
         model, data = self._mj_model, self._mj_data
-        model.opt.disableflags |= self._SENSOR_BIT
         hit = False
         try:
             with self.check_invalid_state():
-                mujoco.mj_step2(model, data)
-                for _ in range(nstep - 1):
-                    mujoco.mj_step(model, data)  # collision runs on each sub-step's state
-                    hit = hit or self.wall_contact()
-                model.opt.disableflags &= ~self._SENSOR_BIT
-                mujoco.mj_step1(model, data)
-                hit = hit or self.wall_contact()
+                hit = control_step(model, data, model.opt, nstep, self._walls)
         except control.PhysicsError:
             self.diverged = True
-        finally:
-            model.opt.disableflags &= ~self._SENSOR_BIT
         if not np.isfinite(data.qpos).all():
             self.diverged = True
         self.hit_wall = hit
@@ -129,10 +188,7 @@ class Physics(dm_mujoco.Physics):
     def wall_contact(self) -> bool:
         """Whether any contact involves a wall geom."""
         data = self._mj_data
-        ncon = data.ncon
-        if ncon == 0:
-            return False
-        return bool(self._wall_mask[data.contact.geom[:ncon]].any())
+        return bool(data.ncon) and not self._walls.isdisjoint(data.contact.geom.flat)
 
     def set_pose(self, x: float, y: float, yaw: float) -> None:
         """Puts the car at rest at a pose (wheels at rest on the ground)."""

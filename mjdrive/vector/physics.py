@@ -1,8 +1,9 @@
 """The physics of N cars: one ``MjData`` each, stepped by a pool of threads.
 
-Each car's control step is the call sequence of ``mjdrive.suite.track.Physics.step``:
-``mj_step2``, ``n_sub - 1`` times ``mj_step`` with a wall-contact check after each, then
-``mj_step1`` with the sensors on, so the rangefinders are evaluated once, on the new state.
+Each car's control step is the single env's: ``mjdrive.suite.physics.control_step``
+(``mj_step2``, ``n_sub - 1`` times ``mj_step`` with a wall-contact check after each, then
+``mj_step1`` with the sensors on, so the rangefinders are evaluated once, on the new state),
+on the layout ``mjdrive.suite.physics.read_layout`` reads.
 ``mj_step`` drops the GIL, so T threads step T cars at once.
 
 Why the threads do not share one ``MjModel``: the sensor trick switches the rangefinders off
@@ -30,21 +31,11 @@ from dm_control.rl.control import PhysicsError
 
 from mjdrive import scene
 from mjdrive.car import N_RAYS
+from mjdrive.rules import map_float
+from mjdrive.suite.physics import control_step, read_layout
 from mjdrive.vector.pool import StepPool
 
-_SENSOR_BIT = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 _ACTUATION_BIT = int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
-
-
-def map_float(fn, *arrays: np.ndarray) -> np.ndarray:
-    """``fn`` (a ``math`` function) elementwise, as a float64 array.
-
-    ``math`` calls the C library exactly as the single env's scalar code does; numpy's own
-    transcendental kernels (SIMD on some CPUs) may differ in the last bit, and one bit is
-    enough for two simulations to drift apart.
-    """
-    n = len(arrays[0])
-    return np.fromiter(map(fn, *(a.tolist() for a in arrays)), dtype=np.float64, count=n)
 
 
 class BatchPhysics:
@@ -125,25 +116,13 @@ class BatchPhysics:
         return self._pool.num_threads
 
     def _read_layout(self, model: mujoco.MjModel) -> None:
-        """The names ``mjdrive.suite.track.Physics`` reads, from the same model."""
-        # The geoms named wall_*: a set, because a contact list holds a few geom ids, and a
-        # set lookup of those costs less than a numpy mask lookup (run on every sub-step).
-        self._walls = frozenset(
-            i
-            for i in range(model.ngeom)
-            if (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or "").startswith("wall_")
-        )
-        self._range_adr = np.array(
-            [model.sensor_adr[model.sensor(f"range_{i}").id] for i in range(N_RAYS)]
-        )
-        self._wheel_geoms = np.array([model.geom("wheel_left").id, model.geom("wheel_right").id])
-        self._motors = np.array([model.actuator("motor_left").id, model.actuator("motor_right").id])
-        self.top_wheel_speed = float(model.actuator_ctrlrange[model.actuator("motor_left").id, 1])
-        self.wheel_radius = float(model.geom_size[model.geom("wheel_left").id, 0])
-        left, right = model.body("wheel_left").id, model.body("wheel_right").id
-        self.half_track = 0.5 * abs(float(model.body_pos[left, 1] - model.body_pos[right, 1]))
-        self._qpos_adr = int(model.jnt_qposadr[model.joint("car_root").id])
-        self._qvel_adr = int(model.jnt_dofadr[model.joint("car_root").id])
+        """The names ``mjdrive.suite.physics.Physics`` reads, from the same model."""
+        layout = self.layout = read_layout(model)
+        self._walls, self._range_adr = layout.walls, layout.range_adr
+        self._wheel_geoms, self._motors = layout.wheel_geoms, layout.motors
+        self.top_wheel_speed, self.wheel_radius = layout.top_wheel_speed, layout.wheel_radius
+        self.half_track = layout.half_track
+        self._qpos_adr, self._qvel_adr = layout.qpos_adr, layout.qvel_adr
 
     # ------------------------------------------------------------------ stepping
     def step(self) -> None:
@@ -172,21 +151,7 @@ class BatchPhysics:
         d = self._datas[i]
         self._ctrl_v[i][:2] = self.ctrl[i]
         self._warn_before[i] = self._warn_v[i]
-        walls = self._walls
-        hit = False
-        opt.disableflags |= _SENSOR_BIT
-        try:
-            mujoco.mj_step2(m, d)
-            for _ in range(self.n_sub_steps - 1):
-                mujoco.mj_step(m, d)  # collision runs on each sub-step's state
-                if not hit and d.ncon:
-                    hit = not walls.isdisjoint(d.contact.geom.flat)
-            opt.disableflags &= ~_SENSOR_BIT
-            mujoco.mj_step1(m, d)
-            if not hit and d.ncon:
-                hit = not walls.isdisjoint(d.contact.geom.flat)
-        finally:
-            opt.disableflags &= ~_SENSOR_BIT
+        hit = control_step(m, d, opt, self.n_sub_steps, self._walls)
         self.hit_wall[i] = hit
         self._warn_after[i] = self._warn_v[i]
         self.qpos[i] = self._qpos_v[i]
