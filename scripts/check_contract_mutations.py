@@ -6,8 +6,8 @@
 Copies the checkout (``git ls-files``: tracked files and untracked ones git does not ignore,
 so no ``.venv``) to a temporary folder, checks that the selected tests pass there, then for
 each mutation below edits one line of the copy (a reward default of eq. 2, the stall rule,
-the jitter, the start draw, the time limit, the control step; in ``mjdrive/suite/track.py``
-and in its line-by-line batched copy ``mjdrive/vector/``), runs the tests in the copy with
+the jitter, the start draw, the time limit, the control step; in ``mjdrive/suite/track.py``,
+``mjdrive/rules.py`` and ``mjdrive/vector/env.py``), runs the tests in the copy with
 this interpreter and prints which tests failed. A mutation no test fails is a hole in the
 tests.
 
@@ -19,11 +19,10 @@ finder is the last on ``sys.meta_path``). The script checks where all three impo
 before it runs anything. ``PYTHONDONTWRITEBYTECODE`` is set, so no stale bytecode of a
 same-size edit is ever reused.
 
-The reward magnitudes, ``STALL_DISTANCE`` and ``BACKWARD_TOLERANCE`` exist once, in
-``mjdrive/suite/track.py``: ``mjdrive/vector/task.py`` imports the constants and copies the
-configured ``task.rewards``, ``stall_time`` and jitter, but repeats every rule that uses
-them. So the constants are mutated in ``track.py`` (which both paths read) and each rule's
-use of them in ``vector/task.py`` and ``vector/env.py`` (which only the batched path runs).
+The reward magnitudes and the jitter defaults are options of ``TrackTask``
+(``mjdrive/suite/track.py``); ``STALL_DISTANCE``, ``BACKWARD_TOLERANCE`` and every rule that
+uses them are in ``mjdrive/rules.py``, which the single env (N = 1) and the vector env (N
+cars) both run; the vector env's own step count is in ``mjdrive/vector/env.py``.
 
 Exit status: 0 if every mutation was caught, 1 if some survived, 2 if the unmutated copy
 fails its tests or a mutation no longer applies.
@@ -46,7 +45,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 TRACK = "mjdrive/suite/track.py"
-VTASK = "mjdrive/vector/task.py"
+RULES = "mjdrive/rules.py"
 VENV = "mjdrive/vector/env.py"
 
 
@@ -80,13 +79,13 @@ MUTATIONS = [
         'self.rewards["collision_penalty"] if stall_penalty is None',
         "0.0 if stall_penalty is None",
     ),
-    Mutation("STALL_DISTANCE 1.0 -> 0.05", TRACK, "STALL_DISTANCE = 1.0", "STALL_DISTANCE = 0.05"),
-    Mutation("STALL_DISTANCE 1.0 -> 1.5", TRACK, "STALL_DISTANCE = 1.0", "STALL_DISTANCE = 1.5"),
+    Mutation("STALL_DISTANCE 1.0 -> 0.05", RULES, "STALL_DISTANCE = 1.0", "STALL_DISTANCE = 0.05"),
+    Mutation("STALL_DISTANCE 1.0 -> 1.5", RULES, "STALL_DISTANCE = 1.0", "STALL_DISTANCE = 1.5"),
     Mutation("stall time 5.0 -> 4.5", TRACK, "_STALL_TIME = 5.0", "_STALL_TIME = 4.5"),
     Mutation("stall time 5.0 -> 6.0", TRACK, "_STALL_TIME = 5.0", "_STALL_TIME = 6.0"),
     Mutation(
         "BACKWARD_TOLERANCE 0.02 -> 0.05",
-        TRACK,
+        RULES,
         "BACKWARD_TOLERANCE = 0.02",
         "BACKWARD_TOLERANCE = 0.05",
     ),
@@ -99,12 +98,6 @@ MUTATIONS = [
         TRACK,
         "lateral_jitter = _DEFAULT_LATERAL_JITTER if dynamic_start else 0.0",
         "lateral_jitter = _DEFAULT_LATERAL_JITTER",
-    ),
-    Mutation(
-        "dynamic start on half the loop",
-        TRACK,
-        "s = self.random.uniform(0.0, self.track.length)",
-        "s = self.random.uniform(0.0, self.track.length / 2)",
     ),
     Mutation(
         "time limit floor 60 s -> 30 s",
@@ -124,82 +117,82 @@ MUTATIONS = [
         "_CONTROL_TIMESTEP = 0.1\n",
         "_CONTROL_TIMESTEP = 0.2\n",
     ),
-    # --- the batched copy of the rules (mjdrive/vector/; only make_vec runs them)
+    # --- the rules (mjdrive/rules.py; both paths run them) and the vector env's step count
     Mutation(
-        "vector: rewards config copy",
-        VTASK,
+        "rules: rewards config copy",
+        RULES,
         "self.rewards = dict(task.rewards)",
         "self.rewards = dict(task.rewards, checkpoint_reward=2.5)",
     ),
     Mutation(
-        "vector: time term x2",
-        VTASK,
-        'terms[4] = r["time_penalty"]',
-        'terms[4] = 2 * r["time_penalty"]',
+        "rules: time term x2",
+        RULES,
+        'terms[4, rows] = r_rev, r["time_penalty"]',
+        'terms[4, rows] = r_rev, 2 * r["time_penalty"]',
     ),
     Mutation(
-        "vector: goal term x0.5",
-        VTASK,
-        'np.where(goal_now, r["goal_reward"], 0.0)',
-        'np.where(goal_now, 0.5 * r["goal_reward"], 0.0)',
+        "rules: goal term x0.5",
+        RULES,
+        '_where(goal_now, r["goal_reward"], 0.0)',
+        '_where(goal_now, 0.5 * r["goal_reward"], 0.0)',
     ),
     Mutation(
-        "vector: collision term x0.5",
-        VTASK,
-        'np.where(hit, r["collision_penalty"], 0.0)',
-        'np.where(hit, 0.5 * r["collision_penalty"], 0.0)',
+        "rules: collision term x0.5",
+        RULES,
+        '_where(hit, r["collision_penalty"], 0.0)',
+        '_where(hit, 0.5 * r["collision_penalty"], 0.0)',
     ),
     Mutation(
-        "vector: stall term x0.5",
-        VTASK,
-        'np.where(stall, r["stall_penalty"], terms[1])',
-        'np.where(stall, 0.5 * r["stall_penalty"], terms[1])',
+        "rules: stall term x0.5",
+        RULES,
+        '_where(stall, r["stall_penalty"], r_col)',
+        '_where(stall, 0.5 * r["stall_penalty"], r_col)',
     ),
     Mutation(
-        "vector: checkpoint term x0.5",
-        VTASK,
-        'terms[2] + r["checkpoint_reward"]',
-        'terms[2] + 0.5 * r["checkpoint_reward"]',
+        "rules: checkpoint term x0.5",
+        RULES,
+        'r_cp + r["checkpoint_reward"]',
+        'r_cp + 0.5 * r["checkpoint_reward"]',
     ),
     Mutation(
-        "vector: recross term x2",
-        VTASK,
-        'terms[3] + r["recross_penalty"]',
-        'terms[3] + 2 * r["recross_penalty"]',
+        "rules: recross term x2",
+        RULES,
+        'r_rev + r["recross_penalty"]',
+        'r_rev + 2 * r["recross_penalty"]',
     ),
     Mutation(
-        "vector: backward term x2",
-        VTASK,
+        "rules: backward term x2",
+        RULES,
         '0.0 + r["backward_penalty"]',
         '0.0 + 2 * r["backward_penalty"]',
     ),
     Mutation(
-        "vector: backward tolerance 0.05",
-        VTASK,
+        "rules: backward tolerance 0.05",
+        RULES,
         "ds < -BACKWARD_TOLERANCE",
         "ds < -0.05",
     ),
     Mutation(
-        "vector: stall distance 0.05",
-        VTASK,
+        "rules: stall distance 0.05",
+        RULES,
         "mark_old + STALL_DISTANCE",
         "mark_old + 0.05",
     ),
     Mutation(
-        "vector: stall time - 0.5 s",
-        VTASK,
+        "rules: stall time - 0.5 s",
+        RULES,
         "elapsed - last_time > self.stall_time",
         "elapsed - last_time > self.stall_time - 0.5",
     ),
     Mutation(
-        "vector: jitter halved",
-        VTASK,
+        "rules: jitter halved",
+        RULES,
         "self.lateral_jitter, self.yaw_jitter = task.lateral_jitter, task.yaw_jitter",
         "self.lateral_jitter, self.yaw_jitter = task.lateral_jitter / 2, task.yaw_jitter / 2",
     ),
     Mutation(
-        "vector: dynamic start on half the loop",
-        VTASK,
+        "rules: dynamic start on half the loop",
+        RULES,
         "s = random.uniform(0.0, track.length)",
         "s = random.uniform(0.0, track.length / 2)",
     ),
