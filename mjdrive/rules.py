@@ -15,6 +15,7 @@ contact, divergence, rangefinder readings) as ``(N,)`` / ``(N, 8)`` arrays.
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import numpy as np
@@ -36,6 +37,10 @@ DIAGNOSTICS = (
 )  # fmt: skip
 #: The rows of ``Rules._reported``, by their info key.
 _REPORTED = ("arc_length", "start_arc_length", "distance", "progress", "sim_time", "speed")
+#: The rows of ``Rules._f`` (the first six: _REPORTED's), by their attribute name.
+_FLOATS = ("s", "start_s", "max_progress", "progress", "elapsed", "speed", "goal_progress",
+           "progress_mark", "last_progress_time", "prev_x", "prev_y", "start_time",
+           "prev_time")  # fmt: skip
 #: Cars up to which the scalar ``Track.project`` (plain Python) beats ``project_batch``
 #: (numpy); the two are bit-identical, so this changes only the speed.
 _SCALAR_PROJECT = 6
@@ -99,15 +104,17 @@ class Rules:
         self._cp_xy = self.track.checkpoints
         m = self._n_cp = len(self._cp_s)
         self._rows = np.arange(n)
-        # Reported state, one block (the order of _REPORTED).
-        self._reported = np.zeros((len(_REPORTED), n))
-        (self.s, self.start_s, self.max_progress, self.progress, self.elapsed,
-         self.speed) = self._reported  # fmt: skip
+        # The float state, one block (rows: _FLOATS), so one read gets a step's inputs: for
+        # one car one ``tolist``, and plain Python floats from there on. The reported rows
+        # (_REPORTED) come first.
+        self._f = np.zeros((len(_FLOATS), n))
+        self._reported = self._f[: len(_REPORTED)]
+        (self.s, self.start_s, self.max_progress, self.progress, self.elapsed, self.speed,
+         self.goal_progress, self.progress_mark, self.last_progress_time, self.prev_x,
+         self.prev_y, self.start_time, self.prev_time) = self._f  # fmt: skip
         self._flags = np.zeros((3, n), dtype=bool)
         self.goal, self.collision, self.stalled = self._flags
         f = np.zeros
-        self.goal_progress, self.progress_mark, self.last_progress_time = f(n), f(n), f(n)
-        self.prev_x, self.prev_y, self.start_time, self.prev_time = f(n), f(n), f(n), f(n)
         self.episodes = np.zeros(n, dtype=int)
         self.next = np.zeros(n, dtype=int)  # index into each car's checkpoint order
         self.cp_order = np.zeros((n, m), dtype=int)
@@ -219,27 +226,29 @@ class Rules:
         A diverged car makes no progress and pays only r_time (its episode ends): it is
         computed as if valid, then patched back before anything is stored.
         """
-        r = self.rewards
-        dt = time - self.prev_time[rows]
+        r, one = self.rewards, isinstance(rows, (int, np.integer))
+        f, flags = self._f[:, rows], self._flags[:, rows]
+        if one:  # one car: Python floats and bools from here on
+            f, flags = f.tolist(), flags.tolist()
+        # For a slice of cars these are views: read only before the stores at the end.
+        (s_old, start_s, max_before, before, _, _, goal_progress, mark_old, last_time, prev_x,
+         prev_y, start_time, prev_time) = f  # fmt: skip
+        goal_old, collision_old, stalled_old = flags
+        dt = time - prev_time
         dt = _where(dt > 1e-9, dt, 1e-9)
-        self.prev_time[rows] = time
-        elapsed = time - self.start_time[rows]
-        self.elapsed[rows] = elapsed
-        # eq. 5's speed, from the pose
-        self.speed[rows] = map_float(math.hypot, x - self.prev_x[rows], y - self.prev_y[rows]) / dt
-        self.prev_x[rows], self.prev_y[rows] = x, y
+        elapsed = time - start_time
+        speed = map_float(math.hypot, x - prev_x, y - prev_y) / dt  # eq. 5, from the pose
+        x_new, y_new = x, y  # the next step's speed is measured from them, valid or not
         all_valid = not _any(diverged)
         valid = True
         if not all_valid:
             with np.errstate(invalid="ignore"):
                 valid = np.logical_not(diverged) & np.isfinite(x + y)
             x, y = _where(valid, x, 0.0), _where(valid, y, 0.0)
-        s_old = self.s[rows].copy()
         s_new = self._project(x, y, s_old)
         length = self._length
         d = (s_new - s_old) % length
         ds = _where(d > length / 2, d - length, d)  # the shorter way around the loop
-        before = self.progress[rows].copy()
         if not all_valid:  # diverged: no progress, no reward terms but r_time
             s_new, ds = _where(valid, s_new, s_old), _where(valid, ds, 0.0)
         progress = before + ds
@@ -251,7 +260,6 @@ class Rules:
             r_rev = _where(recross, r_rev + r["recross_penalty"], r_rev)
         # New checkpoints (passed for the first time this episode): one checkpoint per pass
         # for all cars at once; rarely more than the check.
-        max_before = self.max_progress[rows].copy()
         r_cp = 0.0
         adv = progress >= self._next_ahead[rows]
         if _any(adv):
@@ -266,30 +274,30 @@ class Rules:
             self._set_next(cars)
         max_progress = _where(progress > max_before, progress, max_before)
         # The stall clock restarts at each new metre of forward progress.
-        mark_old = self.progress_mark[rows]
         mark = max_progress >= mark_old + STALL_DISTANCE
-        last_time = _where(mark, elapsed, self.last_progress_time[rows])
-        goal_now = progress >= self.goal_progress[rows]
-        goal = self.goal[rows] | goal_now
+        last_time = _where(mark, elapsed, last_time)
+        goal_now = progress >= goal_progress
+        goal = goal_old | goal_now
         r_goal = _where(goal_now, r["goal_reward"], 0.0)
         hit = hit_wall & valid
         r_col = _where(hit, r["collision_penalty"], 0.0)
+        stalled = stalled_old
         if self.stall_time:
             stall = (elapsed - last_time > self.stall_time) & np.logical_not(hit | goal)
             if not all_valid:
                 stall &= valid
             r_col = _where(stall, r["stall_penalty"], r_col)
-            self.stalled[rows] |= stall
-        self.collision[rows] |= hit
-        self.goal[rows] = goal
-        self.s[rows] = s_new
-        self.progress[rows] = progress
-        self.max_progress[rows] = max_progress
-        self.progress_mark[rows] = _where(mark, max_progress, mark_old)
-        self.last_progress_time[rows] = last_time
-        terms = self.terms
-        terms[0, rows], terms[1, rows], terms[2, rows] = r_goal, r_col, r_cp
-        terms[3, rows], terms[4, rows] = r_rev, r["time_penalty"]
+            stalled = stalled | stall
+        mark = _where(mark, max_progress, mark_old)
+        self._f[:, rows] = (s_new, start_s, max_progress, progress, elapsed, speed, goal_progress,
+                            mark, last_time, x_new, y_new, start_time, time)  # fmt: skip
+        self._flags[:, rows] = (goal, collision_old | hit, stalled)
+        if one:
+            self.terms[:, rows] = (r_goal, r_col, r_cp, r_rev, r["time_penalty"])
+        else:  # some terms may be scalars for all cars
+            terms = self.terms
+            terms[0, rows], terms[1, rows], terms[2, rows] = r_goal, r_col, r_cp
+            terms[3, rows], terms[4, rows] = r_rev, r["time_penalty"]
 
     def _project(self, x, y, s_hint):
         """Arc lengths of the cars' positions (``Track.project`` near the hint)."""
@@ -334,7 +342,8 @@ class Rules:
                 row[hit] = np.maximum(row[hit], 0.0)
         cx, cy = self._next_x[rows], self._next_y[rows]
         out = np.empty(np.shape(x) + (STATE_DIM,), dtype=np.float32)
-        with np.errstate(invalid="ignore"):
+        batch = isinstance(x, np.ndarray)
+        with np.errstate(invalid="ignore") if batch else contextlib.nullcontext():
             heading = map_float(math.atan2, cy - y, cx - x)
             rays = out[..., :N_RAYS]
             rays[:] = ranges
