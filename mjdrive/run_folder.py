@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from mjdrive.rules import TERMS
+
 CONFIG = "config.json"
 METRICS = "metrics.csv"
 EVAL = "eval.csv"
@@ -36,8 +38,8 @@ BEST = "best.pt"
 TENSORBOARD = "tb"
 PROVENANCE = "provenance.json"
 
-#: The five reward terms of eq. 2, as the task reports them.
-REWARD_TERMS = ("r_goal", "r_col", "r_cp", "r_rev", "r_time")
+#: The five reward terms of eq. 2, as the task reports them (``mjdrive.rules.TERMS``).
+REWARD_TERMS = TERMS
 #: metrics.csv: one row per training episode.
 METRICS_COLUMNS = [
     "episode",

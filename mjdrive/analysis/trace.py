@@ -21,13 +21,14 @@ import numpy as np
 
 from mjdrive.car import ACTION_NAMES, N_RAYS
 from mjdrive.car import D_MAX as DEFAULT_D_MAX
+from mjdrive.rules import TERMS
 
 __all__ = ["TRACE_COLUMNS", "TracingPolicy", "read_trace", "crash_approaches", "main"]
 
 #: Range columns in ray order: 0 straight ahead, then every 45 degrees counter-clockwise
 #: (2 left, 4 behind, 6 right), as the ``range_0..7`` sites of models/car.xml.
 RANGE_COLUMNS = [f"range_{i}" for i in range(N_RAYS)]
-REWARD_COLUMNS = ["r_goal", "r_col", "r_cp", "r_rev", "r_time"]
+REWARD_COLUMNS = list(TERMS)
 
 
 TRACE_COLUMNS = [
