@@ -65,6 +65,14 @@ EVAL_COLUMNS = [
 ]
 #: eval.csv columns added by ``--eval-starts N`` > 0.
 EVAL_STARTS_COLUMNS = ["starts_distance", "starts_completed"]
+#: metrics.csv of a run on another Gymnasium env (``--env-id``): these, then the env's
+#: reward terms (its ``r_*`` info keys, summed over the episode) and the numeric info keys of
+#: an episode's last step, in the order its first episode reported them, then
+#: :data:`GYM_METRICS_TAIL`.
+GYM_METRICS_HEAD = ["episode", "env_steps", "return", "length"]
+GYM_METRICS_TAIL = ["epsilon", "wall_time"]
+#: eval.csv of a run on another Gymnasium env: mean return and length of the greedy episodes.
+GYM_EVAL_COLUMNS = ["episode", "env_steps", "return", "length", "wall_time"]
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)

@@ -7,6 +7,10 @@ learner's own ``q_net`` in the synchronous loop, a local copy refreshed every
 or, through :class:`NStepAccumulator`, n-step ones; ``done`` is *terminated* only, and an
 episode's last ``next_obs`` is the final observation (``info["final_obs"]``), not the reset
 one the vector env returns.
+
+What an episode reports comes from the env's ``info``: its last step's info
+(:attr:`Episode.info`) and, summed over the episode, every per-step reward term the env
+reports as a numeric ``r_*`` key (:attr:`Episode.terms`; mjdrive's five terms of eq. 2).
 """
 
 from __future__ import annotations
@@ -15,8 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-
-from mjdrive.run_folder import REWARD_TERMS
 
 from .n_step import NStepAccumulator
 from .replay_buffer import ReplayBuffer
@@ -34,10 +36,25 @@ class Episode:
     ret: float
     """Undiscounted return, in the env's reward units."""
     terms: dict
-    """Each reward term of ``REWARD_TERMS`` summed over the episode."""
+    """Each reward term the env reports in ``info`` (a numeric key ``r_*``) summed over the
+    episode, in the order the env first reported them."""
     length: int
     epsilon: float
     """The epsilon the episode ran with."""
+
+
+#: Prefix of the per-step reward terms an env reports in ``info`` (mjdrive: eq. 2's five).
+TERM_PREFIX = "r_"
+
+
+def _is_term(name: str, value) -> bool:
+    """A per-step reward term of a vector env's info: ``r_*`` with a numeric array."""
+    return (
+        name.startswith(TERM_PREFIX)
+        and isinstance(value, np.ndarray)
+        and value.ndim == 1
+        and value.dtype.kind in "biuf"
+    )
 
 
 def _env_info(infos: dict, i: int) -> dict:
@@ -92,7 +109,8 @@ class Actor:
         self.n_step = NStepAccumulator(self.n, n_step, gamma) if n_step > 1 else None
         self.obs = np.zeros((self.n, self.obs_dim), dtype=np.float32)
         self.ep_ret = np.zeros(self.n)
-        self.ep_terms = np.zeros((self.n, len(REWARD_TERMS)))
+        self.ep_terms: dict[str, np.ndarray] = {}
+        """Per reward term (found in ``info``): its sum over each env's running episode."""
         self.ep_len = np.zeros(self.n, dtype=np.int64)
         self.ep_eps = np.zeros(self.n)
 
@@ -101,7 +119,8 @@ class Actor:
         obs, _ = self.envs.reset()
         self.obs[:] = obs
         self.ep_ret[:] = 0.0
-        self.ep_terms[:] = 0.0
+        for sums in self.ep_terms.values():
+            sums[:] = 0.0
         self.ep_len[:] = 0
         self.ep_eps[:] = eps
 
@@ -111,6 +130,27 @@ class Actor:
             return self.q_net.greedy_numpy(obs)
         with torch.inference_mode():
             return self.q_net(torch.from_numpy(obs).to(self.device)).argmax(dim=1).cpu().numpy()
+
+    def _add_terms(self, infos: dict, fin_info: dict, done: np.ndarray) -> None:
+        """Add this step's reward terms (``r_*`` keys of ``info``) to the episode sums.
+
+        An env that ended this step reports its last step's terms in ``final_info`` (its
+        ``info`` entry is the reset's); an env that reports no term this step adds 0.
+        """
+        names = [k for k, v in infos.items() if _is_term(k, v)]
+        names += [k for k, v in fin_info.items() if _is_term(k, v) and k not in names]
+        for name in names:
+            col = infos.get(name)  # this step's term; an ended episode's is in final_info
+            if col is not None and "_" + name in infos:
+                col = np.where(infos["_" + name], col, 0.0)
+            if name in fin_info:
+                m = done & fin_info.get("_" + name, True)
+                fin = np.asarray(fin_info[name], dtype=np.float64)
+                col = np.where(m, fin, 0.0 if col is None else col)
+            if col is not None:
+                if name not in self.ep_terms:
+                    self.ep_terms[name] = np.zeros(self.n)
+                self.ep_terms[name] += col
 
     def step(self) -> list[Episode]:
         """One epsilon-greedy step of every env; adds the transitions to the replay.
@@ -135,16 +175,7 @@ class Actor:
                 final[i] = infos["final_obs"][i]
         self.ep_ret += rewards
         self.ep_len += 1
-        for j, name in enumerate(REWARD_TERMS):
-            col = infos.get(name)  # this step's term; an ended episode's is in final_info
-            if col is not None and "_" + name in infos:
-                col = np.where(infos["_" + name], col, 0.0)
-            if name in fin_info:
-                m = done & fin_info.get("_" + name, True)
-                fin = np.asarray(fin_info[name], dtype=np.float64)
-                col = np.where(m, fin, 0.0 if col is None else col)
-            if col is not None:
-                self.ep_terms[:, j] += col
+        self._add_terms(infos, fin_info, done)
         learn = rewards.astype(np.float32)
         if self.reward_scale != 1.0:
             learn = learn * self.reward_scale
@@ -167,13 +198,14 @@ class Actor:
                     env=int(i),
                     info=_env_info(fin_info, i),
                     ret=float(self.ep_ret[i]),
-                    terms={name: float(self.ep_terms[i, j]) for j, name in enumerate(REWARD_TERMS)},
+                    terms={name: float(sums[i]) for name, sums in self.ep_terms.items()},
                     length=int(self.ep_len[i]),
                     epsilon=float(self.ep_eps[i]),
                 )
             )
             self.ep_ret[i] = 0.0
-            self.ep_terms[i] = 0.0
+            for sums in self.ep_terms.values():
+                sums[i] = 0.0
             self.ep_len[i] = 0
         self.obs = np.array(next_obs, dtype=np.float32)
         return finished

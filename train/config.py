@@ -85,6 +85,13 @@ class TrainConfig:
     (docs/TRAINING.md, "Throughput"). --no-pin-learner leaves the cores to the scheduler."""
 
     # --- environment ---------------------------------------------------------------------
+    env_id: str = ""
+    """Gymnasium env id to train on instead of the mjdrive task, e.g. 'CartPole-v1' (any env
+    with a Discrete action space and a 1-D Box observation; built by gymnasium.make with
+    --env-kwargs). Empty: the mjdrive task of --track, --start, --task-kwargs and
+    --environment-kwargs (the paper's)."""
+    env_kwargs: dict = field(default_factory=dict)
+    """--env-id: kwargs of gymnasium.make as JSON, e.g. '{"max_episode_steps": 200}'."""
     track: str = "paper"
     """Track: a shipped name ('paper', 'oval') or a path to a centerline CSV."""
     start: str = "fixed"
@@ -223,6 +230,8 @@ class TrainConfig:
         """The run folder's name."""
         if self.name:
             return self.name
+        if self.env_id:
+            return f"{self.env_id.replace('/', '-')}-s{self.seed}"
         track = os.path.splitext(os.path.basename(self.track))[0]
         return f"{track}-{self.start}-s{self.seed}"
 
@@ -279,9 +288,18 @@ class TrainConfig:
             bad("device", f"is unknown; use {DEVICE_CHOICES_HINT}")
         if not self.track:
             bad("track", "is empty; give a shipped track name ('paper', 'oval') or a CSV path")
-        for name in ("task_kwargs", "environment_kwargs"):
+        for name in ("task_kwargs", "environment_kwargs", "env_kwargs"):
             if not isinstance(getattr(self, name), dict):
                 bad(name, "must be a JSON object (dict), e.g. '{}'")
+        if self.env_kwargs and not self.env_id:
+            bad("env_kwargs", "needs --env-id (the mjdrive task takes --task-kwargs)")
+        if self.env_id:
+            for name, why in (
+                ("eval_starts", "drives from start points along an mjdrive track"),
+                ("video_every", "renders the mjdrive track"),
+            ):
+                if getattr(self, name):
+                    bad(name, f"must be 0 with --env-id {self.env_id}: it {why}")
         positive = [
             "num_envs",
             "batch_size",

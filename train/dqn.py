@@ -28,7 +28,7 @@ from mjdrive.run_folder import remove_stale_temp_files
 
 from .checkpoint import CheckpointError, prepare_run_folder
 from .config import TrainConfig, parse_args
-from .envs import EnvFn
+from .envs import EnvFn, check_env
 from .run_lock import RunLock
 from .session import LearnerDied
 
@@ -62,6 +62,8 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
             checkpoint written before is intact.
     """
     cfg.validate()
+    if cfg.env_id and env_fn is None:
+        check_env(cfg.env_id, cfg.env_kwargs)  # before the run folder exists
     run_dir = Path(cfg.run_dir())
     if resume and not run_dir.is_dir():
         raise CheckpointError(
@@ -78,6 +80,16 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
         from .loop_sync import train_sync
 
         return train_sync(cfg, resume=resume, env_fn=env_fn)
+
+
+def _best_text(best: dict | None) -> str:
+    """The best evaluation in words: distance and traversal (mjdrive) or the return."""
+    if not best:
+        return "none"
+    if "distance" not in best:  # another Gymnasium env
+        return f"return {best['return']:.1f} (episode {best['episode']})"
+    done = f", traversal in {best['completion_time_min']:.2f} min" if best["completed"] else ""
+    return f"{best['distance']:.1f} m (episode {best['episode']}{done})"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -104,22 +116,11 @@ def main(argv: list[str] | None = None) -> int:
     except LearnerDied as exc:
         print(f"mjdrive-train: error: {exc}", file=sys.stderr)
         return 4
-    best = result["best_eval"]
     print(
         f"run {result['run_dir']}: stopped ({result['stop_reason']}) after "
         f"{result['episodes']} episodes, {result['env_steps']} env steps, "
         f"{result['updates']} updates ({result['updates_per_env_step']:.3f} per env step, "
-        f"{result['mode']} mode); best eval "
-        + (
-            f"{best['distance']:.1f} m (episode {best['episode']}"
-            + (
-                f", traversal in {best['completion_time_min']:.2f} min)"
-                if best["completed"]
-                else ")"
-            )
-            if best
-            else "none"
-        )
+        f"{result['mode']} mode); best eval " + _best_text(result["best_eval"])
     )
     if result["interrupted"] is not None:
         print(f"interrupted; resume with: mjdrive-train --resume {result['run_dir']}")

@@ -15,11 +15,17 @@ from collections.abc import Callable
 from typing import Any
 
 import gymnasium
+import numpy as np
+from gymnasium import spaces
 
-from .evaluate import make_env
+from mjdrive.evaluation import make_env
 
 __all__ = [
     "EnvFn",
+    "SeededEnv",
+    "check_spaces",
+    "check_env",
+    "gym_env_fn",
     "default_env_fn",
     "make_vector_env",
     "make_eval_envs",
@@ -32,8 +38,94 @@ EnvFn = Callable[[str, int], Any]
 with ``get_rng_state`` / ``set_rng_state`` (resume) and ``close``."""
 
 
+class SeededEnv(gymnasium.Wrapper):
+    """A Gymnasium env whose first ``reset()`` uses ``seed`` (later ones continue its RNG),
+    with ``get_rng_state`` / ``set_rng_state`` of its ``np_random`` for resume.
+
+    What ``random=seed`` is to an mjdrive task, for an env built by ``gymnasium.make``.
+    """
+
+    def __init__(self, env: gymnasium.Env, seed: int) -> None:
+        super().__init__(env)
+        self._seed: int | None = int(seed)
+        self.action_space.seed(int(seed))
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is None:
+            seed, self._seed = self._seed, None
+        else:
+            self._seed = None
+        return self.env.reset(seed=seed, options=options)
+
+    def get_rng_state(self) -> dict:
+        return {"np_random": self.env.unwrapped.np_random.bit_generator.state, "seed": self._seed}
+
+    def set_rng_state(self, state: dict) -> None:
+        rng = np.random.Generator(np.random.PCG64())
+        rng.bit_generator.state = state["np_random"]
+        self.env.unwrapped.np_random = rng
+        self._seed = None if state.get("seed") is None else int(state["seed"])
+
+
+def check_spaces(observation_space: spaces.Space, action_space: spaces.Space, env: str) -> None:
+    """Raise ValueError unless the spaces are what the DQN handles: a ``Discrete`` action
+    space and a 1-D ``Box`` observation (the message names the space and the fix)."""
+    if not isinstance(action_space, spaces.Discrete):
+        raise ValueError(
+            f"env {env} has the action space {action_space}; the DQN needs a Discrete action "
+            "space (one Q-value per action): choose an env with discrete actions, or wrap "
+            "this one in gymnasium.wrappers.DiscretizeAction (pass your own env with "
+            "train(cfg, env_fn=...))"
+        )
+    if not (isinstance(observation_space, spaces.Box) and len(observation_space.shape) == 1):
+        raise ValueError(
+            f"env {env} has the observation space {observation_space}; the DQN's MLP needs "
+            "a 1-D Box observation: wrap the env in gymnasium.wrappers.FlattenObservation "
+            "(pass your own env with train(cfg, env_fn=...))"
+        )
+
+
+def gym_env_fn(env_id: str, env_kwargs: dict | None = None) -> EnvFn:
+    """``env_fn`` building ``gymnasium.make(env_id, **env_kwargs)`` envs (``start`` is
+    ignored), each a :class:`SeededEnv` of its seed.
+
+    Raises:
+        ValueError: ``env_id`` is not registered (the message names it and the fix).
+    """
+    kwargs = dict(env_kwargs or {})
+
+    def env_fn(start: str, seed: int):
+        try:
+            env = gymnasium.make(env_id, **kwargs)
+        except gymnasium.error.Error as exc:
+            raise ValueError(
+                f"--env-id {env_id}: gymnasium.make failed ({type(exc).__name__}: {exc}); "
+                "give a registered id (e.g. CartPole-v1) and import the package that "
+                "registers it"
+            ) from exc
+        return SeededEnv(env, seed)
+
+    return env_fn
+
+
+def check_env(env_id: str, env_kwargs: dict | None = None) -> None:
+    """Make one ``env_id`` env and :func:`check_spaces` it (then close it).
+
+    Raises:
+        ValueError: an unknown id or spaces the DQN cannot handle (named, with the fix).
+    """
+    env = gym_env_fn(env_id, env_kwargs)("fixed", 0)
+    try:
+        check_spaces(env.observation_space, env.action_space, env_id)
+    finally:
+        env.close()
+
+
 def default_env_fn(cfg) -> EnvFn:
-    """``env_fn`` building mjdrive envs on ``cfg.track`` with the run's task and env kwargs."""
+    """The run's ``env_fn``: ``gymnasium.make`` envs of ``cfg.env_id`` (:func:`gym_env_fn`),
+    or mjdrive envs on ``cfg.track`` with the run's task and env kwargs."""
+    if cfg.env_id:
+        return gym_env_fn(cfg.env_id, cfg.env_kwargs)
 
     def env_fn(start: str, seed: int):
         return make_env(cfg.track, start, cfg.task_kwargs, cfg.environment_kwargs, seed)
@@ -70,8 +162,20 @@ def make_train_envs(cfg, env_fn: EnvFn | None = None) -> gymnasium.vector.Vector
     Returns:
         A ``VectorEnv`` with autoreset mode ``SAME_STEP`` (not reset yet).
     """
+    if env_fn is None and cfg.env_id:
+        env_fn = gym_env_fn(cfg.env_id, cfg.env_kwargs)
     if env_fn is not None:
-        return make_vector_env(env_fn, cfg.start, cfg.num_envs, cfg.seed)
+        envs = make_vector_env(env_fn, cfg.start, cfg.num_envs, cfg.seed)
+        try:
+            check_spaces(
+                envs.single_observation_space,
+                envs.single_action_space,
+                cfg.env_id or "from env_fn",
+            )
+        except ValueError:
+            envs.close()
+            raise
+        return envs
     return _track_vector_env(cfg, cfg.task(), cfg.num_envs, cfg.seed, env_threads(cfg))
 
 
@@ -98,6 +202,8 @@ def make_eval_envs(
     ``env_fn`` ``None``: a ``mjdrive.vector.TrackVectorEnv`` with one thread (evaluations
     run beside training); else a ``SyncVectorEnv`` of ``env_fn``'s envs.
     """
+    if env_fn is None and cfg.env_id:
+        env_fn = gym_env_fn(cfg.env_id, cfg.env_kwargs)
     if env_fn is not None:
         return make_vector_env(env_fn, start, num_envs, seed)
     return _track_vector_env(cfg, f"{start}_start", num_envs, seed, threads=1)

@@ -1,8 +1,10 @@
 """``mjdrive-eval``: greedy drives of a checkpoint, a shipped policy or the scripted driver.
 
-Apart from :mod:`mjdrive.train.evaluate` (the library: env construction, policy loading,
-greedy episodes) so that each reads on its own. Options: ``--checkpoint`` / ``--pretrained``
-/ ``--scripted``, ``--video`` (with ``--fps`` for smooth frames), ``--trace``, ``--json``.
+Apart from :mod:`mjdrive.evaluation` (the library: env construction, greedy episodes) and
+:mod:`mjdrive.train.evaluate` (checkpoint loading) so that each reads on its own. Options:
+``--checkpoint`` / ``--pretrained`` / ``--scripted``, ``--video`` (with ``--fps`` for smooth
+frames), ``--trace``, ``--json``; ``--env-id`` (or a checkpoint trained with one) evaluates
+on any Gymnasium env, reporting return and length.
 """
 
 from __future__ import annotations
@@ -14,25 +16,11 @@ import os
 import sys
 from typing import Any
 
-from .evaluate import evaluate_policy, load_policy, make_env, summarize
+from mjdrive.evaluation import ScriptedPolicy, evaluate_policy, make_env, summarize
+
+from .evaluate import load_policy
 
 __all__ = ["main"]
-
-
-class _ScriptedPolicy:
-    """``mjdrive.controllers.PurePursuitController`` as an ``obs -> action`` policy."""
-
-    def __init__(self, env, track: str) -> None:
-        from mjdrive.controllers import PurePursuitController
-
-        self.env = env
-        self.controller = PurePursuitController(track)
-
-    def reset(self) -> None:
-        self.controller.reset()
-
-    def __call__(self, obs) -> int:
-        return int(self.controller.act(self.env.physics))
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -59,6 +47,18 @@ def _parser() -> argparse.ArgumentParser:
         choices=("fixed", "dynamic"),
         default="fixed",
         help="start protocol of the evaluation episodes (default: fixed)",
+    )
+    p.add_argument(
+        "--env-id",
+        default=None,
+        help="evaluate on this Gymnasium env (gymnasium.make) instead of the mjdrive task "
+        "(default: the checkpoint's --env-id, else the mjdrive task); reports return and length",
+    )
+    p.add_argument(
+        "--env-kwargs",
+        type=json.loads,
+        default=None,
+        help="--env-id: gymnasium.make kwargs JSON (default: the checkpoint's)",
     )
     p.add_argument("--episodes", type=int, default=1, help="number of episodes (default: 1)")
     p.add_argument(
@@ -142,6 +142,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"mjdrive-eval: error: {exc}", file=sys.stderr)
             return 2
         cfg = policy.meta.get("config") or {}
+    env_id = args.env_id if args.env_id is not None else cfg.get("env_id", "")
+    if env_id:
+        return _main_gym(args, policy, env_id, cfg)
     track = args.track or cfg.get("track", "paper")
     task_kwargs = args.task_kwargs if args.task_kwargs is not None else cfg.get("task_kwargs", {})
     env_kwargs = (
@@ -151,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     env = make_env(track, args.start, task_kwargs, env_kwargs, args.seed)
     if args.scripted:
-        policy = _ScriptedPolicy(env, track)
+        policy = ScriptedPolicy(env, track)
 
     writer = None
     on_step = None
@@ -271,6 +274,49 @@ def main(argv: list[str] | None = None) -> int:
             print(f"video: {args.video}")
         if args.trace:
             print(f"trace: {args.trace} ({len(tracer.rows)} rows)")
+    return 0
+
+
+def _main_gym(args: argparse.Namespace, policy: Any, env_id: str, cfg: dict) -> int:
+    """``mjdrive-eval`` on another Gymnasium env: greedy episodes, their return and length."""
+    from .envs import check_spaces, gym_env_fn
+
+    unsupported = [
+        opt
+        for opt, given in (
+            ("--scripted", args.scripted),
+            ("--video", args.video),
+            ("--trace", args.trace),
+            ("--fps", args.fps is not None),
+        )
+        if given
+    ]
+    if unsupported:
+        print(
+            f"mjdrive-eval: error: {', '.join(unsupported)} drive(s) the mjdrive track; "
+            f"not available with --env-id {env_id}",
+            file=sys.stderr,
+        )
+        return 2
+    env_kwargs = args.env_kwargs if args.env_kwargs is not None else cfg.get("env_kwargs", {})
+    try:
+        env = gym_env_fn(env_id, env_kwargs)("fixed", args.seed)
+        check_spaces(env.observation_space, env.action_space, env_id)
+    except ValueError as exc:
+        print(f"mjdrive-eval: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        results = evaluate_policy(policy, episodes=args.episodes, env=env, trajectory=False)
+    finally:
+        env.close()
+    for i, r in enumerate(results, 1):
+        if args.json:
+            print(json.dumps({"episode": i, **r}))
+        else:
+            print(f"episode {i}: return {r['return']:.1f}, length {r['steps']}")
+    s = summarize(results)
+    if not args.json:
+        print(f"{env_id}: mean return {s['return']:.1f}, mean length {s['length']:.1f}")
     return 0
 
 

@@ -2,7 +2,7 @@
 
 An evaluation drives ``eval_episodes`` greedy episodes from the fixed start and, with
 ``--eval-starts N``, N more from points along the track, each kind all at once in a vector env
-(:func:`~mjdrive.train.evaluate.evaluate_batch`: one batched forward pass per step): car i of
+(:func:`~mjdrive.evaluation.evaluate_batch`: one batched forward pass per step): car i of
 the starts env is a dynamic start seeded ``seed + EVAL_STARTS + i``, reset with that seed before
 every evaluation so that the points are the same each time. :meth:`Evaluator.
 evaluate` runs one in the caller's thread (the synchronous loop); :meth:`Evaluator.submit` runs
@@ -23,13 +23,13 @@ import numpy as np
 import torch
 
 from mjdrive import run_folder, seeds
+from mjdrive.evaluation import evaluate_batch, summarize
 from mjdrive.run_folder import atomic_write_bytes
 
 from .affinity import pin_this_thread
 from .checkpoint import save_checkpoint
 from .config import TrainConfig
 from .envs import EnvFn, default_env_fn, make_eval_envs
-from .evaluate import evaluate_batch, summarize
 from .logger import RunLogger
 from .session import RunState
 
@@ -43,7 +43,10 @@ def eval_key(s: dict, cfg: TrainConfig) -> tuple:
     fixed-start completion first, then completions and mean distance over all the
     evaluation's drives, then lap time. When every drive completed, the distances are the
     start-to-goal arcs plus how far each car rolled past its goal, so the lap alone decides.
+    On another Gymnasium env (``--env-id``): the mean return.
     """
+    if "distance" not in s:  # another Gymnasium env: the mean greedy return
+        return (s["return"],)
     time_key = -s["completion_time_min"] if s["completed"] else 0.0
     if cfg.best_by == "starts":
         n = cfg.eval_starts
@@ -171,7 +174,8 @@ class Evaluator:
         logger.evaluation(s, ep, steps, state.wall() if wall is None else wall)
         if state.best is None or eval_key(s, self.cfg) > eval_key(state.best, self.cfg):
             state.best = {**s, "episode": ep, "env_steps": steps}
-            top = max(results, key=lambda r: r["distance"])
+            key = "distance" if "distance" in results[0] else "return"
+            top = max(results, key=lambda r: r[key])
             save_checkpoint(
                 self.run_dir / run_folder.BEST,
                 {
@@ -184,10 +188,11 @@ class Evaluator:
                     "q_net": q_net_state,
                 },
             )
-            buf = io.BytesIO()
-            np.savez(buf, x=top["x"], y=top["y"], arc_length=top["arc_length"])
-            atomic_write_bytes(self.run_dir / "eval_trajectory_best.npz", buf.getvalue())
-        state.note_traversal(bool(s["completed"]), ep)
+            if "x" in top:  # an mjdrive drive's trajectory
+                buf = io.BytesIO()
+                np.savez(buf, x=top["x"], y=top["y"], arc_length=top["arc_length"])
+                atomic_write_bytes(self.run_dir / "eval_trajectory_best.npz", buf.getvalue())
+        state.note_traversal(bool(s.get("completed", False)), ep)
 
     # --- in the background (actor-learner) ----------------------------------------------------
     def submit(self, q_net: torch.nn.Module, at: dict, wall: float) -> None:

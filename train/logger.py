@@ -6,11 +6,17 @@ checkpoint's episode counter (written after it, before a hard kill) are dropped 
 TensorBoard purges the events past its env step, so the episode column stays 1..N exactly
 once. TensorBoard keys follow SB3: ``rollout/``, ``train/``, ``eval/`` (and ``async/`` for
 the actor-learner), x axis = env steps.
+
+The mjdrive task's metrics.csv has the fixed :data:`~mjdrive.run_folder.METRICS_COLUMNS`; a run
+on another env (``--env-id``) logs what that env's ``info`` reports (:func:`gym_metrics_row`),
+with the columns of its first episode.
 """
 
 from __future__ import annotations
 
+import csv
 import math
+import numbers
 import sys
 import time
 from collections import deque
@@ -23,7 +29,11 @@ from mjdrive.provenance import code_info, machine_info, now
 from mjdrive.run_folder import (
     EVAL_COLUMNS,
     EVAL_STARTS_COLUMNS,
+    GYM_EVAL_COLUMNS,
+    GYM_METRICS_HEAD,
+    GYM_METRICS_TAIL,
     METRICS_COLUMNS,
+    REWARD_TERMS,
     CsvWriter,
     truncate_csv,
     write_json,
@@ -32,7 +42,26 @@ from mjdrive.run_folder import (
 from .actor import Episode
 from .config import TrainConfig
 
-__all__ = ["RunLogger"]
+__all__ = ["RunLogger", "gym_metrics_row"]
+
+
+def _numeric(v) -> bool:
+    return isinstance(v, (numbers.Number, np.number, np.bool_)) and np.ndim(v) == 0
+
+
+def gym_metrics_row(ep: Episode, episode: int, env_steps: int, wall: float) -> dict:
+    """The metrics.csv row of an episode on any Gymnasium env: counters, return, length, the
+    env's reward terms (``r_*`` info keys summed over the episode), every other numeric
+    scalar of its last ``info``, epsilon and wall time."""
+    row: dict = {"episode": episode, "env_steps": env_steps, "return": float(ep.ret)}
+    row["length"] = int(ep.length)
+    fixed = set(GYM_METRICS_HEAD) | set(GYM_METRICS_TAIL)
+    row.update({k: v for k, v in ep.terms.items() if k not in fixed})
+    for k, v in ep.info.items():
+        if k not in fixed and k not in row and _numeric(v):
+            row[k] = v.item() if isinstance(v, np.generic) else v
+    row.update(epsilon=float(ep.epsilon), wall_time=wall)
+    return row
 
 
 class RunLogger:
@@ -55,11 +84,18 @@ class RunLogger:
             truncate_csv(self.run_dir / run_folder.METRICS, resume_from["episodes"])
             truncate_csv(self.run_dir / run_folder.EVAL, resume_from["episodes"])
         self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.gym = bool(cfg.env_id)
+        """Another Gymnasium env than mjdrive's: metrics.csv columns from its info."""
         # the CSVs first: a resume they refuse (changed columns) must not rewrite config.json
-        self.metrics = CsvWriter(self.run_dir / run_folder.METRICS, METRICS_COLUMNS)
+        self.metrics: CsvWriter | None = None
+        if not self.gym:
+            self.metrics = CsvWriter(self.run_dir / run_folder.METRICS, METRICS_COLUMNS)
+        elif (header := _header(self.run_dir / run_folder.METRICS)) is not None:
+            self.metrics = CsvWriter(self.run_dir / run_folder.METRICS, header)
         starts = cfg.eval_every > 0 and cfg.eval_starts > 0
+        eval_columns = GYM_EVAL_COLUMNS if self.gym else EVAL_COLUMNS
         self.evals = CsvWriter(
-            self.run_dir / run_folder.EVAL, EVAL_COLUMNS + (EVAL_STARTS_COLUMNS if starts else [])
+            self.run_dir / run_folder.EVAL, eval_columns + (EVAL_STARTS_COLUMNS if starts else [])
         )
         write_json(self.run_dir / run_folder.CONFIG, cfg.to_dict())
         run_folder.append_provenance(
@@ -107,6 +143,8 @@ class RunLogger:
 
     def episode(self, ep: Episode, episode: int, env_steps: int, wall: float) -> dict:
         """metrics.csv row and ``rollout/`` scalars of finished episode number ``episode``."""
+        if self.gym:
+            return self._gym_episode(ep, episode, env_steps, wall)
         info = ep.info
         row = {
             "episode": episode,
@@ -117,11 +155,12 @@ class RunLogger:
             "collision": bool(info.get("collision", False)),
             "goal": bool(info.get("goal", False)),
             "return": float(ep.ret),
-            **ep.terms,
+            **{name: ep.terms.get(name, 0.0) for name in REWARD_TERMS},
             "sim_time": float(info.get("sim_time", math.nan)),
             "epsilon": float(ep.epsilon),
             "wall_time": wall,
         }
+        assert self.metrics is not None
         self.metrics.write(row)
         self.recent.append(row["distance"])
         if self.tb is not None:
@@ -130,6 +169,24 @@ class RunLogger:
                 ("ep_return", row["return"]),
                 ("ep_len", float(ep.length)),
                 ("start_arc_length", row["start_arc_length"]),
+                ("exploration_rate", row["epsilon"]),
+            ):
+                self.tb.add_scalar(f"rollout/{tag}", value, env_steps)
+        self.bar.update(1)
+        return row
+
+    def _gym_episode(self, ep: Episode, episode: int, env_steps: int, wall: float) -> dict:
+        """:meth:`episode` on another Gymnasium env: :func:`gym_metrics_row`; the first
+        episode's row fixes the columns (a later key is left out, a missing one empty)."""
+        row = gym_metrics_row(ep, episode, env_steps, wall)
+        if self.metrics is None:
+            self.metrics = CsvWriter(self.run_dir / run_folder.METRICS, list(row))
+        self.metrics.write({c: row.get(c, "") for c in self.metrics.columns})
+        self.recent.append(row["return"])
+        if self.tb is not None:
+            for tag, value in (
+                ("ep_return", row["return"]),
+                ("ep_len", float(ep.length)),
                 ("exploration_rate", row["epsilon"]),
             ):
                 self.tb.add_scalar(f"rollout/{tag}", value, env_steps)
@@ -150,6 +207,10 @@ class RunLogger:
         self.evals.write({"episode": episode, "env_steps": env_steps, **s, "wall_time": wall})
         if self.tb is None:
             return
+        if "distance" not in s:  # another Gymnasium env: return and length only
+            self.tb.add_scalar("eval/return", s["return"], env_steps)
+            self.tb.add_scalar("eval/length", s["length"], env_steps)
+            return
         if "starts_distance" in s:
             self.tb.add_scalar("eval/starts_distance", s["starts_distance"], env_steps)
             self.tb.add_scalar("eval/starts_completed", s["starts_completed"], env_steps)
@@ -165,10 +226,12 @@ class RunLogger:
         if self.bar.disable or now - self._last_bar <= 0.5:
             return
         sps = (env_steps - self._bar_steps) / max(now - self._bar_t, 1e-9)
+        key = "return" if self.gym else "distance"
+        recent = f"{np.mean(self.recent) if self.recent else 0.0:.1f}"
         self.bar.set_postfix(
             eps=f"{eps:.3f}",
-            dist=f"{np.mean(self.recent) if self.recent else 0.0:.1f}",
-            best=f"{best['distance']:.1f}" if best else "-",
+            **{"ret" if self.gym else "dist": recent},
+            best=f"{best[key]:.1f}" if best else "-",
             sps=f"{sps:.0f}",
             **extra,
             refresh=False,
@@ -183,7 +246,8 @@ class RunLogger:
         """Everything logged so far to disk (called before every checkpoint): the CSV rows
         fsync'ed, TensorBoard flushed. A checkpoint then never counts a row that a kill or a
         power cut could still take back."""
-        self.metrics.sync()
+        if self.metrics is not None:
+            self.metrics.sync()
         self.evals.sync()
         if self.tb is not None:
             self.tb.flush()
@@ -191,8 +255,17 @@ class RunLogger:
     def close(self) -> None:
         """Close the bar, the CSVs and TensorBoard."""
         self.bar.close()
-        self.metrics.close()
+        if self.metrics is not None:
+            self.metrics.close()
         self.evals.close()
         if self.tb is not None:
             self.tb.flush()
             self.tb.close()
+
+
+def _header(path: Path) -> list[str] | None:
+    """The header of an existing, non-empty CSV, else ``None``."""
+    if not path.is_file() or path.stat().st_size == 0:
+        return None
+    with open(path, newline="", encoding="utf-8") as f:
+        return next(csv.reader(f), None)

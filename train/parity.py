@@ -13,7 +13,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .evaluate import evaluate_policy, make_env
+from mjdrive.evaluation import QPolicy, evaluate_policy, make_env
 
 __all__ = ["FP32_RTOL", "OnnxPolicy", "record_states", "compare", "drive"]
 
@@ -31,8 +31,9 @@ def _ort():
     return onnxruntime
 
 
-class OnnxPolicy:
-    """Greedy policy of an exported ``.onnx`` Q-network, run by ONNX Runtime on the CPU.
+class OnnxPolicy(QPolicy):
+    """Greedy policy of an exported ``.onnx`` Q-network, run by ONNX Runtime on the CPU (a
+    :class:`~mjdrive.evaluation.QPolicy`).
 
     Args:
         path: the ``.onnx`` file (input ``obs`` ``(batch, obs_dim)`` float32, output Q-values).

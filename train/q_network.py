@@ -9,6 +9,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from mjdrive.evaluation import mlp_q_values
+
 __all__ = ["QNetwork", "td_target", "sync_target"]
 
 
@@ -83,7 +85,8 @@ class QNetwork(nn.Module):
         return F.linear(x, weight, bias)
 
     def greedy_numpy(self, obs: np.ndarray) -> np.ndarray:
-        """``argmax_a Q(obs, a)`` computed by numpy on views of the CPU weights.
+        """``argmax_a Q(obs, a)`` computed by numpy on views of the CPU weights
+        (:func:`mjdrive.evaluation.mlp_q_values`, the forward of the shipped policies).
 
         For the actor-learner's actor, one small batch per step: right after an env step
         the caches are cold, and a 4 x 10 batch took ~50 us here against ~130 us through
@@ -96,13 +99,7 @@ class QNetwork(nn.Module):
         """
         if self._np_layers is None:
             raise RuntimeError("greedy_numpy needs float32 weights on the CPU; use forward()")
-        x = np.asarray(obs, dtype=np.float32)
-        for weight, bias in self._np_layers[:-1]:
-            x = x @ weight.T
-            x += bias
-            np.maximum(x, 0.0, out=x)
-        weight, bias = self._np_layers[-1]
-        return (x @ weight.T + bias).argmax(axis=1)
+        return mlp_q_values(self._np_layers, np.asarray(obs, dtype=np.float32)).argmax(axis=1)
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor) -> torch.Tensor:

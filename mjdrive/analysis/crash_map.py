@@ -162,7 +162,7 @@ def greedy_episodes(
     stall) plus the end of the drive: ``x``, ``y``, ``speed`` (m/s, the step before the end:
     the impact speed of a collision), ``stalled`` and ``completed``.
     """
-    from mjdrive.train.evaluate import evaluate_policy, make_env
+    from mjdrive.evaluation import evaluate_policy, make_env
 
     if n < 1:
         raise ValueError(f"need at least 1 greedy episode, got {n}")
@@ -231,7 +231,7 @@ def _run_config(run: Path) -> tuple[dict, Track]:
 
 
 def _report_greedy(run: Path, n: int, seed: int, bin_m: float, top: int) -> dict:
-    from mjdrive.train.evaluate import load_policy
+    from mjdrive.evaluation import load_policy
 
     config, track = _run_config(run)
     policy = load_policy(run)

@@ -274,7 +274,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.policy == "heuristic":
         policy = range_heuristic_policy
     else:
-        from mjdrive.train.evaluate import load_policy
+        from mjdrive.evaluation import load_policy
 
         policy = load_policy(args.policy)
     rows = evaluate_generalization(

@@ -21,6 +21,7 @@ import numpy as np
 
 from mjdrive.car import ACTION_NAMES, N_RAYS
 from mjdrive.car import D_MAX as DEFAULT_D_MAX
+from mjdrive.evaluation import Policy
 
 __all__ = ["TRACE_COLUMNS", "TracingPolicy", "read_trace", "crash_approaches", "main"]
 
@@ -51,10 +52,11 @@ TRACE_COLUMNS = [
 ] + [f"q_{name}" for name in ACTION_NAMES]
 
 
-class TracingPolicy:
-    """Wraps an ``obs -> action`` policy and records a :data:`TRACE_COLUMNS` row per step.
+class TracingPolicy(Policy):
+    """Wraps an ``obs -> action`` policy (a :class:`~mjdrive.evaluation.Policy`) and records a
+    :data:`TRACE_COLUMNS` row per step.
 
-    Use it as the policy of :func:`mjdrive.train.evaluate.evaluate_policy` and pass
+    Use it as the policy of :func:`mjdrive.evaluation.evaluate_policy` and pass
     :meth:`on_step` as (or call it from) that function's ``on_step`` hook. Q-values are
     recorded when the wrapped policy has a ``q_values(obs)`` method (``GreedyPolicy``).
     """

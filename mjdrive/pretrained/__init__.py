@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from mjdrive.evaluation import QPolicy, mlp_q_values
 from mjdrive.run_folder import atomic_write_bytes, atomic_write_text
 
 __all__ = ["FORMAT", "PretrainedPolicy", "names", "load", "load_files", "write_files"]
@@ -42,12 +43,13 @@ def names() -> list[str]:
     return sorted(p.stem for p in folder.glob("*.json") if (folder / f"{p.stem}.npz").is_file())
 
 
-class PretrainedPolicy:
+class PretrainedPolicy(QPolicy):
     """Greedy ``obs -> argmax_a Q(obs, a)`` of a ReLU MLP held as numpy arrays.
 
-    Same interface as ``mjdrive.train.evaluate.GreedyPolicy``: calling it with one
-    observation returns an ``int``; :meth:`act_batch` takes ``(n, obs_dim)``;
-    :meth:`q_values` gives the Q-values of one observation.
+    A :class:`~mjdrive.evaluation.QPolicy`, like ``mjdrive.train.evaluate.GreedyPolicy``:
+    calling it with one observation returns an ``int``; :meth:`act_batch` takes
+    ``(n, obs_dim)``; :meth:`q_values` gives the Q-values of one observation. The forward
+    pass is :func:`mjdrive.evaluation.mlp_q_values` in float64.
 
     Args:
         layers: ``[(w, b), ...]``, ``w`` of shape ``(out, in)``; ReLU between layers.
@@ -78,12 +80,7 @@ class PretrainedPolicy:
                 f"observations must have {self.obs_dim} entries each (shape "
                 f"(n, {self.obs_dim})), got shape {x.shape}"
             )
-        x = x.reshape(-1, self.obs_dim)
-        for i, (w, b) in enumerate(self.layers):
-            x = x @ w.T + b
-            if i < len(self.layers) - 1:
-                x = np.maximum(x, 0.0)
-        return x
+        return mlp_q_values(self.layers, x.reshape(-1, self.obs_dim))
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
         """Greedy actions, shape ``(n,)``."""
