@@ -121,6 +121,7 @@ nav:
       - api/gym.md
       - api/vector.md
       - api/track.md
+      - api/evaluation.md
       - api/pretrained.md
       - api/render.md
       - api/train.md
