@@ -186,3 +186,15 @@ def test_cli_trains_cartpole_for_20000_steps_and_evaluates_it(tmp_path):
     assert ev.returncode == 0, ev.stdout + ev.stderr
     lines = ev.stdout.strip().splitlines()
     assert len(lines) == 3 and all('"return"' in line for line in lines)
+
+
+def test_a_cartpole_run_resumes_and_its_episodes_stay_contiguous(tmp_path):
+    cfg = TrainConfig(
+        env_id="CartPole-v1", runs_dir=str(tmp_path), **{**TINY, "max_env_steps": 300}
+    )
+    train(cfg)
+    cfg.max_env_steps = 600
+    result = train(cfg, resume=True)
+    assert result["env_steps"] >= 600
+    rows = _rows(tmp_path / "CartPole-v1-s0" / "metrics.csv")
+    assert [int(r["episode"]) for r in rows] == list(range(1, len(rows) + 1))
