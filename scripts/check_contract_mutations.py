@@ -5,16 +5,15 @@
 
 For each mutation below, edits one line of a copy of the checkout (a reward default of eq. 2,
 the stall rule, the jitter, the start draw, the time limit, the control step; in
-``mjdrive/suite/track.py`` and in its line-by-line batched copy ``mjdrive/vector/``), runs the
+``mjdrive/suite/track.py``, ``mjdrive/rules.py`` and ``mjdrive/vector/env.py``), runs the
 tests in the copy (default: pytest's default selection) and prints which tests failed. A
 mutation no test fails is a hole in the tests. The copy, the check that it imports its own
 ``mjdrive`` and the runs are ``scripts/mutation_testing.py``'s.
 
-The reward magnitudes, ``STALL_DISTANCE`` and ``BACKWARD_TOLERANCE`` exist once, in
-``mjdrive/suite/track.py``: ``mjdrive/vector/task.py`` imports the constants and copies the
-configured ``task.rewards``, ``stall_time`` and jitter, but repeats every rule that uses
-them. So the constants are mutated in ``track.py`` (which both paths read) and each rule's
-use of them in ``vector/task.py`` and ``vector/env.py`` (which only the batched path runs).
+The reward magnitudes and the jitter defaults are options of ``TrackTask``
+(``mjdrive/suite/track.py``); ``STALL_DISTANCE``, ``BACKWARD_TOLERANCE`` and every rule that
+uses them are in ``mjdrive/rules.py``, which the single env (N = 1) and the vector env (N
+cars) both run; the vector env's own step count is in ``mjdrive/vector/env.py``.
 
 Exit status: 0 if every mutation was caught, 1 if some survived, 2 if the copy cannot be set
 up, the unmutated copy fails its tests or a mutation no longer applies.
@@ -30,7 +29,7 @@ if str(Path(__file__).resolve().parent) not in sys.path:  # imported, not run as
 from mutation_testing import Replace, main  # noqa: E402
 
 TRACK = "mjdrive/suite/track.py"
-VTASK = "mjdrive/vector/task.py"
+RULES = "mjdrive/rules.py"
 VENV = "mjdrive/vector/env.py"
 
 MUTATIONS = [
@@ -49,13 +48,13 @@ MUTATIONS = [
         'self.rewards["collision_penalty"] if stall_penalty is None',
         "0.0 if stall_penalty is None",
     ),
-    Replace("STALL_DISTANCE 1.0 -> 0.05", TRACK, "STALL_DISTANCE = 1.0", "STALL_DISTANCE = 0.05"),
-    Replace("STALL_DISTANCE 1.0 -> 1.5", TRACK, "STALL_DISTANCE = 1.0", "STALL_DISTANCE = 1.5"),
+    Replace("STALL_DISTANCE 1.0 -> 0.05", RULES, "STALL_DISTANCE = 1.0", "STALL_DISTANCE = 0.05"),
+    Replace("STALL_DISTANCE 1.0 -> 1.5", RULES, "STALL_DISTANCE = 1.0", "STALL_DISTANCE = 1.5"),
     Replace("stall time 5.0 -> 4.5", TRACK, "_STALL_TIME = 5.0", "_STALL_TIME = 4.5"),
     Replace("stall time 5.0 -> 6.0", TRACK, "_STALL_TIME = 5.0", "_STALL_TIME = 6.0"),
     Replace(
         "BACKWARD_TOLERANCE 0.02 -> 0.05",
-        TRACK,
+        RULES,
         "BACKWARD_TOLERANCE = 0.02",
         "BACKWARD_TOLERANCE = 0.05",
     ),
@@ -68,12 +67,6 @@ MUTATIONS = [
         TRACK,
         "lateral_jitter = _DEFAULT_LATERAL_JITTER if dynamic_start else 0.0",
         "lateral_jitter = _DEFAULT_LATERAL_JITTER",
-    ),
-    Replace(
-        "dynamic start on half the loop",
-        TRACK,
-        "s = self.random.uniform(0.0, self.track.length)",
-        "s = self.random.uniform(0.0, self.track.length / 2)",
     ),
     Replace(
         "time limit floor 60 s -> 30 s",
@@ -93,82 +86,82 @@ MUTATIONS = [
         "_CONTROL_TIMESTEP = 0.1\n",
         "_CONTROL_TIMESTEP = 0.2\n",
     ),
-    # --- the batched copy of the rules (mjdrive/vector/; only make_vec runs them)
+    # --- the rules (mjdrive/rules.py; both paths run them) and the vector env's step count
     Replace(
-        "vector: rewards config copy",
-        VTASK,
+        "rules: rewards config copy",
+        RULES,
         "self.rewards = dict(task.rewards)",
         "self.rewards = dict(task.rewards, checkpoint_reward=2.5)",
     ),
     Replace(
-        "vector: time term x2",
-        VTASK,
-        'terms[4] = r["time_penalty"]',
-        'terms[4] = 2 * r["time_penalty"]',
+        "rules: time term x2",
+        RULES,
+        'terms[4, rows] = r_rev, r["time_penalty"]',
+        'terms[4, rows] = r_rev, 2 * r["time_penalty"]',
     ),
     Replace(
-        "vector: goal term x0.5",
-        VTASK,
-        'np.where(goal_now, r["goal_reward"], 0.0)',
-        'np.where(goal_now, 0.5 * r["goal_reward"], 0.0)',
+        "rules: goal term x0.5",
+        RULES,
+        '_where(goal_now, r["goal_reward"], 0.0)',
+        '_where(goal_now, 0.5 * r["goal_reward"], 0.0)',
     ),
     Replace(
-        "vector: collision term x0.5",
-        VTASK,
-        'np.where(hit, r["collision_penalty"], 0.0)',
-        'np.where(hit, 0.5 * r["collision_penalty"], 0.0)',
+        "rules: collision term x0.5",
+        RULES,
+        '_where(hit, r["collision_penalty"], 0.0)',
+        '_where(hit, 0.5 * r["collision_penalty"], 0.0)',
     ),
     Replace(
-        "vector: stall term x0.5",
-        VTASK,
-        'np.where(stall, r["stall_penalty"], terms[1])',
-        'np.where(stall, 0.5 * r["stall_penalty"], terms[1])',
+        "rules: stall term x0.5",
+        RULES,
+        '_where(stall, r["stall_penalty"], r_col)',
+        '_where(stall, 0.5 * r["stall_penalty"], r_col)',
     ),
     Replace(
-        "vector: checkpoint term x0.5",
-        VTASK,
-        'terms[2] + r["checkpoint_reward"]',
-        'terms[2] + 0.5 * r["checkpoint_reward"]',
+        "rules: checkpoint term x0.5",
+        RULES,
+        'r_cp + r["checkpoint_reward"]',
+        'r_cp + 0.5 * r["checkpoint_reward"]',
     ),
     Replace(
-        "vector: recross term x2",
-        VTASK,
-        'terms[3] + r["recross_penalty"]',
-        'terms[3] + 2 * r["recross_penalty"]',
+        "rules: recross term x2",
+        RULES,
+        'r_rev + r["recross_penalty"]',
+        'r_rev + 2 * r["recross_penalty"]',
     ),
     Replace(
-        "vector: backward term x2",
-        VTASK,
+        "rules: backward term x2",
+        RULES,
         '0.0 + r["backward_penalty"]',
         '0.0 + 2 * r["backward_penalty"]',
     ),
     Replace(
-        "vector: backward tolerance 0.05",
-        VTASK,
+        "rules: backward tolerance 0.05",
+        RULES,
         "ds < -BACKWARD_TOLERANCE",
         "ds < -0.05",
     ),
     Replace(
-        "vector: stall distance 0.05",
-        VTASK,
+        "rules: stall distance 0.05",
+        RULES,
         "mark_old + STALL_DISTANCE",
         "mark_old + 0.05",
     ),
     Replace(
-        "vector: stall time - 0.5 s",
-        VTASK,
+        "rules: stall time - 0.5 s",
+        RULES,
         "elapsed - last_time > self.stall_time",
         "elapsed - last_time > self.stall_time - 0.5",
     ),
     Replace(
-        "vector: jitter halved",
-        VTASK,
+        "rules: jitter halved",
+        RULES,
         "self.lateral_jitter, self.yaw_jitter = task.lateral_jitter, task.yaw_jitter",
         "self.lateral_jitter, self.yaw_jitter = task.lateral_jitter / 2, task.yaw_jitter / 2",
     ),
     Replace(
-        "vector: dynamic start on half the loop",
-        VTASK,
+        "rules: dynamic start on half the loop",
+        RULES,
         "s = random.uniform(0.0, track.length)",
         "s = random.uniform(0.0, track.length / 2)",
     ),

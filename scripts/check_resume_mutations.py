@@ -69,27 +69,45 @@ RESTORES = [
         'self.task.random[i].set_state(state["random"])',
     ),
     DeleteLine(
-        "  car episode counters (TrackVectorEnv)",
-        "mjdrive/vector/env.py",
-        "self.task.episodes[i] = episodes[i]",
-    ),
-    DeleteLine(
         "  start draws (in TrackEnv.set_rng_state)",
         "mjdrive/gym.py",
         'task.random.set_state(state["random"])',
     ),
-    DeleteLine("  episode counter (TrackEnv)", "mjdrive/gym.py", "task._episodes = episodes"),
-    # --- the held start (the pose the next reset uses), restored since 0.2.0
+    # --- the episode counters and the held start (the pose the next reset uses, restored
+    # since 0.2.0): both envs hand them to mjdrive.rules.Rules.set_start_state
     Replace(
-        "  held start (in TrackEnv.set_rng_state)",
+        "  episode counter (TrackEnv)",
         "mjdrive/gym.py",
-        'if state.get("start") is not None:',
-        "if False:",
+        'set_start_state(0, episodes, state.get("start"))',
+        'set_start_state(0, None, state.get("start"))',
     ),
     Replace(
-        "  held start (in TrackVectorEnv.set_rng_state)",
+        "  held start (TrackEnv)",
+        "mjdrive/gym.py",
+        'set_start_state(0, episodes, state.get("start"))',
+        "set_start_state(0, episodes, None)",
+    ),
+    Replace(
+        "  car episode counters (TrackVectorEnv)",
         "mjdrive/vector/env.py",
-        'if state.get("start") is not None:',
+        'set_start_state(i, episodes[i], state.get("start"))',
+        'set_start_state(i, None, state.get("start"))',
+    ),
+    Replace(
+        "  held start (TrackVectorEnv)",
+        "mjdrive/vector/env.py",
+        'set_start_state(i, episodes[i], state.get("start"))',
+        "set_start_state(i, episodes[i], None)",
+    ),
+    DeleteLine(
+        "  episode counter (in Rules.set_start_state)",
+        "mjdrive/rules.py",
+        "self.episodes[i] = episodes",
+    ),
+    Replace(
+        "  held start (in Rules.set_start_state)",
+        "mjdrive/rules.py",
+        "if start is not None:",
         "if False:",
     ),
     # --- the update budget's fraction of an update carried over (train/loop_sync.py)
