@@ -80,7 +80,7 @@ class Car:
 
     @property
     def task(self):
-        """The single ``TrackTask`` or the batched ``BatchTask``."""
+        """The single env's ``TrackTask`` or the vector env's ``mjdrive.rules.Rules``."""
         return self.env.unwrapped.task
 
     def reset(self, seed: int = 0):
