@@ -38,8 +38,6 @@ BEST = "best.pt"
 TENSORBOARD = "tb"
 PROVENANCE = "provenance.json"
 
-#: The five reward terms of eq. 2, as the task reports them (``mjdrive.rules.TERMS``).
-REWARD_TERMS = TERMS
 #: metrics.csv: one row per training episode.
 METRICS_COLUMNS = [
     "episode",
@@ -50,7 +48,7 @@ METRICS_COLUMNS = [
     "collision",
     "goal",
     "return",
-    *REWARD_TERMS,
+    *TERMS,  # the five reward terms of eq. 2, as the task reports them
     "sim_time",
     "epsilon",
     "wall_time",

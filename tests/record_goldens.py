@@ -60,7 +60,7 @@ REQUIRED_EVENTS = (
 # Discrete actions (mjdrive.car.ACTION_TABLE order).
 STRAIGHT, BRAKE, LEFT, RIGHT, TURN_LEFT, TURN_RIGHT, REVERSE = range(7)
 # Continuous only: backing up at 0.3 m/s and 0.15 m/s, 0.03 and 0.015 m a step, on either
-# side of the backward penalty's tolerance (mjdrive.suite.track.BACKWARD_TOLERANCE, 0.02 m).
+# side of the backward penalty's tolerance (mjdrive.rules.BACKWARD_TOLERANCE, 0.02 m).
 CREEP, CREEP_SLOW = 7, 8
 #: The id families and the continuous flag of each.
 FAMILIES = {

@@ -38,8 +38,8 @@ import numpy as np
 import pytest
 
 import mjdrive  # noqa: F401  (registers the ids)
+from mjdrive import rules
 from mjdrive.car import ACTION_NAMES, ACTION_TABLE
-from mjdrive.suite import track as suite_track
 from mjdrive.track import Track, load_track
 
 PATHS = ("single", "vector")
@@ -147,8 +147,8 @@ def test_default_config_is_the_papers(path, task):
         "stall_penalty": -100.0,
     }
     assert t.stall_time == 5.0
-    assert suite_track.STALL_DISTANCE == 1.0
-    assert suite_track.BACKWARD_TOLERANCE == 0.02
+    assert rules.STALL_DISTANCE == 1.0
+    assert rules.BACKWARD_TOLERANCE == 0.02
     assert (t.d_max, t.v_max) == (20.0, 20.0)
     assert t.start_period == 1 and t.fixed_start_fraction == 0.0
     if task == "fixed_start":

@@ -479,7 +479,7 @@ def _reproduce(args, cwd, timeout):
         "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p),
     }
     return subprocess.run(
-        [sys.executable, "-m", "mjdrive.train.reproduce", *args],
+        [sys.executable, "-m", "mjdrive.train.study", *args],
         capture_output=True,
         text=True,
         timeout=timeout,

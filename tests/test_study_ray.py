@@ -27,7 +27,7 @@ def _start(args, cwd):
         "RAY_AUTH_MODE": "disabled",
     }
     return subprocess.Popen(
-        [sys.executable, "-m", "mjdrive.train.reproduce", *args],
+        [sys.executable, "-m", "mjdrive.train.study", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,

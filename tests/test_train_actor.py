@@ -11,7 +11,7 @@ from mjdrive.train.envs import get_env_rng_states, make_vector_env, set_env_rng_
 from mjdrive.train.q_network import QNetwork
 from mjdrive.train.replay_buffer import ReplayBuffer
 
-from mjdrive.run_folder import REWARD_TERMS
+from mjdrive.rules import TERMS as REWARD_TERMS
 
 
 def _actor(

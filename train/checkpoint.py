@@ -1,10 +1,10 @@
-"""Atomic file writes and checkpoint save / load with clear errors.
+"""Checkpoint save / load with clear errors.
 
 A checkpoint is a ``torch.save`` dict loaded back with ``weights_only=True`` (no arbitrary
 code runs when a shared checkpoint is opened); numpy arrays inside it are stored as tensors and
-converted back on load. Every write goes to a temporary file in the destination folder, is
-fsync'ed and then ``os.replace``'d over the target, so a crash never leaves a half-written
-``checkpoint.pt``, ``best.pt``, ``config.json`` or CSV behind.
+converted back on load. Every write goes through :func:`mjdrive.run_folder.atomic_write_bytes`
+(a temporary file in the destination folder, fsync'ed and then ``os.replace``'d over the
+target), so a crash never leaves a half-written ``checkpoint.pt`` or ``best.pt`` behind.
 
 :class:`CheckpointSchedule` says when the trainer writes ``checkpoint.pt`` (every N episodes
 or T seconds, whichever comes first), which bounds the work a hard kill can lose;
@@ -30,7 +30,6 @@ from mjdrive.run_folder import (
     EVAL,
     METRICS,
     atomic_write_bytes,
-    atomic_write_text,
     truncate_csv,
 )
 
@@ -39,8 +38,6 @@ __all__ = [
     "CheckpointError",
     "CheckpointSchedule",
     "prepare_run_folder",
-    "atomic_write_bytes",
-    "atomic_write_text",
     "save_checkpoint",
     "load_checkpoint",
     "check_compatible",

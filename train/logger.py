@@ -26,6 +26,7 @@ import numpy as np
 
 from mjdrive import run_folder
 from mjdrive.provenance import code_info, machine_info, now
+from mjdrive.rules import TERMS
 from mjdrive.run_folder import (
     EVAL_COLUMNS,
     EVAL_STARTS_COLUMNS,
@@ -33,7 +34,6 @@ from mjdrive.run_folder import (
     GYM_METRICS_HEAD,
     GYM_METRICS_TAIL,
     METRICS_COLUMNS,
-    REWARD_TERMS,
     CsvWriter,
     truncate_csv,
     write_json,
@@ -155,7 +155,7 @@ class RunLogger:
             "collision": bool(info.get("collision", False)),
             "goal": bool(info.get("goal", False)),
             "return": float(ep.ret),
-            **{name: ep.terms.get(name, 0.0) for name in REWARD_TERMS},
+            **{name: ep.terms.get(name, 0.0) for name in TERMS},
             "sim_time": float(info.get("sim_time", math.nan)),
             "epsilon": float(ep.epsilon),
             "wall_time": wall,

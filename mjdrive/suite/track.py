@@ -35,16 +35,13 @@ from mjdrive.car import (
     validate_action,
     validate_continuous_action,
 )
-from mjdrive.rules import BACKWARD_TOLERANCE, STALL_DISTANCE, Rules
+from mjdrive.rules import Rules
 from mjdrive.suite.physics import Physics
 from mjdrive.track import Track, load_track
 
 __all__ = [
     "SUITE",
-    "Physics",
     "TrackTask",
-    "STALL_DISTANCE",
-    "BACKWARD_TOLERANCE",
     "get_model_and_assets",
     "fixed_start",
     "dynamic_start",
@@ -56,8 +53,8 @@ SUITE = containers.TaggedTasks()
 
 #: Seconds of simulated time per agent step (the paper's "time step").
 _DEFAULT_CONTROL_TIMESTEP = 0.1
-#: Sim seconds without 1 m (:data:`STALL_DISTANCE`) of new forward progress after which the
-#: car counts as stuck.
+#: Sim seconds without 1 m (``mjdrive.rules.STALL_DISTANCE``) of new forward progress after
+#: which the car counts as stuck.
 _DEFAULT_STALL_TIME = 5.0
 # Reward magnitudes (eq. 2). |r_col| ~ r_goal >> r_cp >> |r_time|, the paper's hierarchy.
 _DEFAULT_GOAL_REWARD = 100.0
