@@ -1,4 +1,5 @@
-# `pre-commit install` once; then ruff formats and lints, and mypy type-checks, every commit.
+# `pre-commit install` once; then ruff formats and lints, mypy type-checks and import-linter
+# checks the import contracts (pyproject.toml), every commit.
 # Local hooks run the tools of the dev extra (`pip install -e ".[dev]"`): nothing is
 # downloaded by pre-commit itself.
 repos:
@@ -20,3 +21,9 @@ repos:
         language: system
         pass_filenames: false
         files: ^mjdrive/
+      - id: import-linter
+        name: import-linter (pyproject.toml's contracts)
+        entry: python .ci/lint_imports.py
+        language: system
+        pass_filenames: false
+        files: ^(mjdrive|train)/.*\.py$|^pyproject\.toml$

@@ -346,7 +346,9 @@ def profile_dm_step(track: str, steps: int = 2000, seed: int = 0) -> dict[str, f
     """
     env = suite.load("track", "fixed_start", task_kwargs={"track": track, "random": seed})
     physics, task = env.physics, env.task
-    nsub = env._n_sub_steps
+    nsub = round(env.control_timestep() / physics.timestep())
+    # control.Environment's own step counter and limit, counted here (its fields are private)
+    step_limit, step_count = task.time_limit / env.control_timestep(), 0
     keys = (
         "before_step (action -> ctrl)",
         "physics.step (substeps + sensors)",
@@ -374,8 +376,8 @@ def profile_dm_step(track: str, steps: int = 2000, seed: int = 0) -> dict[str, f
         t4 = pc()
         obs = task.get_observation(physics)
         t5 = pc()
-        env._step_count += 1
-        discount = 1.0 if env._step_count >= env._step_limit else task.get_termination(physics)
+        step_count += 1
+        discount = 1.0 if step_count >= step_limit else task.get_termination(physics)
         ts = dm_env.TimeStep(
             dm_env.StepType.MID if discount is None else dm_env.StepType.LAST,
             reward,
@@ -390,6 +392,7 @@ def profile_dm_step(track: str, steps: int = 2000, seed: int = 0) -> dict[str, f
         if ts.last():
             t7 = pc()
             env.reset()
+            step_count = 0
             acc[keys[-1]].append(pc() - t7)
             n_reset += 1
     out = {
@@ -415,7 +418,7 @@ def micro_costs(track: str, number: int = 2000, seed: int = 0) -> dict[str, floa
     minimal.reset(seed=seed)
     model, data = physics.model.ptr, physics.data.ptr  # the same model and state
     walls = wall_mask(model)
-    nsub = env._n_sub_steps
+    nsub = round(env.control_timestep() / physics.timestep())
     bit = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
     def mj_step_sensors_off():

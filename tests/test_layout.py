@@ -2,20 +2,25 @@
 
 The core is ``mjdrive`` minus the trainer (``mjdrive.train``) and the analysis tools
 (``mjdrive.analysis``): it must install and import without torch, like dm_control never
-imports its agents. Checked twice: statically (every ``import`` in every core file, also
-the ones inside functions) and at run time (what importing the core really loads). The
-analysis tools stand on the core too: they never import the trainer (evaluation and policy
-loading come from :mod:`mjdrive.evaluation`).
+imports its agents. Checked three times: statically (every ``import`` in every core file, also
+the ones inside functions), by import-linter's contracts (pyproject.toml's
+``[tool.importlinter]``, which also follow indirect imports: ``python .ci/lint_imports.py``)
+and at run time (what importing the core really loads). The analysis tools stand on the core
+too: they never import the trainer (evaluation and policy loading come from
+:mod:`mjdrive.evaluation`). No module imports another's private (``_x``) names or reads
+another's private attributes (``obj._x``).
 """
 
 from __future__ import annotations
 
 import ast
+import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from conftest import require_module
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ROOT / "mjdrive"
@@ -118,3 +123,102 @@ def test_importing_the_core_loads_neither_torch_nor_the_trainer():
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_the_import_linter_contracts_hold():
+    """pyproject.toml's import-linter contracts, run on the installed layout (mjdrive.train
+    inside mjdrive) by ``.ci/lint_imports.py``, as CI and pre-commit run them."""
+    require_module("importlinter")
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / ".ci" / "lint_imports.py")],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "NO_COLOR": "1"},
+    )
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out
+    assert "0 broken" in out, out
+
+
+#: ``obj._x`` reads of private attributes that belong to no module of ours, each with why:
+#: the expression as ``ast.unparse`` writes it -> the files (relative to the root) that may use it.
+EXTERNAL_PRIVATES = {
+    # torch's foreach kernels (no public name): the Polyak target update in one call per list
+    "torch._foreach_mul_": {"train/q_network.py"},
+    "torch._foreach_add_": {"train/q_network.py"},
+    # argparse keeps a parser's options only in _actions; for "did you mean" hints
+    "parser._actions": {"train/study/cli.py"},
+}
+
+
+def _private_attribute_uses(path: Path) -> list[tuple[str, int]]:
+    """``(expression, line)`` of each ``obj._x`` (and ``getattr(obj, "_x")``) in ``path`` whose
+    ``_x`` is not defined in that file, where ``obj`` is not ``self``, ``cls`` or ``super()``.
+
+    "Defined in that file": a function, class or name ``_x`` or an assignment to
+    ``anything._x`` there, so a class that reads ``other._x`` of its own kind passes.
+    """
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    own = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
+            own.add(node.name)
+        elif isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+            own.add(node.id)
+        elif isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store):
+            own.add(node.attr)
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute):
+            obj, attr = node.value, node.attr
+        elif (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Name)
+            and node.func.id in ("getattr", "hasattr", "setattr", "delattr")
+            and len(node.args) >= 2
+            and isinstance(node.args[1], ast.Constant)
+            and isinstance(node.args[1].value, str)
+        ):
+            obj, attr = node.args[0], node.args[1].value
+        else:
+            continue
+        if not attr.startswith("_") or attr.startswith("__") or attr in own:
+            continue
+        if isinstance(obj, ast.Name) and obj.id in ("self", "cls"):
+            continue
+        if isinstance(obj, ast.Call) and isinstance(obj.func, ast.Name) and obj.func.id == "super":
+            continue  # an override calling the base class's hook
+        out.append((f"{ast.unparse(obj)}.{attr}", node.lineno))
+    return out
+
+
+def test_no_private_attribute_is_read_across_modules():
+    bad, used = [], set()
+    for path in sorted([*CORE.rglob("*.py"), *(ROOT / "train").rglob("*.py")]):
+        rel = str(path.relative_to(ROOT))
+        for expr, line in _private_attribute_uses(path):
+            if rel in EXTERNAL_PRIVATES.get(expr, ()):
+                used.add(expr)
+            else:
+                bad.append(f"{rel}:{line}: {expr}")
+    assert not bad, (
+        "private attributes of another module read (give the owner a public name, or list a "
+        "third-party one in EXTERNAL_PRIVATES with the reason):\n" + "\n".join(bad)
+    )
+    assert used == set(EXTERNAL_PRIVATES), (
+        f"stale EXTERNAL_PRIVATES: {set(EXTERNAL_PRIVATES) - used}"
+    )
+
+
+def test_the_private_attribute_scan_catches_a_cross_module_read(tmp_path):
+    probe = tmp_path / "probe.py"
+    probe.write_text(
+        "def f(env, job):\n"
+        "    job._mine = 1\n"
+        "    return env.physics._wall_mask, getattr(env, '_step_limit'), job._mine, super()._x\n",
+        encoding="utf-8",
+    )
+    assert [e for e, _ in _private_attribute_uses(probe)] == [
+        "env.physics._wall_mask",
+        "env._step_limit",
+    ]

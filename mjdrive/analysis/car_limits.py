@@ -53,7 +53,7 @@ def _open_floor_env():
     )
     env.reset()
     model = env.physics.model
-    walls = env.physics._wall_mask
+    walls = sorted(env.physics.layout.walls)
     model.geom_contype[walls] = 0
     model.geom_conaffinity[walls] = 0
     return env

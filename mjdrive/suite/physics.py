@@ -99,8 +99,6 @@ class Physics(dm_mujoco.Physics):
         model = self.model.ptr
         layout = self.layout = read_layout(model)
         self._walls = layout.walls
-        self._wall_mask = np.zeros(model.ngeom, dtype=bool)
-        self._wall_mask[list(layout.walls)] = True
         self._range_adr = layout.range_adr
         self._car_body = layout.car_body
         self._wheel_geoms = layout.wheel_geoms
