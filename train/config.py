@@ -143,9 +143,9 @@ class TrainConfig:
     flush_denormal: bool = True
     """Flush denormal floats to zero during each gradient step (the CPU's FTZ/DAZ modes):
     Adam's second moments of dead ReLU units decay into the denormal range, where x86
-    arithmetic is many times slower; in benchmarks/train_speed.py on the paper track an async
-    learner's update took about 10 % less time. Values below 1.2e-38 become 0; the env and the
-    actor are not affected. --no-flush-denormal: IEEE denormals."""
+    arithmetic is many times slower (benchmarks/train_speed.py measures the update; the
+    figures are in docs/TRAINING.md, "Throughput"). Values below 1.2e-38 become 0; the env and
+    the actor are not affected. --no-flush-denormal: IEEE denormals."""
     policy_ema: float = 0.0
     """Evaluate, keep (best.pt) and ship an exponential moving average of the online
     Q-network's weights, moved toward them by this rate after every gradient step (a horizon

@@ -139,8 +139,8 @@ def env_threads(cfg) -> int:
 
     With ``--pin-learner`` an async learner process has a core of its own and the actor's
     thread the others, so "per core" counts the actor's; with ``--no-pin-learner`` the env
-    threads share the learner's core while it waits (1820 against 1660 env steps/s with one
-    env thread, 2 cores, paper track, ``benchmarks/train_speed.py``, before pinning)."""
+    threads share the learner's core while it waits (``benchmarks/train_speed.py
+    --no-pin-learner`` measures it; docs/TRAINING.md, "Throughput")."""
     if cfg.env_threads > 0:
         return int(cfg.env_threads)
     try:

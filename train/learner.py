@@ -225,10 +225,11 @@ class Learner:
 
 
 def clip_grad_norm(params: list[torch.Tensor], max_norm: float) -> None:
-    """``torch.nn.utils.clip_grad_norm_(params, max_norm)``, bit for bit, at a third of its
-    CPU cost: the same per-tensor norms, total norm and clamped scale, without the per-call
-    grouping of tensors by device that costs ~130 us of a ~1.8 ms update on one CPU core.
-    On other devices torch's own (foreach) version runs."""
+    """``torch.nn.utils.clip_grad_norm_(params, max_norm)``, bit for bit, for less CPU: the
+    same per-tensor norms, total norm and clamped scale, without the per-call grouping of
+    tensors by device, a sizeable part of a small update on one CPU core (measured in
+    docs/notebook/2026-12-17-eq9-epsilon-after-a-traversal.md, "Throughput"). On other
+    devices torch's own (foreach) version runs."""
     grads = [p.grad for p in params if p.grad is not None]
     if not grads:
         return

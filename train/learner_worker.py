@@ -36,7 +36,7 @@ POLL_S = 2e-4
 #: Seconds a caught-up learner waits for data before it hands over weights younger than
 #: ``--weight-sync-every`` updates: the actor has paused (an episode end, an evaluation, a
 #: checkpoint). In the steady state of a run the actor sets the pace, the learner catches up
-#: after every update, and taking a hand-over each time cost the actor 4.5 % of its time.
+#: after every update, and taking a hand-over each time costs the actor time.
 IDLE_PUBLISH_S = 5e-3
 
 

@@ -38,8 +38,8 @@ class QNetwork(nn.Module):
         self._cache_layers()
 
     def _cache_layers(self) -> None:
-        # (weight, bias) of each Linear: indexing an nn.Sequential walks its modules, ~20 us
-        # of every forward on one CPU core
+        # (weight, bias) of each Linear: indexing an nn.Sequential walks its modules on every
+        # forward (measured: docs/notebook/2026-12-17-eq9-epsilon-after-a-traversal.md)
         self._layers = tuple((m.weight, m.bias) for m in self.net if isinstance(m, nn.Linear))
         # numpy views of the same memory (CPU only): in-place weight copies show through
         self._np_layers = (
@@ -76,8 +76,9 @@ class QNetwork(nn.Module):
     @torch.jit.unused
     def _forward_eager(self, obs: torch.Tensor) -> torch.Tensor:
         """``self.net``'s arithmetic, op for op, on the cached weights instead of a module
-        call per Linear and ReLU (~20 us of each forward on one CPU core; the learner does
-        three per update, the actor one per step). TorchScript compiles ``self.net``."""
+        call per Linear and ReLU, which costs a measurable part of each small forward on a CPU
+        (docs/notebook/2026-12-17-eq9-epsilon-after-a-traversal.md, "Throughput"); the learner
+        does three per update, the actor one per step. TorchScript compiles ``self.net``."""
         x = obs
         for weight, bias in self._layers[:-1]:
             x = torch.relu_(F.linear(x, weight, bias))
@@ -89,10 +90,10 @@ class QNetwork(nn.Module):
         (:func:`mjdrive.evaluation.mlp_q_values`, the forward of the shipped policies).
 
         For the actor-learner's actor, one small batch per step: right after an env step
-        the caches are cold, and a 4 x 10 batch took ~50 us here against ~130 us through
-        torch. The Q-values can differ from torch's in the last bits (another matrix
-        product), so a near-tie may pick another action: the synchronous loop, which must
-        repeat a run exactly, keeps :meth:`forward`.
+        the caches are cold, and numpy is cheaper than torch there (docs/TRAINING.md,
+        "Throughput"; batch 1: docs/benchmarks/inference_speed.txt). The Q-values can differ
+        from torch's in the last bits (another matrix product), so a near-tie may pick another
+        action: the synchronous loop, which must repeat a run exactly, keeps :meth:`forward`.
 
         Raises:
             RuntimeError: the weights are not float32 on the CPU.

@@ -129,7 +129,7 @@ class SharedWeights:
 
     The learner :meth:`publish`es, the actor :meth:`pull`s when the version moved on. The
     actor checks the version once per vector step, so the check reads a numpy view of it
-    (a torch index costs ~20x more) and the per-parameter views are built once.
+    (a torch index costs many times more) and the per-parameter views are built once.
 
     Args:
         q_net: the network whose parameter shapes are shared.

@@ -154,8 +154,9 @@ def offscreen_geoms(model, data, cam: int, aspect: float) -> np.ndarray:
     """Ids of visible-group geoms whose bounding sphere lies outside a camera's frustum.
 
     MuJoCo issues one draw call per geom even when it is off screen, and a CPU rasteriser
-    pays ~10 us for each: on the 2 200-wall paper track that is most of a chase-camera
-    frame. Culling them (only where no shadow or reflection could show them) is lossless.
+    pays for each: on the 2 200-wall paper track that is most of a chase-camera frame
+    (docs/RENDERING.md, "Fast mode"; docs/benchmarks/render_speed.txt). Culling them (only
+    where no shadow or reflection could show them) is lossless.
 
     Args:
         model: the raw ``MjModel``.
@@ -249,8 +250,9 @@ def render_frame(
             (-1: MuJoCo's free camera).
         width: image width in pixels.
         height: image height in pixels.
-        fast: no shadows, reflections, skybox or multisampling (about 8x cheaper on a CPU
-            rasteriser); ``False`` renders the model's own visual settings.
+        fast: no shadows, reflections, skybox or multisampling (many times cheaper on a CPU
+            rasteriser: docs/benchmarks/render_speed.txt); ``False`` renders the model's own
+            visual settings.
         rays: draw the eight rangefinder rays from sites ``range_i`` along their +Z axis for
             the measured distance (a miss, -1, is drawn to ``d_max``), red (near) to green
             (far).

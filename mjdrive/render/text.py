@@ -1,8 +1,8 @@
 """Text burnt into frames: lines rasterised by Pillow's FreeType, cached per line.
 
 Pillow comes with imageio, a core dependency, so an env-only install (no matplotlib) burns
-text too. The font is Pillow's bundled default at the asked size; a HUD line costs about
-0.1 ms once its bitmap is cached.
+text too. The font is Pillow's bundled default at the asked size; a HUD line is cheap once
+its bitmap is cached (docs/RENDERING.md, "Overlay and text"; docs/benchmarks/render_speed.txt).
 """
 
 from __future__ import annotations

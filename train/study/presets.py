@@ -42,8 +42,8 @@ PER_RUN_FIELDS = {
 
 #: Trainer settings of every study run: no progress bar, one torch thread per run, and a
 #: checkpoint (with the replay buffer) every 500 episodes or 5 minutes, whichever comes first:
-#: a run whose worker dies resumes from it, and writing a full 1 M-transition buffer (about
-#: 1.2 s here) costs under 1 % of the run.
+#: a run whose worker dies resumes from it, and writing a full 1 M-transition buffer is a
+#: small part of 5 minutes (the time is in docs/TRAINING.md).
 _STUDY_TRAIN: dict[str, Any] = {
     "max_episodes": 0,
     "progress": False,
