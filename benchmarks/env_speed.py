@@ -6,7 +6,10 @@
 All variants run on the same MJCF (``mjdrive.scene.get_model_and_assets``), with the same
 random action sequence (fixed seed), resetting whenever an episode ends; resets are inside
 the timed loop for every variant. Repetitions are interleaved round-robin over the variants
-(so background load hits them alike) and the best repetition of each is reported.
+(``benchmarks.pairs.interleave``: so background load hits them alike); each variant's rate is
+the best repetition (and the median), and every ratio is the median of the paired ratios,
+round by round (``benchmarks.pairs``: a fast moment of one variant against a slow moment of
+another moves one pair, not the figure), printed with its min-max and quartiles.
 
 Variants:
   raw        plain mujoco: the same sub-steps per control step and the same sensor trick as
@@ -24,8 +27,9 @@ Variants:
              autoreset inside ``step``).
 
 "single" in the ratios is ``gym`` (``gymnasium.make``), "hand-written" ``minimal``, "raw"
-``raw``. ``--json PATH`` writes every figure of the run (rates, ratios, targets, profile,
-per-call costs) and the machine to a JSON file.
+``raw``. ``--json PATH`` writes every figure of the run (rates, ratios with their paired
+values and spread, targets, profile, per-call costs), the machine and the load average
+before and after to a JSON file.
 
 Why one script of ~590 lines: every variant must run in the same process, interleaved, to be
 comparable; a benchmark is read top to bottom, not imported.
@@ -51,6 +55,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 import mjdrive  # noqa: E402, F401  (registers the Gymnasium ids)
+from benchmarks import pairs  # noqa: E402
 from benchmarks.minimal_env import MinimalTrackEnv, control_step, load_model, wall_mask  # noqa: E402
 from mjdrive import scene, suite  # noqa: E402
 from mjdrive.car import ACTION_TABLE, wheel_targets  # noqa: E402
@@ -86,12 +91,14 @@ def machine() -> dict:
         "cpu": cpu,
         "cpus": os.cpu_count(),
         "load_avg_1min": os.getloadavg()[0],
+        "load_average": pairs.load_average(),
         "python": platform.python_version(),
         "mujoco": mujoco.__version__,
         "dm_control": version("dm_control"),
         "shimmy": version("shimmy"),
         "gymnasium": gymnasium.__version__,
         "numpy": np.__version__,
+        "torch": pairs.machine_facts()["torch"],
     }
 
 
@@ -282,7 +289,8 @@ def measure(
     variants=None,
     vector_envs: int = VECTOR_ENVS,
 ) -> dict[str, dict]:
-    """Best-of-``repeats`` env-steps/s of each variant, repetitions interleaved.
+    """Env-steps/s of each variant over ``repeats`` repetitions interleaved round-robin
+    (:func:`benchmarks.pairs.interleave`): repetition ``i`` of every variant is round ``i``.
 
     Two clocks: wall time (``perf_counter``) and this process's CPU time (``process_time``).
     On a shared machine the CPU-time rate is the robust one (time spent descheduled while
@@ -291,7 +299,9 @@ def measure(
     variants use wall time for both. A variant of n envs steps ``steps // n`` times.
 
     Returns ``{name: {"steps_per_s" (wall, best), "cpu_steps_per_s" (best), "all" (wall
-    rates), "episodes"}}``.
+    rates, round by round), "cpu_all" (CPU rates, round by round), "median_steps_per_s",
+    "median_cpu_steps_per_s", "episodes"}}``; :func:`ratios` pairs ``all``/``cpu_all`` by
+    round.
     """
     names = list(variants or VARIANTS)
     runners = {}
@@ -308,32 +318,37 @@ def measure(
                           else make_actions(max(1, steps // n), seed, n_envs=n))  # fmt: skip
         return actions[n]
 
-    rates = {name: [] for name in names}
-    cpu_rates = {name: [] for name in names}
-    episodes = {}
+    def rates_of(name, run):
+        def one() -> tuple[float, float, int]:
+            acts = acts_for(run)
+            seconds, cpu, eps = run(acts)
+            return acts.size / seconds, acts.size / (seconds if name in WALL_ONLY else cpu), eps
+
+        return one
+
     try:
         for run in runners.values():  # warm-up (JIT-free, but caches, first resets)
             run(acts_for(run)[:5])
-        for _ in range(repeats):
-            for name, run in runners.items():
-                acts = acts_for(run)
-                seconds, cpu, eps = run(acts)
-                rates[name].append(acts.size / seconds)
-                cpu_rates[name].append(acts.size / (seconds if name in WALL_ONLY else cpu))
-                episodes[name] = eps
+        samples = pairs.interleave(
+            {name: rates_of(name, run) for name, run in runners.items()}, repeats
+        )
     finally:
         for run in runners.values():
             if hasattr(run, "close"):
                 run.close()
-    return {
-        name: {
-            "steps_per_s": max(r),
-            "cpu_steps_per_s": max(cpu_rates[name]),
-            "all": r,
-            "episodes": episodes[name],
+    out = {}
+    for name, rows in samples.items():
+        wall, cpu = [r[0] for r in rows], [r[1] for r in rows]
+        out[name] = {
+            "steps_per_s": max(wall),
+            "cpu_steps_per_s": max(cpu),
+            "all": wall,
+            "cpu_all": cpu,
+            "median_steps_per_s": float(np.median(wall)),
+            "median_cpu_steps_per_s": float(np.median(cpu)),
+            "episodes": rows[-1][2],
         }
-        for name, r in rates.items()
-    }
+    return out
 
 
 # ---------------------------------------------------------------------- profile
@@ -513,17 +528,28 @@ def targets(track: str | None) -> dict[str, float]:
 
 
 def ratios(results: dict[str, dict], track: str | None = None) -> dict[str, dict]:
-    """Every ratio of :data:`RATIOS` the results allow: ``{key: {"cpu", "wall", "value"
-    (the clock the key reports), "target", "met"}}``."""
-    c = {k: v["cpu_steps_per_s"] for k, v in results.items()}
-    w = {k: v["steps_per_s"] for k, v in results.items()}
+    """Every ratio of :data:`RATIOS` the results allow, as the median of the paired ratios
+    (repetition ``i`` of the numerator over repetition ``i`` of the denominator, one round
+    of the round-robin; :func:`benchmarks.pairs.ratio`): ``{key: {"cpu", "wall" (the paired
+    medians), "value" (the clock the key reports), "spread" (its min, max, q1, q3, n),
+    "pairs" (its paired ratios), "cpu_pairs", "wall_pairs", "best_of" (the ratio of the
+    bests, as before pairs), "target", "met"}}``."""
     goal = targets(track)
     out = {}
     for key, label, num, den, clock in RATIOS:
-        if num in c and den in c:
-            q, qw = c[num] / c[den], w[num] / w[den]
-            value = q if clock == "cpu" else qw
-            out[key] = {"label": label, "cpu": q, "wall": qw, "clock": clock, "value": value,
+        if num in results and den in results:
+            a, b = results[num], results[den]
+            wall = pairs.ratio(a["all"], b["all"])
+            cpu = pairs.ratio(a.get("cpu_all", a["all"]), b.get("cpu_all", b["all"]))
+            chosen = cpu if clock == "cpu" else wall
+            value = chosen["median"]
+            best = (a["cpu_steps_per_s"] / b["cpu_steps_per_s"] if clock == "cpu"
+                    else a["steps_per_s"] / b["steps_per_s"])  # fmt: skip
+            out[key] = {"label": label, "cpu": cpu["median"], "wall": wall["median"],
+                        "clock": clock, "value": value,
+                        "spread": {k: chosen[k] for k in ("min", "max", "q1", "q3", "n")},
+                        "pairs": chosen["values"], "cpu_pairs": cpu["values"],
+                        "wall_pairs": wall["values"], "best_of": best,
                         "target": goal.get(key),
                         "met": None if key not in goal else bool(value >= goal[key])}  # fmt: skip
     return out
@@ -532,9 +558,13 @@ def ratios(results: dict[str, dict], track: str | None = None) -> dict[str, dict
 def ratio_lines(results: dict[str, dict], track: str | None = None) -> list[str]:
     """Ratios by CPU-time rate and by wall-clock rate; each target is judged on the clock
     its ratio reports (CPU time, robust to other jobs; wall clock where threads work)."""
-    lines = [f"  {'':<44} {'cpu':>6} {'wall':>7}"]
+    lines = [f"  {'':<44} {'cpu':>6} {'wall':>7}   spread of the reported clock's pairs"]
     for r in ratios(results, track).values():
-        line = f"  {r['label']:<44} {r['cpu']:6.3f} {r['wall']:7.3f}"
+        sp = r["spread"]
+        line = (
+            f"  {r['label']:<44} {r['cpu']:6.3f} {r['wall']:7.3f}   [{r['clock']} "
+            f"{sp['min']:.3f}-{sp['max']:.3f}, IQR {sp['q1']:.3f}-{sp['q3']:.3f}, n {sp['n']}]"
+        )
         if r["target"] is not None:
             verdict = "MET" if r["met"] else "MISSED  <-- !!"
             other = r["wall"] if r["clock"] == "cpu" else r["cpu"]
@@ -549,7 +579,12 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--track", default="paper", choices=["paper", "oval"])
     p.add_argument("--steps", type=int, default=5000, help="control steps per repetition")
-    p.add_argument("--repeats", type=int, default=3, help="repetitions; the best is reported")
+    p.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        help="interleaved repetitions; rates: the best; ratios: the median of the pairs",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--skip", nargs="*", default=[], choices=list(VARIANTS), help="variants to leave out"
@@ -563,14 +598,15 @@ def main(argv=None) -> int:
         p.error(f"--vector-envs must be >= 1, got {args.vector_envs}")
 
     info = machine()
+    load_start = pairs.load_average()
     print(machine_info())
     model, _ = load_model(args.track)
     nsub = int(round(CONTROL_TIMESTEP / model.opt.timestep))
     print(
         f"track {args.track}: {model.ngeom} geoms, {model.nsensor} sensors, timestep "
         f"{model.opt.timestep} s, {nsub} substeps per {CONTROL_TIMESTEP} s control step | "
-        f"steps {args.steps} x repeats {args.repeats} (best), seed {args.seed}, "
-        f"load avg {os.getloadavg()[0]:.2f}"
+        f"steps {args.steps} x repeats {args.repeats} (interleaved), seed {args.seed}, "
+        f"load average {', '.join(f'{x:.2f}' for x in load_start)}"
     )
     names = [n for n in VARIANTS if n not in args.skip]
     results = measure(args.track, args.steps, args.repeats, args.seed, names, args.vector_envs)
@@ -589,8 +625,9 @@ def main(argv=None) -> int:
             f"ep~{n_steps / res['episodes']:.0f} steps"
         )
     print(
-        "\nratios (each target judged on the clock in brackets: CPU time where one thread "
-        "works, robust to other jobs; wall clock where threads or processes work)"
+        "\nratios: the median of the paired ratios, repetition by repetition (each target "
+        "judged on the clock in brackets: CPU time where one thread works, robust to other "
+        "jobs; wall clock where threads or processes work)"
     )
     lines = ratio_lines(results, args.track)
     print("\n".join(lines))
@@ -619,15 +656,20 @@ def main(argv=None) -> int:
     costs = micro_costs(args.track, seed=args.seed)
     for k, v in costs.items():
         print(f"  {k:<66} {v:9.2f}")
+    load_end = pairs.load_average()
+    print(f"\nload average at the end: {', '.join(f'{x:.2f}' for x in load_end)}")
 
     if args.json:
         all_ratios = ratios(results, args.track)
         report = {
             "command": " ".join([os.path.basename(sys.argv[0]), *sys.argv[1:]]),
             "machine": info,
+            "load_average_start": load_start,
+            "load_average_end": load_end,
             "settings": {**vars(args), "control_timestep": CONTROL_TIMESTEP, "substeps": nsub},
             # The ratios issue 17 names, each by the clock it is judged on (see "ratios").
             **{k: all_ratios[k]["value"] for k in all_ratios},
+            **{f"{k}_pairs": all_ratios[k]["pairs"] for k in all_ratios},
             "ratios": all_ratios,
             "targets_missed": [k for k, r in all_ratios.items() if r["met"] is False],
             "variants": {k: {"label": VARIANTS[k][0], **v} for k, v in results.items()},

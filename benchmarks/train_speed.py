@@ -22,11 +22,14 @@ since SB3 has no Double DQN; a constant epsilon):
   limit they give is what the hardware leaves any 2-process trainer; it is reported, not
   used in ``ours_over_limit``.
 
-``--repeat R`` measures the pieces and our trainer R times, alternating, and reports the
-repetition with the median ours / limit (every repetition is in the JSON): on a VM whose
-speed drifts, a ratio of figures measured minutes apart says more about the drift than the
-trainer. SB3 runs once. ``--json PATH`` writes every figure, the machine and its load
-average. Needs ``pip install stable-baselines3`` for the SB3 row (``--no-sb3`` skips it).
+``--repeat R`` measures the pieces, our trainer and SB3 R times, interleaved (each repetition
+runs them all, one after the other), and reports the repetition with the median ours / limit
+(every repetition is in the JSON): on a VM whose speed drifts, a ratio of figures measured
+minutes apart says more about the drift than the trainer. Every ratio printed is also the
+median of its paired ratios, repetition by repetition (``benchmarks.pairs``), with its spread
+(``paired`` in the JSON). ``--json PATH`` writes every figure, the machine and its load
+average before and after. Needs ``pip install stable-baselines3`` for the SB3 row
+(``--no-sb3`` skips it).
 """
 
 from __future__ import annotations
@@ -42,6 +45,11 @@ import time
 
 import numpy as np
 import torch
+
+if __package__ in (None, ""):  # `python benchmarks/train_speed.py` from the repo root
+    sys.path.append(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from benchmarks import pairs  # noqa: E402
 
 MODES = {
     "sync": ("sync", "process"),
@@ -315,6 +323,7 @@ def repetition(args, hp: dict) -> dict:
             "learner_cpu_ms_per_update": sbs["learner_cpu_s"] * 1e3,
             "limit_steps_per_s": sbs_limit,
         }
+        out["side_by_side_limit_steps_per_s"] = sbs_limit
         print(
             f"side by side: env {sbs['env_cpu_s'] * 1e6:.0f} us, learner "
             f"{sbs['learner_cpu_s'] * 1e3:.2f} ms per update: {args.cores} / "
@@ -329,6 +338,7 @@ def repetition(args, hp: dict) -> dict:
         key = mode.replace("-", "_")
         out[f"ours_{key}"] = r
         out[f"ours_{key}_steps_per_s"] = r["steps_per_s"]
+        out[f"ours_{key}_over_limit"] = r["steps_per_s"] / limit
         print(
             f"mjdrive.train --mode {mode:12s}: {r['steps_per_s']:8.0f} env steps/s "
             f"{r['updates_per_s']:8.0f} updates/s ({r['updates_per_env_step']:.3f} updates "
@@ -346,7 +356,40 @@ def repetition(args, hp: dict) -> dict:
             best_mode, best = mode, r["steps_per_s"]
     out.update(ours_mode=best_mode, ours_steps_per_s=best, ours_over_limit=best / limit)
     print(f"ours ({best_mode}) / limit: {best / limit:.2f}x (target >= 0.85)")
+    if not args.no_sb3:
+        s = sb3(args.track, args.steps, hp)
+        out.update(
+            sb3=s,
+            sb3_steps_per_s=s["steps_per_s"],
+            ours_over_sb3=best / s["steps_per_s"],
+            sb3_over_limit=s["steps_per_s"] / limit,
+        )
+        print(
+            f"SB3 DQN                    : {s['steps_per_s']:8.0f} env steps/s "
+            f"{s['updates_per_s']:8.0f} updates/s ({s['steps_per_s'] / limit:.2f}x the limit)"
+        )
+        print(f"ours ({best_mode}) / SB3: {best / s['steps_per_s']:.2f}x (target >= 2.0)")
+    sys.stdout.flush()
     return out
+
+
+def paired_ratios(reps: list[dict]) -> dict[str, dict]:
+    """Every ratio of the repetitions as the median of its paired ratios (numerator and
+    denominator of one repetition, :func:`benchmarks.pairs.ratio`): ``{key: summary}`` for
+    ``ours_over_limit``, ``ours_<mode>_over_limit``, ``side_by_side_over_limit``,
+    ``sb3_over_limit`` and ``ours_over_sb3``, those every repetition has."""
+    keys = {"ours_over_limit": ("ours_steps_per_s", "limit_steps_per_s")}
+    for k in reps[0]:
+        if k.startswith("ours_") and k.endswith("_steps_per_s") and k != "ours_steps_per_s":
+            keys[k.replace("_steps_per_s", "_over_limit")] = (k, "limit_steps_per_s")
+    keys["side_by_side_over_limit"] = ("side_by_side_limit_steps_per_s", "limit_steps_per_s")
+    keys["sb3_over_limit"] = ("sb3_steps_per_s", "limit_steps_per_s")
+    keys["ours_over_sb3"] = ("ours_steps_per_s", "sb3_steps_per_s")
+    return {
+        key: pairs.ratio([r[num] for r in reps], [r[den] for r in reps])
+        for key, (num, den) in keys.items()
+        if all(num in r and den in r for r in reps)
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -409,6 +452,7 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(args.threads)
     out: dict = {
         "machine": machine(),
+        "machine_facts": pairs.machine_facts(),
         "load_average_start": list(os.getloadavg()),
         "track": args.track,
         "steps": args.steps,
@@ -416,6 +460,7 @@ def main(argv: list[str] | None = None) -> int:
         "cores": args.cores,
     }
     print(f"machine: {out['machine']}; load average {out['load_average_start']}")
+    print(pairs.format_machine(out["machine_facts"]))
     print(f"track {args.track}; {args.steps} env steps per trainer; hyperparameters {hp}")
     sys.stdout.flush()
 
@@ -431,23 +476,17 @@ def main(argv: list[str] | None = None) -> int:
         out["repetitions"] = reps
         print(
             f"ours / limit over {args.repeat} repetitions: "
-            f"{', '.join(f'{x:.2f}' for x in ratios)}; median {median['ours_over_limit']:.2f}"
+            f"{', '.join(f'{x:.2f}' for x in ratios)}; the reported repetition's "
+            f"{median['ours_over_limit']:.2f}"
         )
-    best_mode, best, limit = out["ours_mode"], out["ours_steps_per_s"], out["limit_steps_per_s"]
-    if not args.no_sb3:
-        s = sb3(args.track, args.steps, hp)
-        out.update(
-            sb3=s,
-            sb3_steps_per_s=s["steps_per_s"],
-            ours_over_sb3=best / s["steps_per_s"],
-            sb3_over_limit=s["steps_per_s"] / limit,
-        )
-        print(
-            f"SB3 DQN                    : {s['steps_per_s']:8.0f} env steps/s "
-            f"{s['updates_per_s']:8.0f} updates/s ({s['steps_per_s'] / limit:.2f}x the limit)"
-        )
-        print(f"ours ({best_mode}) / SB3: {best / s['steps_per_s']:.2f}x (target >= 2.0)")
+    paired = out["paired"] = paired_ratios(reps)
+    for key, summ in paired.items():
+        out[f"{key}_pairs"] = summ["values"]
+    print(f"ratios, the median of the {args.repeat} paired ratios (one per repetition):")
+    for key, summ in paired.items():
+        print(f"  {key:<32} {pairs.format_ratio(summ)}")
     out["load_average_end"] = list(os.getloadavg())
+    print(f"load average at the end: {out['load_average_end']}")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
             json.dump(out, f, indent=2)

@@ -6,6 +6,7 @@ import json
 import os
 
 import numpy as np
+import pytest
 
 from benchmarks import env_speed
 from benchmarks.minimal_env import MinimalTrackEnv
@@ -35,6 +36,7 @@ def test_env_speed_functions_return_positive_numbers():
         assert np.isfinite(res["cpu_steps_per_s"]) and res["cpu_steps_per_s"] > 0, name
         # no car crashes in 12 steps from the start: one episode per car, the first
         assert res["episodes"] == _cars(name) and len(res["all"]) == 1, name
+        assert len(res["cpu_all"]) == 1 and res["median_steps_per_s"] == res["all"][0], name
     lines = env_speed.ratio_lines(results)
     assert any("hand-written" in line and "target" in line for line in lines)
 
@@ -67,6 +69,11 @@ def test_env_speed_json_has_every_figure_and_the_issue_17_keys(tmp_path):
         assert np.isfinite(report[key]) and report[key] > 0, key
     assert report["ratios"]["vector_t2_over_single"]["target"] == 1.5
     assert report["ratios"]["vector_t2_over_single"]["clock"] == "wall"
+    for key, r in report["ratios"].items():  # one repetition: one pair, its own spread
+        assert r["pairs"] == report[f"{key}_pairs"] and len(r["pairs"]) == 1, key
+        assert r["value"] == r["pairs"][0] == r["spread"]["min"] == r["spread"]["max"], key
+        assert r["best_of"] == pytest.approx(r["value"]) and r["spread"]["n"] == 1, key
+    assert len(report["load_average_start"]) == len(report["load_average_end"]) == 3
     assert {"vector_t1", "vector_t2", "gym", "raw", "minimal"} <= set(report["variants"])
     assert report["machine"]["cpus"] == os.cpu_count() and report["settings"]["vector_envs"] == 4
     for name, res in report["variants"].items():

@@ -77,6 +77,16 @@ def test_main_writes_the_json_figures(tmp_path):
     # the reported repetition is one of the two, the one with the lower ratio (median of 2)
     reps = d["repetitions"]
     assert len(reps) == 2 and d["ours_over_limit"] == min(r["ours_over_limit"] for r in reps)
+    # every ratio also as the median of its pairs, one per repetition (SB3 runs in each)
+    assert all("sb3_steps_per_s" in r for r in reps)
+    paired = d["paired"]
+    for key in ("ours_over_limit", "ours_sync_over_limit", "ours_async_thread_over_limit",
+                "side_by_side_over_limit", "sb3_over_limit", "ours_over_sb3"):  # fmt: skip
+        assert paired[key]["n"] == 2 and d[f"{key}_pairs"] == paired[key]["values"], key
+    assert d["ours_over_limit_pairs"] == pytest.approx([r["ours_over_limit"] for r in reps])
+    assert d["ours_over_sb3_pairs"] == pytest.approx([r["ours_over_sb3"] for r in reps])
+    assert paired["ours_over_limit"]["median"] == pytest.approx(np.mean(d["ours_over_limit_pairs"]))
+    assert d["machine_facts"]["cores"] > 0 and len(d["load_average_end"]) == 3
     sbs = d["side_by_side"]
     assert sbs["env_cpu_us_per_step"] > 0 and sbs["learner_cpu_ms_per_update"] > 0
     assert sbs["limit_steps_per_s"] == pytest.approx(
