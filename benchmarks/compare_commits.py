@@ -21,8 +21,10 @@ with its min-max and quartiles.
 Variants, per ``--track``:
   gym        ``gymnasium.make("mjdrive/TrackDynamicStart-v1", track=T)``, random actions,
              resets inside the timed loop; steps/s by the worker's CPU time (one thread).
-  vector_t2  ``mjdrive.vector.TrackVectorEnv(8, "dynamic_start", T, num_threads=2)``; env
-             steps/s by wall clock (two threads).
+  vector_t1  ``mjdrive.vector.TrackVectorEnv(8, "dynamic_start", T, num_threads=1)``; env
+             steps/s by CPU time (one thread: robust to other jobs).
+  vector_t2  the same on ``num_threads=2``; env steps/s by wall clock (two threads: on a
+             shared machine the other jobs' load moves it).
   learner, train_async  (``--train``): updates/s of one learner update (the checkout's own
              ``benchmarks/train_speed.learner_cost``, CPU time) and env steps/s of the async
              trainer (its ``train_speed.ours(..., "async")``, wall), the trainer's defaults.
@@ -116,7 +118,18 @@ def _worker(root: Path, tracks: list[str], steps: int, vector_envs: int, train: 
                 venv.step(a)
             return time.perf_counter() - t, time.process_time() - c, vacts.size
 
+        venv1 = TrackVectorEnv(vector_envs, "dynamic_start", track, num_threads=1)
+        closers.append(venv1)
+
+        def vector1_run(venv=venv1, vacts=vacts):
+            t, c = time.perf_counter(), time.process_time()
+            venv.reset(seed=0)
+            for a in vacts:
+                venv.step(a)
+            return time.perf_counter() - t, time.process_time() - c, vacts.size
+
         runs[f"gym:{track}"] = gym_run
+        runs[f"vector_t1:{track}"] = vector1_run
         runs[f"vector_t2:{track}"] = vector_run
     if train:
         train_speed = importlib.import_module("benchmarks.train_speed")
@@ -242,12 +255,13 @@ class Worker:
 
 def rate(m: dict, variant: str) -> float:
     """The rate a variant is judged by: CPU time where one thread works, wall clock else."""
-    one_thread = variant.startswith("gym:") or variant == "learner"
+    one_thread = variant.startswith(("gym:", "vector_t1:")) or variant == "learner"
     return m["count"] / (m["cpu"] if one_thread else m["wall"])
 
 
 LABELS = {
     "gym": f"Gymnasium {ENV_ID.split('/')[1]} (steps/s, CPU)",
+    "vector_t1": "mjdrive.vector x{n}, 1 thread (env steps/s, CPU)",
     "vector_t2": f"mjdrive.vector x{{n}}, {VECTOR_THREADS} threads (env steps/s, wall)",
     "learner": "learner update (updates/s, CPU)",
     "train_async": "async trainer (env steps/s, wall)",
@@ -313,6 +327,7 @@ def report_lines(out: dict) -> list[str]:
 
     s = out["settings"]
     lines = [
+        *([f"NOTE: {s['note']}"] if s.get("note") else []),
         pairs.format_machine(out["machine"]),
         f"load average at the start {out['load_average_start']}, at the end "
         f"{out['load_average_end']}",
@@ -353,6 +368,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--updates", type=int, default=300, help="learner updates per measurement")
     p.add_argument("--python", help="interpreter of the workers (default: this one)")
     p.add_argument("--json", metavar="PATH", help="write every figure to PATH")
+    p.add_argument("--note", help="a line printed first and kept in the JSON (the conditions)")
     p.add_argument("--worker", metavar="DIR", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.worker:

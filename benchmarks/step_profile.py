@@ -174,6 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--checkout", metavar="DIR", help="profile this checkout's mjdrive")
     p.add_argument("--json", metavar="PATH", help="write the figures to PATH")
+    p.add_argument("--note", help="a line printed first and kept in the JSON (the conditions)")
     args = p.parse_args(argv)
     if args.checkout:
         i = argv.index("--checkout")
@@ -190,6 +191,8 @@ def main(argv: list[str] | None = None) -> int:
     if expected and Path(expected).resolve() not in where.parents:
         raise SystemExit(f"mjdrive imports from {where}, not from {expected}")
     facts = pairs.machine_facts()
+    if args.note:
+        print(f"NOTE: {args.note}")
     print(pairs.format_machine(facts))
     print(f"mjdrive from {where.parent}; {ENV_ID}; median over calls, µs per call")
     results = {t: profile(t, args.calls, args.states, args.inner, args.seed) for t in args.track}

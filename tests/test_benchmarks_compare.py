@@ -20,7 +20,8 @@ def test_a_checkout_against_itself(tmp_path):
             "--vector-envs", "2", "--json", str(path)]  # fmt: skip
     assert compare_commits.main(argv) == 0
     d = json.loads(path.read_text())
-    assert set(d["variants"]) == {"gym:oval", "vector_t2:oval"} == set(d["b_over_a"])
+    names = {"gym:oval", "vector_t1:oval", "vector_t2:oval"}
+    assert set(d["variants"]) == names == set(d["b_over_a"])
     for name, v in d["variants"].items():
         assert len(v["a"]) == len(v["b"]) == 3 and v["b_over_a"]["n"] == 3, name
         assert all(x > 0 for x in v["a"] + v["b"]), name
