@@ -9,13 +9,15 @@ descheduled moves the mean, not the median), of ``gymnasium.make(
 
   env.step            one control step: the sub-steps, the rays once, the task's Python;
                       random actions, resets untimed.
-  Physics.step(n)     the dm_control physics' step of the n sub-steps (sensors once).
+  Physics.step(n)     the dm_control physics' step of the n sub-steps (sensors once), timed
+                      inside those same env.step calls (a wrapper on the physics' ``step``).
   mj_kinematics       one call, as in every sub-step (the poses of every body and geom).
   mj_collision        one call, as in every sub-step (broad and narrow phase).
   mj_sensorPos        the position sensors, once per control step: the 8 rangefinders.
   mj_multiRay         the same 8 rays in one call from the rangefinders' common origin, the
                       car's body excluded, cutoff d_max = 20 m: what the rays could cost.
-  the rest            env.step - Physics.step(n): task bookkeeping, observation, conversion.
+  the rest            env.step - Physics.step(n), call by call (the median of the
+                      differences): task bookkeeping, observation, conversion.
 
 The pieces after ``env.step`` are timed on the states that ``env.step`` visited (restored one
 by one: ``--states`` of them), each timed ``--inner`` times in a row and divided, so that the
@@ -81,17 +83,34 @@ def profile(track: str, calls: int = 2000, states: int = 300, inner: int = 5, se
     rng = np.random.default_rng(seed)
     acts = rng.integers(0, int(env.action_space.n), calls)
     pc = time.perf_counter
-    step_us, saved = [], []
+    step_us, phys_us, saved = [], [], []
+    inner_step = physics.step
+
+    def timed_step(nstep: int = 1) -> None:  # Physics.step timed inside env.step's own call
+        t = pc()
+        inner_step(nstep)
+        phys_us.append(pc() - t)
+
     keep = max(1, calls // max(states, 1))
     env.reset(seed=seed)
-    for i, a in enumerate(acts):
-        if i % keep == 0 and len(saved) < states:
-            saved.append((data.qpos.copy(), data.qvel.copy(), data.act.copy(), data.ctrl.copy()))
-        t = pc()
-        _, _, terminated, truncated, _ = env.step(a)
-        step_us.append(pc() - t)
-        if terminated or truncated:
-            env.reset()
+    physics.step = timed_step  # dm_control's Environment.step calls self._physics.step
+    try:
+        for i, a in enumerate(acts):
+            if i % keep == 0 and len(saved) < states:
+                saved.append(
+                    (data.qpos.copy(), data.qvel.copy(), data.act.copy(), data.ctrl.copy())
+                )
+            n = len(phys_us)
+            t = pc()
+            _, _, terminated, truncated, _ = env.step(a)
+            step_us.append(pc() - t)
+            if len(phys_us) != n + 1:
+                raise RuntimeError("env.step did not call Physics.step once: cannot split it")
+            if terminated or truncated:
+                env.reset()
+                del phys_us[n + 1 :]  # a reset's own physics steps (none today) are not a step
+    finally:
+        del physics.step
 
     def restore(s) -> None:
         data.qpos[:], data.qvel[:], data.act[:], data.ctrl[:] = s
@@ -113,7 +132,7 @@ def profile(track: str, calls: int = 2000, states: int = 300, inner: int = 5, se
         "mj_sensorPos": lambda: mujoco.mj_sensorPos(model, data),
         "mj_multiRay": multi_ray,
     }
-    acc: dict[str, list[float]] = {"physics_step": [], **{k: [] for k in pieces}}
+    acc: dict[str, list[float]] = {k: [] for k in pieces}
     for s in saved:
         restore(s)
         for name, fn in pieces.items():
@@ -121,14 +140,12 @@ def profile(track: str, calls: int = 2000, states: int = 300, inner: int = 5, se
             for _ in range(inner):
                 fn()
             acc[name].append((pc() - t) / inner)
-        restore(s)
-        t = pc()
-        physics.step(nsub)
-        acc["physics_step"].append(pc() - t)
     env.close()
-    us = {"env_step": 1e6 * float(np.median(step_us))}
+    us = {"env_step": 1e6 * float(np.median(step_us)),
+          "physics_step": 1e6 * float(np.median(phys_us))}  # fmt: skip
     us.update({k: 1e6 * float(np.median(v)) for k, v in acc.items()})
-    us["rest"] = us["env_step"] - us["physics_step"]
+    # the median of the per-call differences: each env.step less its own Physics.step
+    us["rest"] = 1e6 * float(np.median(np.subtract(step_us, phys_us)))
     walls = sum(
         1
         for i in range(model.ngeom)
