@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from mjdrive.track_csv import CenterlineCsvError, parse_centerline_csv
+
 #: Default corridor width (m): five car widths of the default car.
 DEFAULT_WIDTH = 4.0
 #: Default spacing between checkpoints along the centerline (m); the paper: "control points".
@@ -439,9 +441,10 @@ class Track:
             text = path.read_text(encoding="utf-8-sig")
         except (UnicodeDecodeError, OSError) as e:
             raise TrackError(f"track file {str(path)!r} is not a readable text CSV: {e}") from None
-        from mjdrive.track_csv import parse_centerline_csv
-
-        meta, points = parse_centerline_csv(text, str(path))
+        try:
+            meta, points = parse_centerline_csv(text, str(path))
+        except CenterlineCsvError as e:
+            raise TrackError(str(e)) from None
         try:
             width = float(meta.get("width", DEFAULT_WIDTH))
             spacing = float(meta.get("checkpoint_spacing", DEFAULT_CHECKPOINT_SPACING))

@@ -222,3 +222,161 @@ def test_the_private_attribute_scan_catches_a_cross_module_read(tmp_path):
         "env.physics._wall_mask",
         "env._step_limit",
     ]
+
+
+#: Import cycles that stay, each with why. An entry is the cycle's modules, sorted.
+KNOWN_CYCLES: dict[tuple[str, ...], str] = {
+    # load_policy("pretrained:NAME") loads the shipped numpy policy (a lazy import in the
+    # function), and mjdrive.pretrained's PretrainedPolicy implements evaluation's QPolicy
+    # with its mlp_q_values. Breaking it moves the policy protocols out of mjdrive.evaluation.
+    ("mjdrive.evaluation", "mjdrive.pretrained"): "pretrained:NAME in load_policy",
+}
+
+
+def _is_skipped_block(node: ast.If) -> bool:
+    """``if TYPE_CHECKING:`` (never runs) and ``if __name__ == "__main__":`` (runs in the
+    module ``__main__``, after the file has been imported, never during an import)."""
+    test = node.test
+    if isinstance(test, ast.Name | ast.Attribute):
+        return ast.unparse(test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING")
+    return ast.unparse(test) in ("__name__ == '__main__'", "'__main__' == __name__")
+
+
+def _module_names(roots: dict[Path, str]) -> dict[str, Path]:
+    """``{dotted module name: file}`` of the ``.py`` files under each root (root -> its name)."""
+    out = {}
+    for root, name in roots.items():
+        for path in sorted(root.rglob("*.py")):
+            parts = [*name.split("."), *path.relative_to(root).with_suffix("").parts]
+            out[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    return out
+
+
+def _import_graph(roots: dict[Path, str]) -> dict[str, dict[str, int]]:
+    """``{module: {module it imports: line}}`` among the modules under ``roots``.
+
+    Every ``import`` counts, at module level or inside a function or class, except those in
+    the blocks of :func:`_is_skipped_block`. ``from pkg import sub`` imports the module
+    ``pkg.sub`` when there is one, else ``pkg``; an import of a module outside ``roots`` is
+    left out.
+    """
+    modules = _module_names(roots)
+
+    def known(name: str) -> str | None:
+        while name and name not in modules:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    graph: dict[str, dict[str, int]] = {}
+    for module, path in modules.items():
+        package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+        edges: dict[str, int] = {}
+        todo = list(ast.parse(path.read_text(encoding="utf-8"), filename=str(path)).body)
+        while todo:
+            node = todo.pop()
+            if isinstance(node, ast.If) and _is_skipped_block(node):
+                todo += node.orelse
+                continue
+            targets: list[str | None] = []
+            if isinstance(node, ast.Import):
+                targets = [known(a.name) for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    parts = package.split(".")[: len(package.split(".")) - node.level + 1]
+                    base = ".".join([*parts, base] if base else parts)
+                targets = [known(f"{base}.{a.name}") or known(base) for a in node.names]
+            for target in targets:
+                if target is not None and target != module:
+                    edges.setdefault(target, node.lineno)
+            todo += ast.iter_child_nodes(node)
+        graph[module] = edges
+    return graph
+
+
+def _import_cycles(graph: dict[str, dict[str, int]]) -> list[list[str]]:
+    """One cycle ``[a, b, ..., a]`` of each strongly connected group of modules (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    groups: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            group = []
+            while True:
+                w = stack.pop()
+                group.append(w)
+                if w == v:
+                    break
+            if len(group) > 1:
+                groups.append(sorted(group))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    cycles = []
+    for group in groups:  # the shortest way from the group's first module back to it
+        start, members = group[0], set(group)
+        paths, frontier, cycle = {start: [start]}, [start], None
+        while cycle is None and frontier:
+            nxt = []
+            for v in frontier:
+                if start in graph[v]:
+                    cycle = [*paths[v], start]
+                    break
+                for w in sorted(set(graph[v]) & members - set(paths)):
+                    paths[w] = [*paths[v], w]
+                    nxt.append(w)
+            frontier = nxt
+        cycles.append(cycle or group)
+    return cycles
+
+
+def _describe(cycle: list[str], graph: dict[str, dict[str, int]]) -> str:
+    return " -> ".join(
+        [f"{a} (line {graph[a][b]})" for a, b in zip(cycle, cycle[1:], strict=False)] + [cycle[-1]]
+    )
+
+
+def test_no_module_imports_itself_through_others():
+    """No import cycle among the modules of mjdrive/ and train/ (as installed: mjdrive.train),
+    function-level imports included: the CLI imports the library, never the reverse."""
+    graph = _import_graph({CORE: "mjdrive", ROOT / "train": "mjdrive.train"})
+    cycles = _import_cycles(graph)
+    found = {tuple(sorted(set(c))) for c in cycles}
+    bad = [_describe(c, graph) for c in cycles if tuple(sorted(set(c))) not in KNOWN_CYCLES]
+    assert not bad, (
+        "import cycles (move the shared piece to the module it belongs in):\n" + "\n".join(bad)
+    )
+    assert found >= set(KNOWN_CYCLES), f"stale KNOWN_CYCLES: {set(KNOWN_CYCLES) - found}"
+
+
+def test_the_cycle_scan_catches_a_function_level_cycle(tmp_path):
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("", encoding="utf-8")
+    (pkg / "lib.py").write_text("def f():\n    from pkg import cli\n", encoding="utf-8")
+    (pkg / "cli.py").write_text(
+        "from typing import TYPE_CHECKING\nfrom .lib import f\nif TYPE_CHECKING:\n"
+        "    from . import tool\n",
+        encoding="utf-8",
+    )
+    (pkg / "tool.py").write_text(
+        "import pkg.lib\nif __name__ == '__main__':\n    from pkg.cli import f\n",
+        encoding="utf-8",
+    )
+    graph = _import_graph({pkg: "pkg"})
+    assert graph["pkg.tool"] == {"pkg.lib": 1}  # neither block counts
+    assert _import_cycles(graph) == [["pkg.cli", "pkg.lib", "pkg.cli"]]
+    assert _describe(["pkg.cli", "pkg.lib", "pkg.cli"], graph) == (
+        "pkg.cli (line 2) -> pkg.lib (line 2) -> pkg.cli"
+    )

@@ -29,6 +29,14 @@ def _parser() -> argparse.ArgumentParser:
         description="Greedy evaluation of a trained DQN (or the scripted controller): distance, "
         "full collision-free traversal, completion time; optionally a video.",
     )
+    _add_policy_options(p)
+    _add_episode_options(p)
+    _add_output_options(p)
+    return p
+
+
+def _add_policy_options(p: argparse.ArgumentParser) -> None:
+    """What drives: ``--checkpoint``, ``--pretrained`` or ``--scripted`` (one of them)."""
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--checkpoint", help="best.pt / checkpoint.pt, or a run folder")
     src.add_argument(
@@ -42,6 +50,10 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="drive with mjdrive.controllers.PurePursuitController instead",
     )
+
+
+def _add_episode_options(p: argparse.ArgumentParser) -> None:
+    """Where and how often it drives: start, env, episodes, track, kwargs, seed, device."""
     p.add_argument(
         "--start",
         choices=("fixed", "dynamic"),
@@ -80,6 +92,10 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--seed", type=int, default=0, help="task seed (default: 0)")
     p.add_argument("--device", default="cpu", help="torch device (default: cpu)")
+
+
+def _add_output_options(p: argparse.ArgumentParser) -> None:
+    """What it writes besides the summary: ``--video`` and its frames, ``--trace``, ``--json``."""
     p.add_argument(
         "--video",
         default=None,
@@ -112,36 +128,26 @@ def _parser() -> argparse.ArgumentParser:
         "Q-values (columns: mjdrive.analysis.trace.TRACE_COLUMNS)",
     )
     p.add_argument("--json", action="store_true", help="print the results as JSON lines")
-    return p
+
+
+class _UsageError(Exception):
+    """A bad combination of options, found once the env exists: exit status 2."""
+
+
+def _error(message: str) -> int:
+    print(f"mjdrive-eval: error: {message}", file=sys.stderr)
+    return 2
 
 
 def main(argv: list[str] | None = None) -> int:
     """``mjdrive-eval``; returns the exit code."""
     args = _parser().parse_args(argv)
     if args.episodes <= 0 or args.frame_skip <= 0 or args.width <= 0 or args.height <= 0:
-        print(
-            "mjdrive-eval: error: --episodes, --frame-skip, --width and --height must be > 0",
-            file=sys.stderr,
-        )
-        return 2
-    cfg: dict = {}
-    policy = None
-    if args.checkpoint:
-        try:
-            policy = load_policy(args.checkpoint, args.device)
-        except ValueError as exc:
-            print(f"mjdrive-eval: error: {exc}", file=sys.stderr)
-            return 2
-        cfg = policy.meta.get("config") or {}
-    elif args.pretrained:
-        from mjdrive.pretrained import load
-
-        try:
-            policy = load(args.pretrained)
-        except ValueError as exc:
-            print(f"mjdrive-eval: error: {exc}", file=sys.stderr)
-            return 2
-        cfg = policy.meta.get("config") or {}
+        return _error("--episodes, --frame-skip, --width and --height must be > 0")
+    try:
+        policy, cfg = _load_source(args)
+    except ValueError as exc:
+        return _error(str(exc))
     env_id = args.env_id if args.env_id is not None else cfg.get("env_id", "")
     if env_id:
         return _main_gym(args, policy, env_id, cfg)
@@ -155,93 +161,12 @@ def main(argv: list[str] | None = None) -> int:
     env = make_env(track, args.start, task_kwargs, env_kwargs, args.seed)
     if args.scripted:
         policy = ScriptedPolicy(env, track)
-
-    writer = None
-    on_step = None
-    smooth: Any = contextlib.nullcontext()
-    if args.fps is not None and not args.video:
+    try:
+        writer, on_step, smooth = _video(args, env)
+        tracer, policy, on_step = _tracer(args, policy, on_step)
+    except _UsageError as exc:
         env.close()
-        print(
-            "mjdrive-eval: error: --fps sets the frame rate of --video; add --video OUT.mp4",
-            file=sys.stderr,
-        )
-        return 2
-    if args.video:
-        from mjdrive.render import VideoWriter, frames_per_step, render_frame, substep_frames
-
-        per_step = 1
-        fps = max(1, round(1.0 / (env.control_timestep * args.frame_skip)))
-        if args.fps is not None:
-            try:
-                if args.frame_skip != 1:
-                    raise ValueError(
-                        f"give --fps or --frame-skip, not both (--fps {args.fps:g}, "
-                        f"--frame-skip {args.frame_skip})"
-                    )
-                per_step = frames_per_step(args.fps, env.control_timestep, env.physics.timestep())
-            except ValueError as exc:
-                env.close()
-                print(f"mjdrive-eval: error: {exc}", file=sys.stderr)
-                return 2
-            fps = args.fps
-        writer = VideoWriter(args.video, fps)
-        writer.__enter__()
-        label = (
-            "scripted"
-            if args.scripted
-            else args.pretrained or os.path.basename(str(args.checkpoint))
-        )
-
-        def frame(e, dt: float) -> None:
-            """One frame; ``dt``: sim seconds since the last control step (sub-step frames)."""
-            d = e.task.diagnostics
-            text = (
-                f"{label}  t={d.get('sim_time', 0.0) + dt:6.1f}s  "
-                f"s={d.get('distance', 0.0):7.1f}m  v={d.get('speed', 0.0):4.1f}m/s"
-            )
-            writer.append(
-                render_frame(
-                    e.physics,
-                    camera=args.camera,
-                    width=args.width,
-                    height=args.height,
-                    fast=True,
-                    rays=args.rays,
-                    text=text,
-                )
-            )
-
-        def on_step(e, t):
-            if t % args.frame_skip == 0:
-                frame(e, 0.0)
-
-        smooth = substep_frames(env.physics, per_step, lambda _physics, dt: frame(env, dt))
-
-    tracer = None
-    if args.trace:
-        from mjdrive.analysis.trace import TracingPolicy
-
-        try:
-            os.makedirs(os.path.dirname(os.path.abspath(args.trace)), exist_ok=True)
-            with open(args.trace, "a"):
-                pass
-        except OSError as exc:
-            env.close()
-            print(
-                f"mjdrive-eval: error: cannot write --trace {args.trace}: {exc}; "
-                "choose a writable path",
-                file=sys.stderr,
-            )
-            return 2
-
-        tracer = TracingPolicy(policy)
-        policy, video_step = tracer, on_step
-
-        def on_step(e, t):
-            tracer.on_step(e, t)
-            if video_step is not None:
-                video_step(e, t)
-
+        return _error(str(exc))
     try:
         with smooth:
             results = evaluate_policy(
@@ -253,6 +178,122 @@ def main(argv: list[str] | None = None) -> int:
         if tracer is not None:
             tracer.write_csv(args.trace)
         env.close()
+    _print_results(args, results, tracer)
+    return 0
+
+
+def _load_source(args: argparse.Namespace) -> tuple[Any, dict]:
+    """``(policy, its training config)`` of ``--checkpoint`` / ``--pretrained``; for
+    ``--scripted`` ``(None, {})`` (its policy needs the env).
+
+    Raises:
+        ValueError: an unreadable checkpoint or an unknown pretrained name.
+    """
+    if args.checkpoint:
+        policy = load_policy(args.checkpoint, args.device)
+        return policy, policy.meta.get("config") or {}
+    if args.pretrained:
+        from mjdrive.pretrained import load
+
+        policy = load(args.pretrained)
+        return policy, policy.meta.get("config") or {}
+    return None, {}
+
+
+def _video(args: argparse.Namespace, env: Any) -> tuple[Any, Any, Any]:
+    """``(writer, on_step, sub-step context)`` of ``--video``: an open writer (or ``None``),
+    the per-step frame hook (or ``None``) and the context that renders the ``--fps``
+    sub-step frames (a null one without ``--video``).
+
+    Raises:
+        _UsageError: ``--fps`` without ``--video``, or with ``--frame-skip``, or a rate
+            the physics step cannot give.
+    """
+    if args.fps is not None and not args.video:
+        raise _UsageError("--fps sets the frame rate of --video; add --video OUT.mp4")
+    if not args.video:
+        return None, None, contextlib.nullcontext()
+    from mjdrive.render import VideoWriter, frames_per_step, render_frame, substep_frames
+
+    per_step = 1
+    fps = max(1, round(1.0 / (env.control_timestep * args.frame_skip)))
+    if args.fps is not None:
+        try:
+            if args.frame_skip != 1:
+                raise ValueError(
+                    f"give --fps or --frame-skip, not both (--fps {args.fps:g}, "
+                    f"--frame-skip {args.frame_skip})"
+                )
+            per_step = frames_per_step(args.fps, env.control_timestep, env.physics.timestep())
+        except ValueError as exc:
+            raise _UsageError(str(exc)) from None
+        fps = args.fps
+    writer = VideoWriter(args.video, fps)
+    writer.__enter__()
+    label = (
+        "scripted" if args.scripted else args.pretrained or os.path.basename(str(args.checkpoint))
+    )
+
+    def frame(e, dt: float) -> None:
+        """One frame; ``dt``: sim seconds since the last control step (sub-step frames)."""
+        d = e.task.diagnostics
+        text = (
+            f"{label}  t={d.get('sim_time', 0.0) + dt:6.1f}s  "
+            f"s={d.get('distance', 0.0):7.1f}m  v={d.get('speed', 0.0):4.1f}m/s"
+        )
+        writer.append(
+            render_frame(
+                e.physics,
+                camera=args.camera,
+                width=args.width,
+                height=args.height,
+                fast=True,
+                rays=args.rays,
+                text=text,
+            )
+        )
+
+    def on_step(e, t):
+        if t % args.frame_skip == 0:
+            frame(e, 0.0)
+
+    smooth = substep_frames(env.physics, per_step, lambda _physics, dt: frame(env, dt))
+    return writer, on_step, smooth
+
+
+def _tracer(args: argparse.Namespace, policy: Any, video_step: Any) -> tuple[Any, Any, Any]:
+    """``(tracer, policy, on_step)`` of ``--trace``: the policy wrapped in a
+    :class:`~mjdrive.analysis.trace.TracingPolicy` and an ``on_step`` that records its row,
+    then runs the video's ``video_step``; without ``--trace`` ``(None, policy, video_step)``.
+
+    Raises:
+        _UsageError: the trace file cannot be written.
+    """
+    if not args.trace:
+        return None, policy, video_step
+    from mjdrive.analysis.trace import TracingPolicy
+
+    try:
+        os.makedirs(os.path.dirname(os.path.abspath(args.trace)), exist_ok=True)
+        with open(args.trace, "a"):
+            pass
+    except OSError as exc:
+        raise _UsageError(
+            f"cannot write --trace {args.trace}: {exc}; choose a writable path"
+        ) from None
+
+    tracer = TracingPolicy(policy)
+
+    def on_step(e, t):
+        tracer.on_step(e, t)
+        if video_step is not None:
+            video_step(e, t)
+
+    return tracer, tracer, on_step
+
+
+def _print_results(args: argparse.Namespace, results: list[dict], tracer: Any) -> None:
+    """Each episode's line (or JSON line), then the summary and the files written."""
     for i, r in enumerate(results, 1):
         if args.json:
             print(json.dumps({"episode": i, **r}))
@@ -274,7 +315,6 @@ def main(argv: list[str] | None = None) -> int:
             print(f"video: {args.video}")
         if args.trace:
             print(f"trace: {args.trace} ({len(tracer.rows)} rows)")
-    return 0
 
 
 def _main_gym(args: argparse.Namespace, policy: Any, env_id: str, cfg: dict) -> int:

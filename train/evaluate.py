@@ -1,5 +1,9 @@
 """The trainer's policies: :class:`GreedyPolicy` (torch) and :func:`load_policy` of a checkpoint.
 
+:func:`pretrained_q_network` is a shipped policy as a torch network (``load_policy``'s
+``"pretrained:NAME"``; :mod:`mjdrive.train.ship` writes the shipped files and imports this
+module, never the reverse).
+
 The torch-free evaluation (``make_env``, ``evaluate_policy``, ``evaluate_batch``,
 ``summarize``, the :class:`~mjdrive.evaluation.Policy` protocols) lives in the core module
 :mod:`mjdrive.evaluation` and is re-exported here unchanged. :func:`load_policy` is also the
@@ -36,6 +40,7 @@ __all__ = [
     "resolve_device",
     "GreedyPolicy",
     "load_policy",
+    "pretrained_q_network",
     "evaluate_policy",
     "evaluate_batch",
     "summarize",
@@ -121,8 +126,6 @@ def load_policy(checkpoint_path: str | os.PathLike, device: str = "cpu") -> Gree
 
     path = str(checkpoint_path)
     if path.startswith(PRETRAINED_PREFIX):
-        from .ship import pretrained_q_network
-
         q_net, meta = pretrained_q_network(path[len(PRETRAINED_PREFIX) :])
         return GreedyPolicy(q_net, resolve_device(device), meta)
     if os.path.isdir(path):
@@ -147,6 +150,29 @@ def load_policy(checkpoint_path: str | os.PathLike, device: str = "cpu") -> Gree
     meta["path"] = path
     meta["weights"] = weights
     return GreedyPolicy(q_net, resolve_device(device), meta)
+
+
+def pretrained_q_network(name: str) -> tuple[QNetwork, dict]:
+    """A shipped policy as a torch :class:`QNetwork` (float32) and its ``meta``.
+
+    Raises:
+        ValueError: unknown name (the message lists the shipped ones).
+    """
+    import torch
+
+    from mjdrive.pretrained import load
+
+    from .q_network import QNetwork
+
+    policy = load(name)
+    q_net = QNetwork(policy.obs_dim, policy.n_actions, policy.hidden)
+    arrays = policy.arrays()
+    state = {}
+    for i in range(len(policy.layers)):
+        state[f"net.{2 * i}.weight"] = torch.from_numpy(arrays[f"w{i}"])
+        state[f"net.{2 * i}.bias"] = torch.from_numpy(arrays[f"b{i}"])
+    q_net.load_state_dict(state)
+    return q_net, dict(policy.meta)
 
 
 if __name__ == "__main__":  # `python -m mjdrive.train.evaluate` is `mjdrive-eval`, as before

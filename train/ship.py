@@ -22,11 +22,11 @@ import numpy as np
 
 import mjdrive
 from mjdrive.gym import ENV_IDS
-from mjdrive.pretrained import PretrainedPolicy, load, load_files, write_files
+from mjdrive.pretrained import PretrainedPolicy, load_files, write_files
 from mjdrive.run_folder import EVAL, read_columns
 
 from .checkpoint import CheckpointError
-from .evaluate import evaluate_policy, load_policy
+from .evaluate import evaluate_policy, load_policy, pretrained_q_network
 from .q_network import QNetwork
 
 __all__ = ["ENV_ID_OF_START", "arrays_from_q_network", "pretrained_q_network", "ship", "main"]
@@ -45,25 +45,6 @@ def arrays_from_q_network(q_net: QNetwork) -> dict[str, np.ndarray]:
         out[f"w{i}"] = lin.weight.detach().cpu().numpy().astype(np.float32)
         out[f"b{i}"] = lin.bias.detach().cpu().numpy().astype(np.float32)
     return out
-
-
-def pretrained_q_network(name: str) -> tuple[QNetwork, dict]:
-    """A shipped policy as a torch :class:`QNetwork` (float32) and its ``meta``.
-
-    Raises:
-        ValueError: unknown name (the message lists the shipped ones).
-    """
-    import torch
-
-    policy = load(name)
-    q_net = QNetwork(policy.obs_dim, policy.n_actions, policy.hidden)
-    arrays = policy.arrays()
-    state = {}
-    for i in range(len(policy.layers)):
-        state[f"net.{2 * i}.weight"] = torch.from_numpy(arrays[f"w{i}"])
-        state[f"net.{2 * i}.bias"] = torch.from_numpy(arrays[f"b{i}"])
-    q_net.load_state_dict(state)
-    return q_net, dict(policy.meta)
 
 
 def _plain(v):
@@ -127,16 +108,29 @@ def ship(
     cfg = dict(torch_policy.meta.get("config") or {})
     track = track or cfg.get("track", "paper")
     start = cfg.get("start", "dynamic")
+    _check_env_ids(start)
+    arrays = arrays_from_q_network(torch_policy.q_net)
+    n = len(arrays) // 2
+    policy = PretrainedPolicy([(arrays[f"w{i}"], arrays[f"b{i}"]) for i in range(n)], {}, name)
+    result = _greedy_result(policy, track, cfg)
+    built_by = command or f"python -m mjdrive.train.ship {checkpoint} --name {name}"
+    card = _card(name, policy, torch_policy.meta, track, start, description, result, built_by)
+    return _write_and_check(out_dir, name, arrays, card, policy)
+
+
+def _check_env_ids(start: str) -> None:
+    """Raises ValueError unless ``start`` and ``"fixed"`` have registered Gymnasium ids."""
     for s in (start, "fixed"):
         if ENV_ID_OF_START.get(s) not in ENV_IDS:
             raise ValueError(
                 f"start {s!r} has no registered Gymnasium id "
                 f"({ENV_ID_OF_START.get(s)}); update ENV_ID_OF_START"
             )
-    arrays = arrays_from_q_network(torch_policy.q_net)
-    n = len(arrays) // 2
-    policy = PretrainedPolicy([(arrays[f"w{i}"], arrays[f"b{i}"]) for i in range(n)], {}, name)
-    result = evaluate_policy(
+
+
+def _greedy_result(policy: PretrainedPolicy, track: str, cfg: dict) -> dict:
+    """The card's measurement: one greedy episode of the numpy policy from the fixed start."""
+    return evaluate_policy(
         policy,
         track,
         "fixed",
@@ -146,6 +140,20 @@ def ship(
         seed=0,
         trajectory=False,
     )[0]
+
+
+def _card(
+    name: str,
+    policy: PretrainedPolicy,
+    meta: dict,
+    track: str,
+    start: str,
+    description: str,
+    result: dict,
+    built_by: str,
+) -> dict:
+    """The card (JSON-safe) of ``policy``: env ids, network, training run, greedy result."""
+    cfg = dict(meta.get("config") or {})
     eval_id = ENV_ID_OF_START["fixed"]
     card = {
         "description": description or f"DQN greedy policy, {start}-start training on {track!r}",
@@ -162,9 +170,9 @@ def ship(
         },
         "training": {
             "config": cfg,
-            "counters": _counters(torch_policy.meta),
-            "best_eval": torch_policy.meta.get("eval"),
-            "checkpoint": str(torch_policy.meta.get("path")),
+            "counters": _counters(meta),
+            "best_eval": meta.get("eval"),
+            "checkpoint": str(meta.get("path")),
         },
         "greedy_result": {
             "start": "fixed",
@@ -185,11 +193,21 @@ def ship(
             },
             "forward": "numpy float64 (mjdrive.pretrained)",
             "command": f"mjdrive-eval --pretrained {name}",
-            "built_by": command or f"python -m mjdrive.train.ship {checkpoint} --name {name}",
+            "built_by": built_by,
             "measured_on": datetime.date.today().isoformat(),
         },
     }
-    card = _plain(card)
+    return _plain(card)
+
+
+def _write_and_check(
+    out_dir: Path, name: str, arrays: dict[str, np.ndarray], card: dict, policy: PretrainedPolicy
+) -> dict:
+    """Writes the files and reads them back; returns the card read back.
+
+    Raises:
+        RuntimeError: the ``.npz`` read back does not give ``policy``'s Q-values.
+    """
     write_files(out_dir, name, arrays, card)
     back = load_files(out_dir, name)  # the round trip gives the same network
     probe = np.random.default_rng(0).uniform(-1, 1, (64, policy.obs_dim))

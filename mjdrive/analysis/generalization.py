@@ -96,6 +96,26 @@ def evaluate_generalization(
         One dict per cell with the keys of :data:`ROW_KEYS`; ``mean_completion_time_min`` is
         NaN when no episode completed.
     """
+    _check_arguments(policy_fn, n_starts, n_randomized, n_jittered, max_episode_seconds)
+    cells = _cells(train_track, held_out, n_starts, seed, randomization, n_randomized, n_jittered)
+    rows = []
+    for cell, track, task, episodes, kwargs in cells:
+        row = evaluate_cell(policy_fn, track, task, episodes, kwargs, max_episode_seconds)
+        row["cell"] = cell
+        rows.append({k: row[k] for k in ROW_KEYS})
+        if progress is not None:
+            progress(rows[-1])
+    return rows
+
+
+def _check_arguments(
+    policy_fn: object,
+    n_starts: int,
+    n_randomized: int,
+    n_jittered: int,
+    max_episode_seconds: float | None,
+) -> None:
+    """Raises what :func:`evaluate_generalization` raises on a bad argument."""
     if not callable(policy_fn):
         raise TypeError("policy_fn must be callable: obs (float32[10]) -> action int")
     for name, value in (
@@ -109,13 +129,27 @@ def evaluate_generalization(
         np.isfinite(max_episode_seconds) and max_episode_seconds > 0
     ):
         raise ValueError(f"max_episode_seconds must be > 0 or None, got {max_episode_seconds!r}")
+
+
+#: One cell of :func:`evaluate_generalization`: ``(cell, track, task, episodes, task kwargs)``.
+_Cell = tuple[str, object, str, int, dict[str, object]]
+
+
+def _cells(
+    train_track: str,
+    held_out: Sequence[str],
+    n_starts: int,
+    seed: int,
+    randomization: dict | None,
+    n_randomized: int,
+    n_jittered: int,
+) -> list[_Cell]:
+    """The cells of :func:`evaluate_generalization`, in their order (module docstring)."""
     if isinstance(held_out, str):
         held_out = (held_out,)
     randomization = dict(DEFAULT_RANDOMIZATION if randomization is None else randomization)
 
-    cells: list[tuple[str, object, str, int, dict[str, object]]] = [
-        ("train_fixed", train_track, "fixed_start", 1, {"random": int(seed)})
-    ]
+    cells: list[_Cell] = [("train_fixed", train_track, "fixed_start", 1, {"random": int(seed)})]
     if n_jittered:
         cells.append(
             (
@@ -150,15 +184,7 @@ def evaluate_generalization(
                 {"random": int(seed) + seeds.RANDOMIZED, **randomization},
             )
         )
-
-    rows = []
-    for cell, track, task, episodes, kwargs in cells:
-        row = evaluate_cell(policy_fn, track, task, episodes, kwargs, max_episode_seconds)
-        row["cell"] = cell
-        rows.append({k: row[k] for k in ROW_KEYS})
-        if progress is not None:
-            progress(rows[-1])
-    return rows
+    return cells
 
 
 def evaluate_cell(

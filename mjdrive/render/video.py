@@ -282,35 +282,13 @@ def record_rollout(
     """
     frame_skip = max(1, int(frame_skip))
     physics = env.physics
-    if fps is None:
-        per_step = 1
-        fps = 1.0 / (env.control_timestep() * frame_skip)
-    else:
-        if frame_skip != 1:
-            raise ValueError(
-                f"give fps or frame_skip, not both (fps={fps!r}, frame_skip={frame_skip}): "
-                "fps=None with frame_skip=k writes one frame every k control steps"
-            )
-        per_step = frames_per_step(fps, env.control_timestep(), physics.timestep())
-        fps = float(fps)
+    per_step, fps = _rollout_rate(env, frame_skip, fps)
     t0 = time.perf_counter()
     timestep = env.reset()
     steps = 0
 
     def frame(dt: float = 0.0) -> np.ndarray:
-        diag = getattr(env.task, "diagnostics", None) or {}
-        shown = {**diag, "sim_time": diag["sim_time"] + dt} if dt and "sim_time" in diag else diag
-        return render_frame(
-            physics,
-            camera,
-            width,
-            height,
-            fast=fast,
-            rays=rays,
-            text=hud_text(shown) if hud and diag else None,
-            checkpoint=next_checkpoint_xy(env, diag) if rays else None,
-            d_max=getattr(env.task, "d_max", None),
-        )
+        return _rollout_frame(env, dt, camera, width, height, fast=fast, rays=rays, hud=hud)
 
     with VideoWriter(path, fps, quality) as video:
         video.append(frame())
@@ -332,3 +310,38 @@ def record_rollout(
         "wall_time": time.perf_counter() - t0,
         "path": str(path),
     }
+
+
+def _rollout_rate(env, frame_skip: int, fps: float | None) -> tuple[int, float]:
+    """``(frames per control step, video frames/s)`` of :func:`record_rollout`.
+
+    Raises:
+        ValueError: ``fps`` is not a valid rate, or is given with ``frame_skip`` > 1.
+    """
+    if fps is None:
+        return 1, 1.0 / (env.control_timestep() * frame_skip)
+    if frame_skip != 1:
+        raise ValueError(
+            f"give fps or frame_skip, not both (fps={fps!r}, frame_skip={frame_skip}): "
+            "fps=None with frame_skip=k writes one frame every k control steps"
+        )
+    return frames_per_step(fps, env.control_timestep(), env.physics.timestep()), float(fps)
+
+
+def _rollout_frame(
+    env, dt: float, camera: str | int, width: int, height: int, *, fast: bool, rays: bool, hud: bool
+) -> np.ndarray:
+    """One frame of :func:`record_rollout`, ``dt`` sim seconds after the last control step."""
+    diag = getattr(env.task, "diagnostics", None) or {}
+    shown = {**diag, "sim_time": diag["sim_time"] + dt} if dt and "sim_time" in diag else diag
+    return render_frame(
+        env.physics,
+        camera,
+        width,
+        height,
+        fast=fast,
+        rays=rays,
+        text=hud_text(shown) if hud and diag else None,
+        checkpoint=next_checkpoint_xy(env, diag) if rays else None,
+        d_max=getattr(env.task, "d_max", None),
+    )
