@@ -29,11 +29,13 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from importlib.metadata import entry_points
-from typing import Any, Protocol, TypeAlias, runtime_checkable
+from typing import Any
 
 import numpy as np
+
+from mjdrive.policy import Action, Policy, QPolicy, mlp_q_values
 
 __all__ = [
     "Action",
@@ -50,43 +52,12 @@ __all__ = [
     "summarize",
 ]
 
-#: An action: an ``int`` for a ``Discrete`` action space, an array for a ``Box`` one.
-Action: TypeAlias = int | np.ndarray
-
 #: ``load_policy("pretrained:paper-dynamic")`` loads a policy shipped in mjdrive.pretrained.
 PRETRAINED_PREFIX = "pretrained:"
 #: Entry point group of the checkpoint loaders (``mjdrive.train`` registers ``checkpoint``).
 POLICY_LOADERS = "mjdrive.policy_loaders"
 #: What the trajectory of an mjdrive episode records from ``info`` at every step.
 TRAJECTORY_KEYS = ("x", "y", "arc_length")
-
-
-@runtime_checkable
-class Policy(Protocol):
-    """``policy(obs) -> action`` for one observation.
-
-    A policy may also have ``reset()``; :func:`evaluate_policy` calls it at every episode
-    start (a controller's state, a tracer's episode count).
-    """
-
-    def __call__(self, obs: np.ndarray) -> Action: ...
-
-
-@runtime_checkable
-class QPolicy(Policy, Protocol):
-    """A greedy policy of a Q-function: ``argmax_a Q(obs, a)``, batched, with its Q-values."""
-
-    def __call__(self, obs: np.ndarray) -> int:
-        """The greedy action of one observation."""
-        ...
-
-    def act_batch(self, obs: np.ndarray) -> np.ndarray:
-        """Greedy actions of ``(n, obs_dim)`` observations, shape ``(n,)``."""
-        ...
-
-    def q_values(self, obs: np.ndarray) -> np.ndarray:
-        """Q(obs, a) of every action of one observation, float64."""
-        ...
 
 
 class ScriptedPolicy(Policy):
@@ -110,27 +81,6 @@ class ScriptedPolicy(Policy):
 
     def __call__(self, obs: np.ndarray) -> int:
         return int(self.controller.act(self.env.physics))
-
-
-def mlp_q_values(layers: Sequence[tuple[np.ndarray, np.ndarray]], obs: np.ndarray) -> np.ndarray:
-    """The forward pass of a ReLU MLP in numpy: ``(n, obs_dim) -> (n, n_actions)``.
-
-    The one numpy forward of the project: :class:`mjdrive.pretrained.PretrainedPolicy` runs
-    it in float64, the trainer's ``QNetwork.greedy_numpy`` on float32 views of its weights.
-    The arithmetic is that of ``x @ w.T + b`` with ReLU between layers, in the dtype of
-    ``obs`` and ``layers``.
-
-    Args:
-        layers: ``[(w, b), ...]``, ``w`` of shape ``(out, in)`` (torch's layout).
-        obs: ``(n, in)`` observations, already of the dtype to compute in.
-    """
-    x = obs
-    for weight, bias in layers[:-1]:
-        x = x @ weight.T
-        x += bias
-        np.maximum(x, 0.0, out=x)
-    weight, bias = layers[-1]
-    return x @ weight.T + bias
 
 
 def make_env(

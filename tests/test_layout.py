@@ -226,10 +226,7 @@ def test_the_private_attribute_scan_catches_a_cross_module_read(tmp_path):
 
 #: Import cycles that stay, each with why. An entry is the cycle's modules, sorted.
 KNOWN_CYCLES: dict[tuple[str, ...], str] = {
-    # load_policy("pretrained:NAME") loads the shipped numpy policy (a lazy import in the
-    # function), and mjdrive.pretrained's PretrainedPolicy implements evaluation's QPolicy
-    # with its mlp_q_values. Breaking it moves the policy protocols out of mjdrive.evaluation.
-    ("mjdrive.evaluation", "mjdrive.pretrained"): "pretrained:NAME in load_policy",
+    # none today; an entry names the cycle's modules (sorted) and why it stays
 }
 
 

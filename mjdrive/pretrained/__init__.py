@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from mjdrive.evaluation import QPolicy, mlp_q_values
+from mjdrive.policy import QPolicy, mlp_q_values
 from mjdrive.run_folder import atomic_write_bytes, atomic_write_text
 
 __all__ = ["FORMAT", "PretrainedPolicy", "names", "load", "load_files", "write_files"]
