@@ -260,46 +260,71 @@ class TrainConfig:
         return cls(**{k: _coerce(k, v, getattr(defaults, k)) for k, v in d.items()})
 
     def validate(self) -> TrainConfig:
-        """Check every value; raise ValueError naming the field and the fix. Returns self."""
+        """Check every value; raise ValueError naming the field and the fix. Returns self.
 
-        def bad(name: str, why: str) -> None:
-            raise ValueError(f"config field '{name}'={getattr(self, name)!r} {why}")
+        The checks run in groups, in this order (a config with several errors names the
+        first one found): the choices, the environment, the integer counts, the learner,
+        exploration, then stopping and saving.
+        """
+        self._validate_choices()
+        self._validate_env()
+        self._validate_counts()
+        self._validate_learner()
+        self._validate_exploration()
+        self._validate_stopping()
+        return self
 
+    def _bad(self, name: str, why: str) -> None:
+        """Raise the ValueError of field ``name``: its value and ``why`` (with the fix)."""
+        raise ValueError(f"config field '{name}'={getattr(self, name)!r} {why}")
+
+    def _validate_choices(self) -> None:
+        """The fields that take one of a few names (and the device)."""
         if self.start not in START_CHOICES:
-            bad("start", f"is unknown; use one of {list(START_CHOICES)} (--start fixed|dynamic)")
+            self._bad(
+                "start", f"is unknown; use one of {list(START_CHOICES)} (--start fixed|dynamic)"
+            )
         if self.mode not in MODE_CHOICES:
-            bad("mode", f"is unknown; use one of {list(MODE_CHOICES)} (--mode sync|async)")
+            self._bad("mode", f"is unknown; use one of {list(MODE_CHOICES)} (--mode sync|async)")
         if self.async_learner not in ASYNC_LEARNER_CHOICES:
-            bad("async_learner", f"is unknown; use one of {list(ASYNC_LEARNER_CHOICES)}")
+            self._bad("async_learner", f"is unknown; use one of {list(ASYNC_LEARNER_CHOICES)}")
         if self.loss not in LOSS_CHOICES:
-            bad("loss", f"is unknown; use one of {list(LOSS_CHOICES)} (--loss huber|mse)")
+            self._bad("loss", f"is unknown; use one of {list(LOSS_CHOICES)} (--loss huber|mse)")
         if self.best_by not in BEST_BY_CHOICES:
-            bad("best_by", f"is unknown; use one of {list(BEST_BY_CHOICES)}")
+            self._bad("best_by", f"is unknown; use one of {list(BEST_BY_CHOICES)}")
         if self.best_by == "starts" and not (self.eval_starts > 0 and self.eval_every > 0):
-            bad("best_by", "'starts' needs --eval-starts N > 0 and --eval-every > 0")
+            self._bad("best_by", "'starts' needs --eval-starts N > 0 and --eval-every > 0")
         if self.eps_unit not in ("episode", "step"):
-            bad("eps_unit", "is unknown; use 'episode' or 'step'")
+            self._bad("eps_unit", "is unknown; use 'episode' or 'step'")
         if not (
             self.device == "auto"
             or self.device == "cpu"
             or self.device.startswith("cuda")
             or self.device == "mps"
         ):
-            bad("device", f"is unknown; use {DEVICE_CHOICES_HINT}")
+            self._bad("device", f"is unknown; use {DEVICE_CHOICES_HINT}")
+
+    def _validate_env(self) -> None:
+        """The track and the kwargs passed through to the env; what --env-id rules out."""
         if not self.track:
-            bad("track", "is empty; give a shipped track name ('paper', 'oval') or a CSV path")
+            self._bad(
+                "track", "is empty; give a shipped track name ('paper', 'oval') or a CSV path"
+            )
         for name in ("task_kwargs", "environment_kwargs", "env_kwargs"):
             if not isinstance(getattr(self, name), dict):
-                bad(name, "must be a JSON object (dict), e.g. '{}'")
+                self._bad(name, "must be a JSON object (dict), e.g. '{}'")
         if self.env_kwargs and not self.env_id:
-            bad("env_kwargs", "needs --env-id (the mjdrive task takes --task-kwargs)")
+            self._bad("env_kwargs", "needs --env-id (the mjdrive task takes --task-kwargs)")
         if self.env_id:
             for name, why in (
                 ("eval_starts", "drives from start points along an mjdrive track"),
                 ("video_every", "renders the mjdrive track"),
             ):
                 if getattr(self, name):
-                    bad(name, f"must be 0 with --env-id {self.env_id}: it {why}")
+                    self._bad(name, f"must be 0 with --env-id {self.env_id}: it {why}")
+
+    def _validate_counts(self) -> None:
+        """The integer counts: those that must be positive, those that may be 0."""
         positive = [
             "num_envs",
             "batch_size",
@@ -317,7 +342,7 @@ class TrainConfig:
         for name in positive:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
-                bad(name, "must be a positive integer")
+                self._bad(name, "must be a positive integer")
         nonneg = [
             "exploration_episodes",
             "learning_starts",
@@ -335,48 +360,63 @@ class TrainConfig:
         for name in nonneg:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 0:
-                bad(name, "must be an integer >= 0")
+                self._bad(name, "must be an integer >= 0")
+
+    def _validate_learner(self) -> None:
+        """The network, the learning rates and the other learner factors."""
         if not self.hidden or any(int(h) <= 0 for h in self.hidden):
-            bad("hidden", "must be one or more positive layer widths, e.g. --hidden 256 256")
+            self._bad("hidden", "must be one or more positive layer widths, e.g. --hidden 256 256")
         if not (math.isfinite(self.lr) and self.lr > 0):
-            bad("lr", "must be a positive learning rate, e.g. 1e-4")
+            self._bad("lr", "must be a positive learning rate, e.g. 1e-4")
         if self.lr_decay_steps > 0 and not (
             math.isfinite(self.lr_final) and 0 <= self.lr_final <= self.lr
         ):
-            bad("lr_final", f"must be in [0, lr={self.lr}] for a decay, e.g. --lr-final 3e-5")
+            self._bad("lr_final", f"must be in [0, lr={self.lr}] for a decay, e.g. --lr-final 3e-5")
         if not (math.isfinite(self.reward_scale) and self.reward_scale > 0):
-            bad("reward_scale", "must be a positive factor, e.g. 0.01 (1 = unscaled)")
+            self._bad("reward_scale", "must be a positive factor, e.g. 0.01 (1 = unscaled)")
         if not (0.0 <= self.gamma <= 1.0):
-            bad("gamma", "must be in [0, 1], e.g. 0.99")
+            self._bad("gamma", "must be in [0, 1], e.g. 0.99")
         if not (0.0 < self.tau <= 1.0):
-            bad("tau", "must be in (0, 1]; 1 = hard target copy, e.g. 0.005 for Polyak")
+            self._bad("tau", "must be in (0, 1]; 1 = hard target copy, e.g. 0.005 for Polyak")
         if not (math.isfinite(self.fine_tune_lr) and 0.0 <= self.fine_tune_lr):
-            bad("fine_tune_lr", "must be >= 0 (0: the lr schedule's throughout), e.g. 3e-5")
+            self._bad("fine_tune_lr", "must be >= 0 (0: the lr schedule's throughout), e.g. 3e-5")
         if not (math.isfinite(self.policy_ema) and 0.0 <= self.policy_ema < 1.0):
-            bad("policy_ema", "must be in [0, 1): 0 = off, e.g. 5e-5 for a ~20k-update average")
+            self._bad(
+                "policy_ema", "must be in [0, 1): 0 = off, e.g. 5e-5 for a ~20k-update average"
+            )
         if not (math.isfinite(self.max_grad_norm) and self.max_grad_norm >= 0):
-            bad("max_grad_norm", "must be >= 0 (0 disables clipping)")
+            self._bad("max_grad_norm", "must be >= 0 (0 disables clipping)")
+
+    def _validate_exploration(self) -> None:
+        """Eq. 9's epsilon schedule and the fine-tuning phase."""
         for name in ("eps_start", "eps_min"):
             if not (0.0 <= getattr(self, name) <= 1.0):
-                bad(name, "must be a probability in [0, 1]")
+                self._bad(name, "must be a probability in [0, 1]")
         if self.eps_min > self.eps_start:
-            bad("eps_min", f"must be <= eps_start={self.eps_start}")
+            self._bad("eps_min", f"must be <= eps_start={self.eps_start}")
         if self.fine_tune_eps > 1.0:
-            bad("fine_tune_eps", "must be <= 1 (a probability), or < 0 to disable fine-tuning")
+            self._bad(
+                "fine_tune_eps", "must be <= 1 (a probability), or < 0 to disable fine-tuning"
+            )
         if self.eps_power <= 0:
-            bad("eps_power", "must be > 0 (the exponent p of eq. 9), e.g. 2")
+            self._bad("eps_power", "must be > 0 (the exponent p of eq. 9), e.g. 2")
         if self.eps_k_max <= self.exploration_episodes:
-            bad("eps_k_max", f"must be > exploration_episodes={self.exploration_episodes}")
+            self._bad("eps_k_max", f"must be > exploration_episodes={self.exploration_episodes}")
         if self.fine_tune_episodes < -1:
-            bad("fine_tune_episodes", "must be -1 (off) or >= 0")
+            self._bad("fine_tune_episodes", "must be -1 (off) or >= 0")
+
+    def _validate_stopping(self) -> None:
+        """Stops, checkpoints and the replay size: a run must end and its batches must fit."""
         if self.max_wall_time < 0:
-            bad("max_wall_time", "must be >= 0 seconds (0: no limit)")
+            self._bad("max_wall_time", "must be >= 0 seconds (0: no limit)")
         if not (
             math.isfinite(self.checkpoint_every_seconds) and self.checkpoint_every_seconds >= 0
         ):
-            bad("checkpoint_every_seconds", "must be >= 0 seconds (0: by episodes only), e.g. 120")
+            self._bad(
+                "checkpoint_every_seconds", "must be >= 0 seconds (0: by episodes only), e.g. 120"
+            )
         if self.batch_size > self.buffer_size:
-            bad(
+            self._bad(
                 "batch_size",
                 f"must be <= buffer_size={self.buffer_size}; lower --batch-size "
                 "or raise --buffer-size",
@@ -387,12 +427,11 @@ class TrainConfig:
             and self.max_wall_time == 0
             and self.fine_tune_episodes < 0
         ):
-            bad(
+            self._bad(
                 "max_episodes",
                 "is 0 and no other stop (max_env_steps, max_wall_time, "
                 "fine_tune_episodes) is set; the run would never end",
             )
-        return self
 
 
 #: What a run whose config.json lacks a field was trained with: the behaviour before that

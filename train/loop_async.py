@@ -19,6 +19,7 @@ import time
 
 import torch
 
+from .actor import Episode
 from .affinity import CoreSplit, allowed_cores, learner_split, pin_this_thread
 from .config import TrainConfig
 from .envs import EnvFn
@@ -68,128 +69,173 @@ def train_async(cfg: TrainConfig, *, resume: bool, env_fn: EnvFn | None) -> dict
     if cores is not None:  # the env threads (and so their count) follow this thread's cores
         pin_this_thread(cores.actor)
     try:
-        return _train_async(cfg, resume, env_fn, process, cores)
+        return _AsyncTrainer(cfg, resume, env_fn, process, cores).train()
     finally:
         if cores is not None:
             pin_this_thread(cores.all)  # train() may be called again from the same thread
 
 
-def _train_async(
-    cfg: TrainConfig, resume: bool, env_fn: EnvFn | None, process: bool, cores: CoreSplit | None
-) -> dict:
-    run = build_run(
-        cfg,
-        resume=resume,
-        env_fn=env_fn,
-        replay=SharedReplayBuffer,
-        actor_on_cpu=True,
-        learner_on_cpu=process,
-    )
-    if cores is not None:
-        run.evaluator.thread_cores = cores.all  # background evaluations may run anywhere
-    if process:  # --torch-threads is the learner's; the actor's forward pass is tiny
-        torch.set_num_threads(1)
-    actor, replay, state = run.actor, run.replay, run.state
-    evaluator, logger, c = run.evaluator, run.logger, run.state.counters
-    # updates that were due but not done at the checkpoint stay due if their data is back
-    # (--save-buffer); without the buffer they are dropped, as the synchronous loop never
-    # has them: the learner would wait for a refill the throttled actor could not make
-    carried = max(c.get("updates_due", 0), c["updates"]) if len(replay) else c["updates"]
-    budget = UpdateBudget(cfg, due=carried)
-    worker = LearnerWorker(
-        cfg, run.learner, replay, backend=cfg.async_learner, cores=cores and cores.learner
-    )
-    actor_wait, actor_cpu0 = 0.0, time.thread_time()
+class _AsyncTrainer:
+    """One actor-learner run: its parts, the actor's loop and the learner's tallies.
 
-    def payload() -> dict:
-        evaluator.poll(state, logger, wait=True)  # evaluations started before this point
+    A class rather than one long function so that the loop's steps can be methods of their
+    own while the checkpoint payload (:meth:`payload`, called from inside the loop) still
+    reads the current ``actor_wait`` and ``actor_cpu0``.
+    """
+
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        resume: bool,
+        env_fn: EnvFn | None,
+        process: bool,
+        cores: CoreSplit | None,
+    ) -> None:
+        """Build the run, the update budget, the learner worker (not started yet) and the
+        checkpointer, in this order."""
+        run = build_run(
+            cfg,
+            resume=resume,
+            env_fn=env_fn,
+            replay=SharedReplayBuffer,
+            actor_on_cpu=True,
+            learner_on_cpu=process,
+        )
+        if cores is not None:
+            run.evaluator.thread_cores = cores.all  # background evaluations may run anywhere
+        if process:  # --torch-threads is the learner's; the actor's forward pass is tiny
+            torch.set_num_threads(1)
+        self.cfg, self.run = cfg, run
+        self.actor, self.replay, self.state = run.actor, run.replay, run.state
+        self.evaluator, self.logger, self.c = run.evaluator, run.logger, run.state.counters
+        c = self.c
+        # updates that were due but not done at the checkpoint stay due if their data is back
+        # (--save-buffer); without the buffer they are dropped, as the synchronous loop never
+        # has them: the learner would wait for a refill the throttled actor could not make
+        carried = max(c.get("updates_due", 0), c["updates"]) if len(self.replay) else c["updates"]
+        self.budget = UpdateBudget(cfg, due=carried)
+        self.worker = LearnerWorker(
+            cfg, run.learner, self.replay, backend=cfg.async_learner, cores=cores and cores.learner
+        )
+        self.actor_wait, self.actor_cpu0 = 0.0, time.thread_time()
+        self.ckpt = Checkpointer(run.ckpt_path, cfg, self.state, self.payload, logs=self.logger)
+
+    def payload(self) -> dict:
+        """checkpoint.pt's contents, with the learner's state of now (and learner.json)."""
+        c, worker, budget = self.c, self.worker, self.budget
+        self.evaluator.poll(self.state, self.logger, wait=True)  # evaluations started before
         snap = worker.snapshot()
         c["updates"] = int(snap["learner"]["updates"])
         c["updates_due"] = budget.due
-        logger.write_json(LEARNER_REPORT, _report(run, worker, budget, actor_wait, actor_cpu0))
-        return checkpoint_payload(run, snap["learner"], snap["buffer_rng"])
+        self.logger.write_json(
+            LEARNER_REPORT, _report(self.run, worker, budget, self.actor_wait, self.actor_cpu0)
+        )
+        return checkpoint_payload(self.run, snap["learner"], snap["buffer_rng"])
 
-    ckpt = Checkpointer(run.ckpt_path, cfg, state, payload, logs=logger)
-    reason, stop = None, None
-    try:
-        worker.start()
-        worker.wait_running()  # setup, like building the envs: not on the run's clock
-        state.start_clock()
-        actor_cpu0 = time.thread_time()
-        actor.reset(state.eps_now())
-        with StopSignals() as stop:
-            while reason is None:
-                worker.check()  # the learner is alive, or LearnerDied
-                worker.pull_weights(actor.q_net)
-                # act: epsilon-greedy in every env, transitions into the shared replay
-                finished = actor.step()
-                c["env_steps"] += actor.n
-                # learn: allow the updates the ratio gives; wait if the learner lags too far
-                budget.add(actor.n, c["env_steps"], len(replay))
-                worker.allow(budget.due, c["env_steps"], c["first_traversal_episode"] is not None)
-                actor_wait += worker.throttle(cfg.max_update_lag, stop)
-                c["updates"] = worker.updates_done
-                evaluator.poll(state, logger)  # finished background evaluations
-                # episode ends: log, evaluate, stop checks, checkpoint
-                for ep in finished:
-                    if reason is not None:
-                        break
-                    c["episodes"] += 1
-                    logger.episode(ep, c["episodes"], c["env_steps"], state.wall())
-                    logger.train_stats(worker.take_stats(), c["updates"], worker.lr, c["env_steps"])
-                    logger.scalar("async/update_lag", budget.due - c["updates"], c["env_steps"])
-                    logger.scalar(
-                        "async/updates_per_env_step", c["updates"] / c["env_steps"], c["env_steps"]
-                    )
-                    if evaluator.due(c["episodes"]):
-                        evaluator.poll(state, logger, wait=True)  # one at a time
-                        policy = worker.pull_policy(actor.q_net)
-                        evaluator.submit(policy, dict(c), state.wall())
-                    reason = stop_reason(cfg, c, state.elapsed())
-                    if reason is None:
-                        ckpt.maybe(episode_end=True)
-                    actor.ep_eps[ep.env] = state.eps_now()  # the epsilon of the new episode
-                reason = reason or stop_reason(cfg, c, state.elapsed()) or stop.reason()
-                if reason is None:
-                    ckpt.maybe(episode_end=False)
-                logger.progress(
-                    state.eps_now(), state.best, c["env_steps"], lag=budget.due - c["updates"]
-                )
-            if stop.signum is None:
-                actor_wait += worker.throttle(0)  # the learner catches up: the ratio holds
-            ckpt.save()
-            worker.check()  # a learner that died during the final checkpoint
-            wall = state.elapsed()  # training ends here; closing the learner is teardown
-    except LearnerDied as exc:
-        msg = str(exc)
+    def train(self) -> dict:
+        """Start the learner, act until a stop, write the last checkpoint, close everything.
+
+        A learner that dies is reported with a checkpoint of its last handed-over state.
+        """
+        run, worker, state, c = self.run, self.worker, self.state, self.c
+        reason, stop = None, None
         try:
-            ckpt.save()  # with the learner state it last handed over
-            where = (
-                f"checkpoint.pt holds the actor's counters (episode {c['episodes']}, env "
-                f"step {c['env_steps']}) and the learner state of update {c['updates']}; "
-                f"resume with: mjdrive-train --resume {run.run_dir}"
-            )
-        except Exception as save_exc:  # noqa: BLE001  (report, do not mask the death)
-            where = f"writing the checkpoint failed too ({save_exc})"
-        raise LearnerDied(f"{msg}\n{where}") from None
-    finally:
-        worker.close()
-        run.close()
-    return {
-        "episodes": c["episodes"],
-        "env_steps": c["env_steps"],
-        "updates": c["updates"],
-        "best_eval": state.best,
-        "first_traversal_episode": c["first_traversal_episode"],
-        "interrupted": stop.signum,
-        "stop_reason": reason,
-        "run_dir": str(run.run_dir),
-        "wall_time_this_process": wall,
-        "mode": "async",
-        "updates_per_env_step": c["updates"] / max(c["env_steps"], 1),
-        "updates_due": budget.due,
-        "actor_wait_s": actor_wait,
-        "actor_cpu_s": time.thread_time() - actor_cpu0,
-        "learner_cpu_s": worker.ctl.get("learner_cpu_s"),
-        "learner_wait_s": worker.ctl.get("learner_wait_s"),
-    }
+            worker.start()
+            worker.wait_running()  # setup, like building the envs: not on the run's clock
+            state.start_clock()
+            self.actor_cpu0 = time.thread_time()
+            self.actor.reset(state.eps_now())
+            with StopSignals() as stop:
+                while reason is None:
+                    reason = self._step(stop)
+                if stop.signum is None:  # the learner catches up: the ratio holds
+                    self.actor_wait += worker.throttle(0)
+                self.ckpt.save()
+                worker.check()  # a learner that died during the final checkpoint
+                wall = state.elapsed()  # training ends here; closing the learner is teardown
+        except LearnerDied as exc:
+            msg = str(exc)
+            try:
+                self.ckpt.save()  # with the learner state it last handed over
+                where = (
+                    f"checkpoint.pt holds the actor's counters (episode {c['episodes']}, env "
+                    f"step {c['env_steps']}) and the learner state of update {c['updates']}; "
+                    f"resume with: mjdrive-train --resume {run.run_dir}"
+                )
+            except Exception as save_exc:  # noqa: BLE001  (report, do not mask the death)
+                where = f"writing the checkpoint failed too ({save_exc})"
+            raise LearnerDied(f"{msg}\n{where}") from None
+        finally:
+            worker.close()
+            run.close()
+        return self._result(reason, stop.signum, wall)
+
+    def _step(self, stop: StopSignals) -> str | None:
+        """One vector step of the actor: act, let the learner learn, handle the episode ends;
+        returns the stop reason, or None to go on."""
+        cfg, c, actor, worker, budget = self.cfg, self.c, self.actor, self.worker, self.budget
+        state, logger = self.state, self.logger
+        worker.check()  # the learner is alive, or LearnerDied
+        worker.pull_weights(actor.q_net)
+        # act: epsilon-greedy in every env, transitions into the shared replay
+        finished = actor.step()
+        c["env_steps"] += actor.n
+        # learn: allow the updates the ratio gives; wait if the learner lags too far
+        budget.add(actor.n, c["env_steps"], len(self.replay))
+        worker.allow(budget.due, c["env_steps"], c["first_traversal_episode"] is not None)
+        self.actor_wait += worker.throttle(cfg.max_update_lag, stop)
+        c["updates"] = worker.updates_done
+        self.evaluator.poll(state, logger)  # finished background evaluations
+        # episode ends: log, evaluate, stop checks, checkpoint
+        reason = None
+        for ep in finished:
+            if reason is not None:
+                break
+            reason = self._episode_end(ep)
+        reason = reason or stop_reason(cfg, c, state.elapsed()) or stop.reason()
+        if reason is None:
+            self.ckpt.maybe(episode_end=False)
+        logger.progress(state.eps_now(), state.best, c["env_steps"], lag=budget.due - c["updates"])
+        return reason
+
+    def _episode_end(self, ep: Episode) -> str | None:
+        """Log one finished episode, start an evaluation if one is due, check the stops and
+        the checkpoint; returns the stop reason, or None."""
+        cfg, c, worker, budget = self.cfg, self.c, self.worker, self.budget
+        state, logger, evaluator = self.state, self.logger, self.evaluator
+        c["episodes"] += 1
+        logger.episode(ep, c["episodes"], c["env_steps"], state.wall())
+        logger.train_stats(worker.take_stats(), c["updates"], worker.lr, c["env_steps"])
+        logger.scalar("async/update_lag", budget.due - c["updates"], c["env_steps"])
+        logger.scalar("async/updates_per_env_step", c["updates"] / c["env_steps"], c["env_steps"])
+        if evaluator.due(c["episodes"]):
+            evaluator.poll(state, logger, wait=True)  # one at a time
+            policy = worker.pull_policy(self.actor.q_net)
+            evaluator.submit(policy, dict(c), state.wall())
+        reason = stop_reason(cfg, c, state.elapsed())
+        if reason is None:
+            self.ckpt.maybe(episode_end=True)
+        self.actor.ep_eps[ep.env] = state.eps_now()  # the epsilon of the new episode
+        return reason
+
+    def _result(self, reason: str | None, interrupted: int | None, wall: float) -> dict:
+        """What :func:`train_async` returns (after the teardown: the actor's CPU time)."""
+        c, worker, budget, state = self.c, self.worker, self.budget, self.state
+        return {
+            "episodes": c["episodes"],
+            "env_steps": c["env_steps"],
+            "updates": c["updates"],
+            "best_eval": state.best,
+            "first_traversal_episode": c["first_traversal_episode"],
+            "interrupted": interrupted,
+            "stop_reason": reason,
+            "run_dir": str(self.run.run_dir),
+            "wall_time_this_process": wall,
+            "mode": "async",
+            "updates_per_env_step": c["updates"] / max(c["env_steps"], 1),
+            "updates_due": budget.due,
+            "actor_wait_s": self.actor_wait,
+            "actor_cpu_s": time.thread_time() - self.actor_cpu0,
+            "learner_cpu_s": worker.ctl.get("learner_cpu_s"),
+            "learner_wait_s": worker.ctl.get("learner_wait_s"),
+        }

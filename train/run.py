@@ -91,16 +91,7 @@ def build_run(
     """
     run_dir = Path(cfg.run_dir())
     ckpt_path = run_dir / run_folder.CHECKPOINT
-    if resume and not ckpt_path.is_file():
-        raise CheckpointError(
-            f"cannot resume: {ckpt_path} does not exist; start a fresh run "
-            "(drop --resume) or pass the right run folder"
-        )
-    if not resume and ckpt_path.exists():
-        raise ValueError(
-            f"run folder {run_dir} already holds a run (checkpoint.pt); continue "
-            f"it with --resume {run_dir} or choose another --name"
-        )
+    _check_run_folder(run_dir, ckpt_path, resume=resume)
     device = resolve_device(cfg.device)
     if cfg.torch_threads > 0 and (device.type == "cpu" or actor_on_cpu):
         torch.set_num_threads(cfg.torch_threads)
@@ -122,36 +113,19 @@ def build_run(
 
     ckpt = None
     if resume:
-        ckpt = load_checkpoint(ckpt_path)
-        check_compatible(ckpt_path, ckpt, obs_dim=obs_dim, n_actions=n_actions, hidden=cfg.hidden)
-        learner.load_state_dict(ckpt, source=f"checkpoint {ckpt_path}")
-        state.restore(ckpt)
-        learner.updates = int(state.counters["updates"])
-        set_rng_state(ckpt["rng"])
-        explore_rng.bit_generator.state = ckpt["explore_rng"]
-        if "buffer" in ckpt:
-            buffer.load_state_dict(ckpt["buffer"])
-        else:
-            buffer.rng.bit_generator.state = ckpt["buffer_rng"]
-        env_rng = ckpt.get("env_rng", [])
-        set_env_rng_states(envs, env_rng[: cfg.num_envs])  # (0.2.0 added the eval env's)
+        ckpt = _restore(
+            cfg,
+            ckpt_path,
+            envs=envs,
+            learner=learner,
+            state=state,
+            buffer=buffer,
+            explore_rng=explore_rng,
+            obs_dim=obs_dim,
+            n_actions=n_actions,
+        )
     logger = RunLogger(run_dir, cfg, resume_from=ckpt["counters"] if ckpt else None)
-
-    if actor_on_cpu:
-        q_act, act_device = copy.deepcopy(learner.q_net).cpu(), torch.device("cpu")
-    else:
-        q_act, act_device = learner.q_net, device
-    actor = Actor(
-        envs,
-        q_act,
-        buffer,
-        explore_rng=explore_rng,
-        n_step=cfg.n_step,
-        gamma=cfg.gamma,
-        reward_scale=cfg.reward_scale,
-        device=act_device,
-        numpy_greedy=actor_on_cpu,
-    )
+    actor = _make_actor(cfg, envs, learner, buffer, explore_rng, device, actor_on_cpu)
     return Run(
         cfg=cfg,
         run_dir=run_dir,
@@ -167,6 +141,84 @@ def build_run(
         obs_dim=obs_dim,
         n_actions=n_actions,
         resumed=resume,
+    )
+
+
+def _check_run_folder(run_dir: Path, ckpt_path: Path, *, resume: bool) -> None:
+    """Refuse a resume without a checkpoint and a fresh run over an existing one, before
+    anything is built (the envs take seconds)."""
+    if resume and not ckpt_path.is_file():
+        raise CheckpointError(
+            f"cannot resume: {ckpt_path} does not exist; start a fresh run "
+            "(drop --resume) or pass the right run folder"
+        )
+    if not resume and ckpt_path.exists():
+        raise ValueError(
+            f"run folder {run_dir} already holds a run (checkpoint.pt); continue "
+            f"it with --resume {run_dir} or choose another --name"
+        )
+
+
+def _restore(
+    cfg: TrainConfig,
+    ckpt_path: Path,
+    *,
+    envs: Any,
+    learner: Learner,
+    state: RunState,
+    buffer: ReplayBuffer,
+    explore_rng: np.random.Generator,
+    obs_dim: int,
+    n_actions: int,
+) -> dict:
+    """Load ``checkpoint.pt`` into the freshly built, freshly seeded parts and return it.
+
+    Every random state a run draws from is restored here, after the seeding and the builds
+    (which draw too), so that a resumed run draws what the uninterrupted one would have;
+    scripts/check_resume_mutations.py deletes these restores one at a time (by their source
+    text) to check that a test notices each.
+    """
+    ckpt = load_checkpoint(ckpt_path)
+    check_compatible(ckpt_path, ckpt, obs_dim=obs_dim, n_actions=n_actions, hidden=cfg.hidden)
+    learner.load_state_dict(ckpt, source=f"checkpoint {ckpt_path}")
+    state.restore(ckpt)
+    learner.updates = int(state.counters["updates"])
+    set_rng_state(ckpt["rng"])
+    explore_rng.bit_generator.state = ckpt["explore_rng"]
+    if "buffer" in ckpt:
+        buffer.load_state_dict(ckpt["buffer"])
+    else:
+        buffer.rng.bit_generator.state = ckpt["buffer_rng"]
+    env_rng = ckpt.get("env_rng", [])
+    set_env_rng_states(envs, env_rng[: cfg.num_envs])  # (0.2.0 added the eval env's)
+    return ckpt
+
+
+def _make_actor(
+    cfg: TrainConfig,
+    envs: Any,
+    learner: Learner,
+    buffer: ReplayBuffer,
+    explore_rng: np.random.Generator,
+    device: torch.device,
+    actor_on_cpu: bool,
+) -> Actor:
+    """The actor: the learner's Q-network, or (``actor_on_cpu``) a CPU copy of it that the
+    actor-learner refreshes with handed-over weights."""
+    if actor_on_cpu:
+        q_act, act_device = copy.deepcopy(learner.q_net).cpu(), torch.device("cpu")
+    else:
+        q_act, act_device = learner.q_net, device
+    return Actor(
+        envs,
+        q_act,
+        buffer,
+        explore_rng=explore_rng,
+        n_step=cfg.n_step,
+        gamma=cfg.gamma,
+        reward_scale=cfg.reward_scale,
+        device=act_device,
+        numpy_greedy=actor_on_cpu,
     )
 
 

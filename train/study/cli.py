@@ -83,6 +83,20 @@ def build_parser() -> argparse.ArgumentParser:
         "--list-presets", action="store_true", help="print every preset as JSON and exit"
     )
     p.add_argument("--out", default="results", help="output folder (default: results)")
+    _add_study_options(p)
+    t = p.add_argument_group(
+        "trainer (mjdrive-train's options; they override the preset in every run)",
+        argument_default=argparse.SUPPRESS,
+    )
+    add_field_options(t, exclude=tuple(PER_RUN_FIELDS))
+    _add_backend_options(p)
+    _add_report_options(p)
+    return p
+
+
+def _add_study_options(p: argparse.ArgumentParser) -> None:
+    """The study's own options (tracks, protocols, seeds, generalisation), which override
+    the preset's."""
     s = p.add_argument_group("study (override the preset)")
     s.add_argument(
         "--tracks",
@@ -129,11 +143,10 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="drives from the jittered fixed start (+/- 0.5 m, +/- 0.15 rad) per generalisation",
     )
-    t = p.add_argument_group(
-        "trainer (mjdrive-train's options; they override the preset in every run)",
-        argument_default=argparse.SUPPRESS,
-    )
-    add_field_options(t, exclude=tuple(PER_RUN_FIELDS))
+
+
+def _add_backend_options(p: argparse.ArgumentParser) -> None:
+    """Where the runs train: local processes or a Ray cluster, and how many at once."""
     b = p.add_argument_group("backend")
     b.add_argument(
         "--backend",
@@ -168,6 +181,10 @@ def build_parser() -> argparse.ArgumentParser:
         default=3,
         help="ray: retries of a run whose worker died (it resumes from its checkpoint)",
     )
+
+
+def _add_report_options(p: argparse.ArgumentParser) -> None:
+    """The aggregation: re-aggregate only, publish, the bootstrap's resamples."""
     r = p.add_argument_group("report")
     r.add_argument(
         "--aggregate-only",
@@ -187,7 +204,6 @@ def build_parser() -> argparse.ArgumentParser:
         default=stats.DEFAULT_REPS,
         help=f"bootstrap resamples of every interval (default {stats.DEFAULT_REPS})",
     )
-    return p
 
 
 def _renamed_hint(argv: Sequence[str]) -> str | None:

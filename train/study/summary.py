@@ -134,6 +134,27 @@ def shared_settings(runs: list[dict]) -> dict:
     return {k: v for k, v in runs[0].get("train_settings", {}).items() if _shared(runs, k)}
 
 
+#: The evaluation numbers of a run, None until its eval.csv gives them (in summary.json's
+#: order).
+EVAL_NUMBERS = (
+    "max_distance",
+    "max_distance_episode",
+    "max_distance_env_steps",
+    "stall_episode",
+    "stall_fraction_of_run",
+    "first_traversal_episode",
+    "first_traversal_env_steps",
+    "first_traversal_wall_time_s",
+    "lap_time_first_min",
+    "lap_time_best_min",
+    "lap_time_best_episode",
+    "lap_time_reduction_pct",
+    "lap_time_final_min",
+    "final_policy_episode",
+    "eval_completion_after_first_traversal",
+)
+
+
 def summarize_run(run_dir: Path) -> dict:
     """Every per-run number of the study, from config.json, metrics.csv and eval.csv."""
     run_dir = Path(run_dir)
@@ -153,6 +174,33 @@ def summarize_run(run_dir: Path) -> dict:
         "has_best": (run_dir / "best.pt").is_file(),
         "train_settings": run_settings(cfg),
     }
+    out.update(_training_numbers(m, cfg))
+    out["failures"] = failure_summary(run_dir, cfg)
+    ep = e.get("episode", np.zeros(0))
+    out["evals"] = int(len(ep))
+    # the eval file can hold a later episode than metrics after a kill; take the larger
+    if len(ep):
+        out["episodes"] = max(out["episodes"], _int(np.nanmax(ep)))
+        out["env_steps"] = max(out["env_steps"] or 0, _int(np.nanmax(e["env_steps"])))
+        wall_e = num(np.nanmax(e["wall_time"]))
+        out["wall_time_s"] = max(out["wall_time_s"] or 0.0, wall_e or 0.0)
+    out.update(dict.fromkeys(EVAL_NUMBERS))
+    out["traversals"] = 0
+    out["distance_at_fraction"] = {f"{f:g}": None for f in FRACTIONS}
+    if not len(ep):
+        return out
+    _eval_numbers(out, e)
+    final = _final_policy_eval(run_dir, cfg, e)
+    if final is not None:
+        out["final_policy_episode"] = _int(final.get("episode"))
+        if final.get("completed"):
+            out["lap_time_final_min"] = num(final.get("completion_time_min"))
+    return out
+
+
+def _training_numbers(m: dict, cfg: dict) -> dict[str, Any]:
+    """The numbers of metrics.csv (the training episodes): counts, wall time, distances."""
+    out: dict[str, Any] = {}
     m_ep = m.get("episode", np.zeros(0))
     n_ep = len(m_ep)
     out["episodes"] = _int(np.nanmax(m_ep)) if n_ep else 0
@@ -163,39 +211,14 @@ def summarize_run(run_dir: Path) -> dict:
     out["early_episodes"] = n_early
     out["early_mean_distance"] = num(np.nanmean(m["distance"][:n_early])) if n_early else None
     out["train_max_distance"] = num(np.nanmax(m["distance"])) if n_ep else None
+    return out
 
-    out["failures"] = failure_summary(run_dir, cfg)
-    ep = e.get("episode", np.zeros(0))
-    out["evals"] = int(len(ep))
-    # the eval file can hold a later episode than metrics after a kill; take the larger
-    if len(ep):
-        out["episodes"] = max(out["episodes"], _int(np.nanmax(ep)))
-        out["env_steps"] = max(out["env_steps"] or 0, _int(np.nanmax(e["env_steps"])))
-        wall_e = num(np.nanmax(e["wall_time"]))
-        out["wall_time_s"] = max(out["wall_time_s"] or 0.0, wall_e or 0.0)
-    keys_none = (
-        "max_distance",
-        "max_distance_episode",
-        "max_distance_env_steps",
-        "stall_episode",
-        "stall_fraction_of_run",
-        "first_traversal_episode",
-        "first_traversal_env_steps",
-        "first_traversal_wall_time_s",
-        "lap_time_first_min",
-        "lap_time_best_min",
-        "lap_time_best_episode",
-        "lap_time_reduction_pct",
-        "lap_time_final_min",
-        "final_policy_episode",
-        "eval_completion_after_first_traversal",
-    )
-    out.update(dict.fromkeys(keys_none))
-    out["traversals"] = 0
-    out["distance_at_fraction"] = {f"{f:g}": None for f in FRACTIONS}
-    if not len(ep):
-        return out
-    d = e["distance"]
+
+def _eval_numbers(out: dict[str, Any], e: dict) -> None:
+    """Fill ``out``'s evaluation numbers from a non-empty eval.csv (rows in episode order):
+    the maximum distance and the stall, the distance at each fraction of the run, the first
+    traversal and the lap times."""
+    ep, d = e["episode"], e["distance"]
     order = np.argsort(ep, kind="stable")
     ep, d = ep[order], d[order]
     steps, wall = e["env_steps"][order], e["wall_time"][order]
@@ -215,27 +238,34 @@ def summarize_run(run_dir: Path) -> dict:
         out["distance_at_fraction"][f"{f:g}"] = num(d[at][-1]) if at.any() else None
     out["traversals"] = int(completed.sum())
     if completed.any():
-        i = int(np.argmax(completed))
-        out["first_traversal_episode"] = _int(ep[i])
-        out["first_traversal_env_steps"] = _int(steps[i])
-        out["first_traversal_wall_time_s"] = num(wall[i])
-        out["lap_time_first_min"] = num(lap[i])
-        if i + 1 < len(completed):  # does training hold it? the evaluations after the first
-            out["eval_completion_after_first_traversal"] = float(completed[i + 1 :].mean())
-        laps = np.where(completed & np.isfinite(lap), lap, np.inf)
-        j = int(np.argmin(laps))
-        if np.isfinite(laps[j]):
-            out["lap_time_best_min"] = num(laps[j])
-            out["lap_time_best_episode"] = _int(ep[j])
-            first = out["lap_time_first_min"]
-            if first:
-                out["lap_time_reduction_pct"] = 100.0 * (first - laps[j]) / first
-    final = _final_policy_eval(run_dir, cfg, e)
-    if final is not None:
-        out["final_policy_episode"] = _int(final.get("episode"))
-        if final.get("completed"):
-            out["lap_time_final_min"] = num(final.get("completion_time_min"))
-    return out
+        _traversal_numbers(out, ep, steps, wall, completed, lap)
+
+
+def _traversal_numbers(
+    out: dict[str, Any],
+    ep: np.ndarray,
+    steps: np.ndarray,
+    wall: np.ndarray,
+    completed: np.ndarray,
+    lap: np.ndarray,
+) -> None:
+    """Fill ``out``'s first-traversal and lap-time numbers (eval rows in episode order, at
+    least one of them completed)."""
+    i = int(np.argmax(completed))
+    out["first_traversal_episode"] = _int(ep[i])
+    out["first_traversal_env_steps"] = _int(steps[i])
+    out["first_traversal_wall_time_s"] = num(wall[i])
+    out["lap_time_first_min"] = num(lap[i])
+    if i + 1 < len(completed):  # does training hold it? the evaluations after the first
+        out["eval_completion_after_first_traversal"] = float(completed[i + 1 :].mean())
+    laps = np.where(completed & np.isfinite(lap), lap, np.inf)
+    j = int(np.argmin(laps))
+    if np.isfinite(laps[j]):
+        out["lap_time_best_min"] = num(laps[j])
+        out["lap_time_best_episode"] = _int(ep[j])
+        first = out["lap_time_first_min"]
+        if first:
+            out["lap_time_reduction_pct"] = 100.0 * (first - laps[j]) / first
 
 
 def _final_policy_eval(run_dir: Path, cfg: dict, e: dict) -> dict | None:
