@@ -17,6 +17,7 @@ import argparse
 import os
 import platform
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -25,16 +26,9 @@ import mjdrive
 from mjdrive import gl, render
 from mjdrive.controllers import PurePursuitController
 
-
-def _cpu() -> str:
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
+if __package__ in (None, ""):  # `python benchmarks/<this>.py` from the repo root
+    sys.path.append(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from benchmarks.pairs import cpu_model  # noqa: E402
 
 
 def _gl_renderer() -> str:
@@ -90,7 +84,9 @@ def main() -> None:
     env.reset()
     physics = env.physics
     render.render_frame(physics, "top", 64, 48)  # make a context current for the GL string
-    print(f"machine: {_cpu()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}")
+    print(
+        f"machine: {cpu_model()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}"
+    )
     print(f"GL: MUJOCO_GL={gl.backend()}, renderer {_gl_renderer()}")
     print(f"track {args.track!r}: {physics.model.ngeom} geoms; median of {args.frames} frames\n")
 
