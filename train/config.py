@@ -4,9 +4,11 @@ The CLI is generated from the dataclass: every field becomes ``--field-name`` (u
 dashes), its help text is the field's docstring (read from this file's source), booleans take
 ``--flag`` / ``--no-flag``, tuples take several values, dicts take a JSON object.
 
-Why one module of ~590 lines: the dataclass *is* the vocabulary (CLI flags, config.json keys,
+Why one module of ~650 lines: the dataclass *is* the vocabulary (CLI flags, config.json keys,
 study overrides), and each of its ~60 fields carries its docstring and its check; splitting
-the fields would split the one list a user reads.
+the fields would split the one list a user reads. (Issue #33 asks for fields grouped into
+sections that validate themselves; until then the checks are grouped by concern in
+``TrainConfig._validate_*``.)
 """
 
 from __future__ import annotations

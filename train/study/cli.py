@@ -9,6 +9,11 @@ runs are aggregated into ``summary.json``, ``RESULTS.md`` and ``figs/`` (docs/RE
 Exit codes: 0 every run finished, 1 a run failed (the others are still aggregated), 130
 interrupted (rerun the same command to resume), 2 bad options, or ``--aggregate-only`` without
 runs.
+
+Why one module of ~460 lines: it is the command's front end only (options, their checks
+against the preset, the plan it prints, the exit codes); training runs live in ``launch`` /
+``ray_backend``, numbers in ``summary`` / ``statistics``, reports in ``aggregate`` /
+``report``. Its size is the parser: every option is declared, with its help, in one place.
 """
 
 from __future__ import annotations
