@@ -118,9 +118,9 @@ nav:
   - API reference:
       - api/index.md
       - api/suite.md
-      - api/gym.md
+      - api/gym_env.md
       - api/vector.md
-      - api/track.md
+      - api/centerline.md
       - api/evaluation.md
       - api/pretrained.md
       - api/render.md

@@ -59,7 +59,7 @@ from benchmarks import pairs  # noqa: E402
 from benchmarks.minimal_env import MinimalTrackEnv, control_step, load_model, wall_mask  # noqa: E402
 from mjdrive import scene, suite  # noqa: E402
 from mjdrive.car import ACTION_TABLE, wheel_targets  # noqa: E402
-from mjdrive.track import load_track  # noqa: E402
+from mjdrive.centerline import load_track  # noqa: E402
 from mjdrive.vector import TrackVectorEnv  # noqa: E402
 
 ENV_ID = "mjdrive/Track-v1"
@@ -420,7 +420,7 @@ def profile_dm_step(track: str, steps: int = 2000, seed: int = 0) -> dict[str, f
 def micro_costs(track: str, number: int = 2000, seed: int = 0) -> dict[str, float]:
     """Microseconds per call of the task/physics pieces on a mid-episode state (best of 5)."""
     from mjdrive.car import validate_action
-    from mjdrive.track import wrap_angle
+    from mjdrive.centerline import wrap_angle
 
     env = suite.load("track", "fixed_start", task_kwargs={"track": track, "random": seed})
     physics, task, tr = env.physics, env.task, env.task.track

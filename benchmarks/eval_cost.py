@@ -25,7 +25,7 @@ if __package__ in (None, ""):  # `python benchmarks/eval_cost.py` from the repo 
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-from mjdrive.train.evaluate import evaluate_batch, load_policy  # noqa: E402
+from mjdrive.train.policies.torch_policy import evaluate_batch, load_policy  # noqa: E402
 
 from benchmarks.env_speed import machine  # noqa: E402
 from mjdrive import seeds  # noqa: E402

@@ -21,7 +21,7 @@ from gymnasium import spaces
 
 from mjdrive import scene
 from mjdrive.car import ACTION_TABLE, wheel_targets
-from mjdrive.track import load_track
+from mjdrive.centerline import load_track
 
 CONTROL_TIMESTEP = 0.1
 D_MAX = 20.0

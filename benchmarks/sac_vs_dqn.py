@@ -31,10 +31,10 @@ import numpy as np
 import torch
 from mjdrive.train.config import TrainConfig
 from mjdrive.train.dqn import train as train_dqn
-from mjdrive.train.evaluate import evaluate_policy, load_policy
+from mjdrive.train.policies.torch_policy import evaluate_policy, load_policy
 
 import mjdrive
-from mjdrive.track import load_track
+from mjdrive.centerline import load_track
 
 ROOT = Path(__file__).resolve().parents[1]
 

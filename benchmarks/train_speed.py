@@ -8,7 +8,7 @@ since SB3 has no Double DQN; a constant epsilon):
 
 * the pieces: the CPU time of one env step of the trainer's vector env (``mjdrive.vector``,
   one thread, random actions) and
-  of one learner update (:class:`mjdrive.train.learner.Learner` on a full replay), per env
+  of one learner update (:class:`mjdrive.train.agent.learner.Learner` on a full replay), per env
   step = per update x gradient_steps / train_freq;
 * the limit: ``cores / (env CPU + learner CPU per env step)`` env steps/s, what a trainer
   that keeps ``cores`` cores busy with nothing but env steps and updates would reach;
@@ -114,8 +114,8 @@ def _cfg(track: str, hp: dict, **kw):
 
 def _warm_envs(track: str, num_envs: int):
     """The env piece: the trainer's vector env on one thread, reset and warmed up."""
+    from mjdrive.train.actor_learner.envs import make_train_envs
     from mjdrive.train.config import TrainConfig
-    from mjdrive.train.envs import make_train_envs
 
     envs = make_train_envs(TrainConfig(track=track, num_envs=num_envs, env_threads=1))
     rng = np.random.default_rng(0)
@@ -140,8 +140,8 @@ def env_cost(track: str, num_envs: int, steps: int) -> dict:
 
 def _learner_and_full_replay(hp: dict):
     """The learner piece's setup: the trainer's Learner and a replay of random transitions."""
-    from mjdrive.train.learner import Learner
-    from mjdrive.train.replay_buffer import ReplayBuffer
+    from mjdrive.train.agent.learner import Learner
+    from mjdrive.train.agent.replay_buffer import ReplayBuffer
 
     cfg = _cfg("oval", hp)
     size = min(hp["buffer"], 100_000)

@@ -11,8 +11,8 @@ _gl.settle_backend()
 
 from mjdrive import pretrained, suite  # noqa: E402
 from mjdrive._version import __version__  # noqa: E402
-from mjdrive.gym import register_envs  # noqa: E402
-from mjdrive.track import Track, load_track  # noqa: E402
+from mjdrive.centerline import Track, load_track  # noqa: E402
+from mjdrive.gym_env import register_envs  # noqa: E402
 
 __all__ = ["Track", "load_track", "pretrained", "suite", "register_envs", "__version__"]
 

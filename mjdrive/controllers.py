@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from mjdrive.track import Track, load_track, wrap_angle
+from mjdrive.centerline import Track, load_track, wrap_angle
 
 STRAIGHT, BRAKE, LEFT, RIGHT, TURN_LEFT, TURN_RIGHT, REVERSE = range(7)
 

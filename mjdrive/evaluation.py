@@ -7,9 +7,9 @@ class of the project implements one of the two:
 =================================================  ==========  ============================
 class                                              protocol    forward pass
 =================================================  ==========  ============================
-``mjdrive.train.evaluate.GreedyPolicy``            QPolicy     torch
+``mjdrive.train.policies.torch_policy.GreedyPolicy``            QPolicy     torch
 :class:`mjdrive.pretrained.PretrainedPolicy`        QPolicy     numpy (:func:`mlp_q_values`)
-``mjdrive.train.parity.OnnxPolicy``                QPolicy     ONNX Runtime
+``mjdrive.train.policies.export_parity.OnnxPolicy``                QPolicy     ONNX Runtime
 :class:`ScriptedPolicy`                             Policy      pure pursuit on the physics
 :class:`mjdrive.analysis.trace.TracingPolicy`       Policy      wraps another policy
 =================================================  ==========  ============================
@@ -66,7 +66,7 @@ class ScriptedPolicy(Policy):
     It reads the car's pose from ``env.physics``, not from the observation.
 
     Args:
-        env: the :class:`mjdrive.gym.TrackEnv` it drives.
+        env: the :class:`mjdrive.gym_env.TrackEnv` it drives.
         track: the track's name or CSV (the controller follows its centerline).
     """
 
@@ -101,10 +101,10 @@ def make_env(
         seed: task seed.
 
     Returns:
-        A :class:`mjdrive.gym.TrackEnv` (Gymnasium API; ``physics``, ``dm_env``, ``task``,
+        A :class:`mjdrive.gym_env.TrackEnv` (Gymnasium API; ``physics``, ``dm_env``, ``task``,
         ``get_rng_state`` / ``set_rng_state`` for resume).
     """
-    from mjdrive.gym import TrackEnv
+    from mjdrive.gym_env import TrackEnv
 
     if start not in ("fixed", "dynamic"):
         raise ValueError(f"start={start!r} is unknown; use 'fixed' or 'dynamic'")
@@ -170,7 +170,7 @@ def evaluate_policy(
         environment_kwargs: environment kwargs (``time_limit`` ...).
         seed: task seed.
         env: an existing Gymnasium env (reused, not closed): a
-            :class:`mjdrive.gym.TrackEnv`, or any env (then only ``return`` and ``steps``).
+            :class:`mjdrive.gym_env.TrackEnv`, or any env (then only ``return`` and ``steps``).
         trajectory: also return ``x, y, arc_length`` arrays per episode (an env whose
             ``info`` reports no ``x`` gives none).
         on_step: ``callback(env, t)`` after the reset (t = 0) and after every step
@@ -259,7 +259,7 @@ def evaluate_batch(
     Args:
         act_batch: ``obs (n, obs_dim) -> actions (n,)``, e.g. :meth:`QPolicy.act_batch`.
         envs: a ``SAME_STEP``-autoreset vector env (:class:`mjdrive.vector.TrackVectorEnv`, a
-            ``SyncVectorEnv`` of :class:`mjdrive.gym.TrackEnv`, or of any env: then only
+            ``SyncVectorEnv`` of :class:`mjdrive.gym_env.TrackEnv`, or of any env: then only
             ``return`` and ``steps``), reused, not closed.
         seed: reset seed (env i gets ``seed + i``): the same seed gives the same starts.
         trajectory: also return ``x, y, arc_length`` arrays per episode (only from envs whose

@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from mjdrive.car import N_RAYS, STATE_DIM
-from mjdrive.track import wrap_angle
+from mjdrive.centerline import wrap_angle
 
 #: New forward progress (m) that restarts the stall clock.
 STALL_DISTANCE = 1.0

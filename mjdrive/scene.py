@@ -1,7 +1,7 @@
 """Track + car -> MJCF.
 
 The walls, keyframes and checkpoint markers of a track are generated from its centerline
-(:mod:`mjdrive.track`) and written next to it as ``models/tracks/<name>.xml``; the car, the
+(:mod:`mjdrive.centerline`) and written next to it as ``models/tracks/<name>.xml``; the car, the
 arena and the shared materials are real MJCF files included by that generated file.
 Regenerate the committed files with ``mjdrive-make-track --all`` (``--maps docs`` also
 redraws the PNG maps in ``docs/``).
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from mjdrive import assets
-from mjdrive.track import Track, load_track
+from mjdrive.centerline import Track, load_track
 
 #: Wall height (m): well above the rangefinders (0.55 m) and the car.
 WALL_HEIGHT = 1.0

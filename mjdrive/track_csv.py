@@ -1,11 +1,11 @@
 """The centerline CSV format: ``# key: value`` headers, then one ``x,y`` point per row.
 
-Apart from :mod:`mjdrive.track` so that the geometry reads on its own. Accepted: a header row
+Apart from :mod:`mjdrive.centerline` so that the geometry reads on its own. Accepted: a header row
 of column names (``x,y``, ``X;Y``, ``"x","y"``, ``x_m,y_m``, ...; with more columns the ones
 named ``x`` and ``y``), ``,`` ``;`` tab or space delimiters, blank lines, comments and
 spaces around cells. Anything else raises :class:`CenterlineCsvError` naming the line, which
-:meth:`mjdrive.track.Track.from_csv` raises as a :class:`~mjdrive.track.TrackError`: this
-module reads text into arrays and imports nothing of :mod:`mjdrive.track`, which builds the
+:meth:`mjdrive.centerline.Track.from_csv` raises as a :class:`~mjdrive.centerline.TrackError`: this
+module reads text into arrays and imports nothing of :mod:`mjdrive.centerline`, which builds the
 track from them.
 """
 

@@ -13,7 +13,7 @@ import argparse
 import numpy as np
 
 from mjdrive import assets
-from mjdrive.track import Track
+from mjdrive.centerline import Track
 
 
 class Turtle:

@@ -3,10 +3,11 @@
     .venv/bin/python scripts/check_resume_mutations.py [--tests tests/test_resume_real.py]
         [--only NAME ...] [--fail-fast] [--keep] [--list]
 
-For each restore of a resume (``build_run`` in ``train/run.py``; and, as finer rows, what
+For each restore of a resume (``build_run`` in ``train/runs/build.py``; and, as finer rows, what
 those call: the three global generators of ``train.checkpoint.set_rng_state``, the replay's
 generator, the envs' ``set_rng_state``; and the update budget's pending fraction of
-``train/loop_sync.py``) replaces that one statement of a copy of the checkout with ``pass``
+``train/actor_learner/loop_sync.py``) replaces that one statement of a copy of the checkout
+with ``pass``
 (or, where a statement is an ``if`` or an argument, disables it), runs the tests in the copy
 and prints which tests failed. A restore whose deletion no test notices is a hole in the
 tests (or a dead restore). The copy, the check that it imports its own code and the runs are
@@ -28,12 +29,12 @@ if str(Path(__file__).resolve().parent) not in sys.path:  # imported, not run as
     sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mutation_testing import DeleteLine, Replace, main  # noqa: E402
 
-RUN = "train/run.py"
-CKPT = "train/checkpoint.py"
+RUN = "train/runs/build.py"
+CKPT = "train/runs/checkpoint.py"
 DEFAULT_TESTS = ["tests/test_resume_real.py"]
 
 RESTORES = [
-    # --- build_run's restores (train/run.py)
+    # --- build_run's restores (train/runs/build.py)
     DeleteLine("python/numpy/torch global RNGs", RUN, 'set_rng_state(ckpt["rng"])'),
     DeleteLine(
         "exploration RNG (explore_rng)",
@@ -51,7 +52,7 @@ RESTORES = [
         RUN,
         "set_env_rng_states(envs, env_rng[: cfg.num_envs])  # (0.2.0 added the eval env's)",
     ),
-    # --- the three generators set_rng_state restores (train/checkpoint.py)
+    # --- the three generators set_rng_state restores (train/runs/checkpoint.py)
     DeleteLine(
         "  python random (in set_rng_state)", CKPT, 'random.setstate(_tuplify(state["python"]))'
     ),
@@ -60,7 +61,7 @@ RESTORES = [
     # --- what the restores above call: the replay's generator, each env's start draws
     DeleteLine(
         "  replay RNG (in ReplayBuffer.load_state_dict)",
-        "train/replay_buffer.py",
+        "train/agent/replay_buffer.py",
         'self.rng.bit_generator.state = state["rng"]',
     ),
     DeleteLine(
@@ -70,20 +71,20 @@ RESTORES = [
     ),
     DeleteLine(
         "  start draws (in TrackEnv.set_rng_state)",
-        "mjdrive/gym.py",
+        "mjdrive/gym_env.py",
         'task.random.set_state(state["random"])',
     ),
     # --- the episode counters and the held start (the pose the next reset uses, restored
     # since 0.2.0): both envs hand them to mjdrive.rules.Rules.set_start_state
     Replace(
         "  episode counter (TrackEnv)",
-        "mjdrive/gym.py",
+        "mjdrive/gym_env.py",
         'set_start_state(0, episodes, state.get("start"))',
         'set_start_state(0, None, state.get("start"))',
     ),
     Replace(
         "  held start (TrackEnv)",
-        "mjdrive/gym.py",
+        "mjdrive/gym_env.py",
         'set_start_state(0, episodes, state.get("start"))',
         "set_start_state(0, episodes, None)",
     ),
@@ -110,10 +111,10 @@ RESTORES = [
         "if start is not None:",
         "if False:",
     ),
-    # --- the update budget's fraction of an update carried over (train/loop_sync.py)
+    # --- the update budget's fraction of an update carried over (train/actor_learner/loop_sync.py)
     Replace(
         "update budget pending (in train_sync)",
-        "train/loop_sync.py",
+        "train/actor_learner/loop_sync.py",
         'pending=c["update_pending"]',
         "pending=0",
     ),

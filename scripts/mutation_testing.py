@@ -98,10 +98,10 @@ class DeleteLine(Mutation):
 
 
 _CHECK_IMPORTS = """
-import sys, mjdrive, mjdrive.models, mjdrive.train, mjdrive.train.run
+import sys, mjdrive, mjdrive.models, mjdrive.train, mjdrive.train.runs.build
 from pathlib import Path
 root = Path(sys.argv[1]).resolve()
-for m in (mjdrive, mjdrive.models, mjdrive.train, mjdrive.train.run):
+for m in (mjdrive, mjdrive.models, mjdrive.train, mjdrive.train.runs.build):
     where = Path(m.__file__).resolve()
     if root not in where.parents:
         sys.exit(f"{m.__name__} imports from {where}, not from the copy {root}")

@@ -4,7 +4,7 @@ import subprocess
 import sys
 
 from mjdrive import assets, scene
-from mjdrive.track import load_track
+from mjdrive.centerline import load_track
 
 
 def test_models_resolve_outside_the_checkout(tmp_path):

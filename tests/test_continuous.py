@@ -16,7 +16,7 @@ from mjdrive.car import (
     continuous_command,
     validate_continuous_action,
 )
-from mjdrive.gym import CONTINUOUS_ENV_IDS, ENV_IDS
+from mjdrive.gym_env import CONTINUOUS_ENV_IDS, ENV_IDS
 
 
 def _make(env_id="mjdrive/TrackContinuous-v1", **kw):
@@ -195,7 +195,7 @@ def test_continuous_vector_env_is_bit_identical_to_single_envs_with_autoresets()
     (200 steps of random boxes on the oval, short episodes so autoresets happen)."""
     from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
-    from mjdrive.gym import TrackEnv
+    from mjdrive.gym_env import TrackEnv
     from mjdrive.vector import TrackVectorEnv
 
     kw = {"time_limit": 8.0, "stall_time": 2.0}

@@ -40,7 +40,7 @@ import pytest
 import mjdrive  # noqa: F401  (registers the ids)
 from mjdrive import rules
 from mjdrive.car import ACTION_NAMES, ACTION_TABLE
-from mjdrive.track import Track, load_track
+from mjdrive.centerline import Track, load_track
 
 PATHS = ("single", "vector")
 #: The shipped oval: a 40 m straight from the fixed start (0, 0) heading east, 4 m wide.

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mjdrive.analysis import crash_map as cmap
-from mjdrive.track import load_track
+from mjdrive.centerline import load_track
 
 
 def _row(start, distance, collision=0, r_col=0.0, episode=1):

@@ -171,7 +171,12 @@ def _resolve(identifier: str) -> None:
 def test_every_api_identifier_resolves():
     found = _identifiers()
     documented = {ident for _, ident in found}
-    assert {"mjdrive.suite", "mjdrive.gym", "mjdrive.vector", "mjdrive.track"} <= documented
+    assert {
+        "mjdrive.suite",
+        "mjdrive.gym_env",
+        "mjdrive.vector",
+        "mjdrive.centerline",
+    } <= documented
     api_pages = {p.relative_to(DOCS).as_posix() for p in (DOCS / "api").glob("*.md")}
     assert api_pages <= {page for page, _ in found} | {"api/index.md"}
     for page, identifier in found:

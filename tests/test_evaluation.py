@@ -24,14 +24,14 @@ from mjdrive.evaluation import (
 
 def _q_network(obs_dim=10, n_actions=7, hidden=(16, 8), seed=0):
     torch = pytest.importorskip("torch")
-    from mjdrive.train.q_network import QNetwork
+    from mjdrive.train.agent.q_network import QNetwork
 
     torch.manual_seed(seed)
     return QNetwork(obs_dim, n_actions, hidden)
 
 
 def test_every_policy_class_implements_the_protocol(tmp_path):
-    from mjdrive.train.evaluate import GreedyPolicy
+    from mjdrive.train.policies.torch_policy import GreedyPolicy
 
     greedy = GreedyPolicy(_q_network())
     shipped = pretrained.load("paper-dynamic")
@@ -54,8 +54,8 @@ def test_every_policy_class_implements_the_protocol(tmp_path):
 
 def test_the_onnx_policy_implements_the_q_policy(tmp_path):
     pytest.importorskip("onnxruntime")
-    from mjdrive.train.export import export_onnx
-    from mjdrive.train.parity import OnnxPolicy
+    from mjdrive.train.policies.export_parity import OnnxPolicy
+    from mjdrive.train.policies.onnx_export import export_onnx
 
     q_net = _q_network()
     policy = OnnxPolicy(export_onnx(q_net, tmp_path / "p.onnx"))
@@ -98,8 +98,8 @@ def test_load_policy_reads_pretrained_in_numpy_and_checkpoints_through_the_entry
     with pytest.raises(ValueError, match="shipped"):
         load_policy("pretrained:nope")
     torch = pytest.importorskip("torch")
-    from mjdrive.train.checkpoint import save_checkpoint
-    from mjdrive.train.evaluate import GreedyPolicy
+    from mjdrive.train.policies.torch_policy import GreedyPolicy
+    from mjdrive.train.runs.checkpoint import save_checkpoint
 
     q_net = _q_network()
     save_checkpoint(

@@ -10,18 +10,18 @@ import pytest
 import torch
 from helpers import make_standin
 from mjdrive.train import dqn
-from mjdrive.train.checkpoint import CheckpointError
 from mjdrive.train.config import TrainConfig
-from mjdrive.train.evaluate import evaluate_policy
-from mjdrive.train.export import (
+from mjdrive.train.policies.export_parity import OnnxPolicy, compare, record_states
+from mjdrive.train.policies.onnx_export import (
     export_onnx,
     export_torchscript,
     load_q_network,
     main,
     quantize_int8,
 )
-from mjdrive.train.parity import OnnxPolicy, compare, record_states
-from mjdrive.train.ship import ship
+from mjdrive.train.policies.ship import ship
+from mjdrive.train.policies.torch_policy import evaluate_policy
+from mjdrive.train.runs.checkpoint import CheckpointError
 
 from mjdrive.pretrained import load_files
 

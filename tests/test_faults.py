@@ -19,15 +19,16 @@ from pathlib import Path
 import pytest
 import torch
 from helpers import make_standin
-from mjdrive.train import dqn, session
-from mjdrive.train.checkpoint import (
+from mjdrive.train import dqn
+from mjdrive.train.config import TrainConfig, build_parser
+from mjdrive.train.runs import session
+from mjdrive.train.runs.checkpoint import (
     CheckpointError,
     CheckpointSchedule,
     load_checkpoint,
     prepare_run_folder,
 )
-from mjdrive.train.config import TrainConfig, build_parser
-from mjdrive.train.run_lock import LOCK_FILE, RunLock, RunLockedError
+from mjdrive.train.runs.lock import LOCK_FILE, RunLock, RunLockedError
 
 from mjdrive.run_folder import CsvWriter, atomic_write_bytes, remove_stale_temp_files, truncate_csv
 
@@ -161,7 +162,7 @@ def test_truncate_csv_drops_a_row_cut_short_by_a_crash(tmp_path):
 # --- the lock -------------------------------------------------------------------------------
 HOLD = textwrap.dedent("""
     import sys, time
-    from mjdrive.train.run_lock import RunLock
+    from mjdrive.train.runs.lock import RunLock
     lock = RunLock(sys.argv[1]).acquire()
     print("locked", flush=True)
     time.sleep(600)

@@ -21,8 +21,8 @@ import time
 from pathlib import Path
 
 import pytest
-from mjdrive.train.checkpoint import load_checkpoint
-from mjdrive.train.run_lock import RunLock
+from mjdrive.train.runs.checkpoint import load_checkpoint
+from mjdrive.train.runs.lock import RunLock
 
 KILLS = 12
 CHECKPOINT_EVERY = 3

@@ -57,7 +57,7 @@ from record_goldens import (
 )
 
 from mjdrive.assets import track_names
-from mjdrive.gym import CONTINUOUS_ENV_IDS, ENV_IDS
+from mjdrive.gym_env import CONTINUOUS_ENV_IDS, ENV_IDS
 
 RECORDINGS = sorted(read_manifest()["recordings"]) if MANIFEST.exists() else []
 

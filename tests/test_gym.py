@@ -6,7 +6,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import mjdrive
-from mjdrive.gym import ENV_IDS
+from mjdrive.gym_env import ENV_IDS
 
 
 @pytest.mark.parametrize("env_id", sorted(ENV_IDS))

@@ -50,7 +50,7 @@ def test_bad_limits_are_refused():
 
 def test_curvature_of_the_polyline_arcs_is_one_over_the_radius():
     # The oval's half circles are r = 15 m arcs of 3.9 m segments; the paper's hairpins r = 3 m.
-    from mjdrive.track import load_track
+    from mjdrive.centerline import load_track
 
     _, k = lap_bound.centerline_curvature(load_track("oval"))
     assert np.percentile(k, 90) == pytest.approx(1 / 15, rel=0.02)

@@ -112,7 +112,7 @@ def test_no_private_name_is_imported_across_modules():
 
 def test_importing_the_core_loads_neither_torch_nor_the_trainer():
     code = (
-        "import sys, mjdrive, mjdrive.suite, mjdrive.gym, mjdrive.track, mjdrive.render, "
+        "import sys, mjdrive, mjdrive.suite, mjdrive.gym_env, mjdrive.centerline, mjdrive.render, "
         "mjdrive.car, mjdrive.run_folder, mjdrive.scene, mjdrive.controllers, "
         "mjdrive.evaluation, mjdrive.pretrained\n"
         "mjdrive.evaluation.load_policy('pretrained:paper-dynamic')\n"
@@ -144,8 +144,8 @@ def test_the_import_linter_contracts_hold():
 #: the expression as ``ast.unparse`` writes it -> the files (relative to the root) that may use it.
 EXTERNAL_PRIVATES = {
     # torch's foreach kernels (no public name): the Polyak target update in one call per list
-    "torch._foreach_mul_": {"train/q_network.py"},
-    "torch._foreach_add_": {"train/q_network.py"},
+    "torch._foreach_mul_": {"train/agent/q_network.py"},
+    "torch._foreach_add_": {"train/agent/q_network.py"},
     # argparse keeps a parser's options only in _actions; for "did you mean" hints
     "parser._actions": {"train/study/cli.py"},
 }

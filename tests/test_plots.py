@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from mjdrive.analysis import plots
-from mjdrive.track import Track
+from mjdrive.centerline import Track
 
 METRICS = [
     "episode", "env_steps", "start_arc_length", "distance", "checkpoints", "collision", "goal",

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mjdrive.train.eval_cli import main
-from mjdrive.train.evaluate import evaluate_policy, load_policy
+from mjdrive.train.policies.eval_command import main
+from mjdrive.train.policies.torch_policy import evaluate_policy, load_policy
 
 from mjdrive import pretrained
 from mjdrive.assets import track_names
-from mjdrive.gym import ENV_IDS
+from mjdrive.gym_env import ENV_IDS
 
 FOLDER = Path(pretrained.__file__).parent
 REGRESSION = "paper-dynamic"
@@ -50,7 +50,7 @@ def test_card_is_complete(name):
     assert r["start"] == "fixed" and r["distance"] > 0 and isinstance(r["completed"], bool)
     assert (r["completion_time_min"] is not None) == r["completed"]
     assert r["command"] == f"mjdrive-eval --pretrained {name}"
-    assert "mjdrive.train.ship" in r["built_by"]
+    assert "mjdrive.train.policies.ship" in r["built_by"]
 
 
 @pytest.mark.parametrize("name", pretrained.names())
@@ -116,7 +116,7 @@ def test_pretrained_policy_drives_without_torch():
     """What a `pip install mjdrive` user has: torch cannot be imported at all."""
     code = (
         "import sys; sys.modules['torch'] = None\n"
-        "from mjdrive.train.eval_cli import main\n"
+        "from mjdrive.train.policies.eval_command import main\n"
         f"rc = main(['--pretrained', {REGRESSION!r}, '--environment-kwargs', "
         "'{\"time_limit\": 3}', '--json'])\n"
         "assert 'torch' not in sys.modules or sys.modules['torch'] is None\n"
@@ -152,8 +152,8 @@ def test_shipped_policy_still_drives_what_it_drove_when_shipped(name):
         f"{want['completion_time_min']} min) when shipped with mjdrive "
         f"{card['mjdrive_version']}, now {got['distance']:.1f} m (completed {got['completed']}, "
         f"{got['completion_time_min']:.3f} min). If the change of the env is intended, bump the "
-        "id's version (e.g. -v1 -> -v2; Version history in mjdrive/gym.py) and re-ship the "
-        "policies with `python -m mjdrive.train.ship`"
+        "id's version (e.g. -v1 -> -v2; Version history in mjdrive/gym_env.py) and re-ship the "
+        "policies with `python -m mjdrive.train.policies.ship`"
     )
     assert got["completed"] == want["completed"], changed
     if want["completed"]:

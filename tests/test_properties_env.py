@@ -27,9 +27,9 @@ from hypothesis import strategies as st
 import mjdrive  # noqa: F401  (registers the ids)
 from mjdrive import suite
 from mjdrive.car import N_ACTIONS
-from mjdrive.gym import TrackEnv
+from mjdrive.centerline import load_track
+from mjdrive.gym_env import TrackEnv
 from mjdrive.suite.track import TrackTask
-from mjdrive.track import load_track
 
 SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from conftest import require_module
 from helpers import PLATEAU, TINY_QUICK, TRAVERSE, make_run, write_csv
-from mjdrive.train.checkpoint import save_checkpoint
 from mjdrive.train.config import TrainConfig
+from mjdrive.train.runs.checkpoint import save_checkpoint
 from mjdrive.train.study import cli, launch, report, summary
-from mjdrive.train.study import generalization as gen
+from mjdrive.train.study import generalization_step as gen
 
 import mjdrive
 from mjdrive.run_folder import METRICS_COLUMNS

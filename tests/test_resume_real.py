@@ -18,10 +18,10 @@ states are never saved or restored, so a state a resume fails to restore shows u
 different future. That is the point of these tests: resuming one checkpoint twice is
 deterministic whether or not anything is restored, and the stand-in env of
 ``tests/test_train_resume.py`` has no start draws to lose. ``scripts/check_resume_mutations.py``
-deletes each restore in ``train/run.py`` in turn and checks that a test here fails.
+deletes each restore in ``train/runs/build.py`` in turn and checks that a test here fails.
 
 The second half checks ``get_rng_state`` / ``set_rng_state`` of the vector env
-(``TrackVectorEnv``) and of the single env (``mjdrive.gym.TrackEnv``) directly.
+(``TrackVectorEnv``) and of the single env (``mjdrive.gym_env.TrackEnv``) directly.
 """
 
 from __future__ import annotations
@@ -34,9 +34,10 @@ import numpy as np
 import pytest
 import torch
 from helpers import TINY_TRAIN
-from mjdrive.train import Actor, dqn, loop_sync
-from mjdrive.train.checkpoint import load_checkpoint
+from mjdrive.train import Actor, dqn
+from mjdrive.train.actor_learner import loop_sync
 from mjdrive.train.config import TrainConfig
+from mjdrive.train.runs.checkpoint import load_checkpoint
 
 import mjdrive  # noqa: F401  (registers mjdrive/Track-v1)
 
@@ -202,7 +203,7 @@ class GlobalNoise(gymnasium.Wrapper):
 def test_resumed_run_has_the_uninterrupted_future_global_rngs(tmp_path, monkeypatch):
     """Single envs (``env_fn``, a ``SyncVectorEnv``) drawing from the global generators, and
     ``--no-save-buffer`` (the replay-sampling generator is restored on its own)."""
-    from mjdrive.train.evaluate import make_env
+    from mjdrive.train.policies.torch_policy import make_env
 
     def env_fn(start, seed):
         return GlobalNoise(make_env("oval", start, BASE["task_kwargs"], {}, seed))

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mjdrive import assets, scene
-from mjdrive.track import load_track
+from mjdrive.centerline import load_track
 
 
 @pytest.mark.parametrize("name", ["paper", "oval"])
@@ -71,7 +71,7 @@ def test_model_has_named_elements():
 
 def test_generated_model_for_a_user_track_loads():
     theta = np.linspace(0, 2 * np.pi, 48, endpoint=False)
-    from mjdrive.track import Track
+    from mjdrive.centerline import Track
 
     track = Track.from_points(np.stack([25 * np.cos(theta), 15 * np.sin(theta)], 1), 4.0)
     xml, model_assets = scene.get_model_and_assets(track)

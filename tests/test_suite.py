@@ -5,7 +5,7 @@ import pytest
 
 from mjdrive import car as domain
 from mjdrive import suite
-from mjdrive.track import wrap_angle
+from mjdrive.centerline import wrap_angle
 
 
 def _load(task="fixed_start", **kw):

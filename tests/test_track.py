@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from mjdrive import assets
-from mjdrive.track import Track, TrackError, load_track, wrap_angle
+from mjdrive.centerline import Track, TrackError, load_track, wrap_angle
 from mjdrive.track_designs import PAPER_LENGTH, designs
 
 

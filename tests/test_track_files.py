@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mjdrive.track import Track, TrackError, load_track
+from mjdrive.centerline import Track, TrackError, load_track
 
 T = np.linspace(0, 2 * np.pi, 48, endpoint=False)
 LOOP = np.c_[40 * np.cos(T), 25 * np.sin(T)]

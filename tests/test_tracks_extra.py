@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from mjdrive import assets, track_designs
+from mjdrive.centerline import load_track
 from mjdrive.controllers import drive
 from mjdrive.scene import track_mjcf
-from mjdrive.track import load_track
 
 SHIPPED = assets.track_names()
 NEW_TRACKS = ("paper_mirror", "spiral", "technical")

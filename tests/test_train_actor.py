@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import torch
 from helpers import StandInTrack, make_standin
-from mjdrive.train.actor import Actor
-from mjdrive.train.envs import get_env_rng_states, make_vector_env, set_env_rng_states
-from mjdrive.train.q_network import QNetwork
-from mjdrive.train.replay_buffer import ReplayBuffer
+from mjdrive.train.actor_learner.actor import Actor
+from mjdrive.train.actor_learner.envs import get_env_rng_states, make_vector_env, set_env_rng_states
+from mjdrive.train.agent.q_network import QNetwork
+from mjdrive.train.agent.replay_buffer import ReplayBuffer
 
 from mjdrive.rules import TERMS as REWARD_TERMS
 
@@ -166,8 +166,8 @@ def test_env_rng_states_round_trip_the_start_draws():
 def test_training_on_the_vector_env_equals_training_on_single_envs(tmp_path):
     """The run's TrackVectorEnv and a SyncVectorEnv of single mjdrive envs: the same run."""
     from mjdrive.train import dqn
+    from mjdrive.train.actor_learner.envs import default_env_fn
     from mjdrive.train.config import TrainConfig
-    from mjdrive.train.envs import default_env_fn
 
     from mjdrive import run_folder
 

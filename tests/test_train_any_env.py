@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from mjdrive.train import TrainConfig, train
-from mjdrive.train.eval_cli import main as eval_main
+from mjdrive.train.policies.eval_command import main as eval_main
 
 from mjdrive.run_folder import GYM_EVAL_COLUMNS
 
@@ -156,7 +156,10 @@ def test_env_kwargs_reach_gymnasium_make(tmp_path):
 def _cli(name: str) -> list[str]:
     """The console script ``name`` beside this Python, else its ``python -m`` module."""
     exe = shutil.which(name, path=os.path.dirname(sys.executable))
-    module = {"mjdrive-train": "mjdrive.train.dqn", "mjdrive-eval": "mjdrive.train.eval_cli"}
+    module = {
+        "mjdrive-train": "mjdrive.train.dqn",
+        "mjdrive-eval": "mjdrive.train.policies.eval_command",
+    }
     return [exe] if exe else [sys.executable, "-m", module[name]]
 
 

@@ -17,15 +17,15 @@ import pytest
 import torch
 from helpers import TINY_TRAIN, make_standin
 from mjdrive.train import dqn
-from mjdrive.train.affinity import learner_split
-from mjdrive.train.checkpoint import load_checkpoint
+from mjdrive.train.actor_learner.affinity import learner_split
+from mjdrive.train.actor_learner.learner_worker import LearnerWorker, learner_loop
+from mjdrive.train.actor_learner.shared import Control, SharedReplayBuffer, SharedWeights
+from mjdrive.train.agent.learner import Learner
+from mjdrive.train.agent.q_network import QNetwork
+from mjdrive.train.agent.replay_buffer import ReplayBuffer
 from mjdrive.train.config import TrainConfig
-from mjdrive.train.learner import Learner
-from mjdrive.train.learner_worker import LearnerWorker, learner_loop
-from mjdrive.train.q_network import QNetwork
-from mjdrive.train.replay_buffer import ReplayBuffer
-from mjdrive.train.session import LearnerDied
-from mjdrive.train.shared import Control, SharedReplayBuffer, SharedWeights
+from mjdrive.train.runs.checkpoint import load_checkpoint
+from mjdrive.train.runs.session import LearnerDied
 
 BASE = {**TINY_TRAIN, "mode": "async", "max_update_lag": 20, "weight_sync_every": 4}
 RUN_FILES = (
@@ -413,7 +413,7 @@ def test_killing_the_learner_process_ends_the_trainer_with_a_checkpoint(tmp_path
 
 
 def test_async_policy_ema_evaluates_the_average_and_resumes(tmp_path, monkeypatch):
-    from mjdrive.train.evaluator import Evaluator
+    from mjdrive.train.policies.training_eval import Evaluator
 
     submitted = []
     submit = Evaluator.submit

@@ -1,4 +1,4 @@
-"""Subprocess runs of ``python -m mjdrive.train.dqn`` / ``mjdrive.train.evaluate`` on the oval."""
+"""Subprocess runs of ``python -m mjdrive.train.dqn`` and ``.policies.eval_command`` (oval)."""
 
 import csv
 import json
@@ -103,7 +103,7 @@ def test_cli_run_writes_every_file_of_the_run_folder(tmp_path):
         [
             sys.executable,
             "-m",
-            "mjdrive.train.evaluate",
+            "mjdrive.train.policies.eval_command",
             "--checkpoint",
             str(run / "best.pt"),
             "--episodes",
@@ -190,7 +190,7 @@ def test_eval_cli_scripted_video(tmp_path):
         [
             sys.executable,
             "-m",
-            "mjdrive.train.evaluate",
+            "mjdrive.train.policies.eval_command",
             "--scripted",
             "--track",
             "oval",
@@ -221,7 +221,7 @@ def test_eval_cli_trace_of_the_scripted_driver(tmp_path):
         [
             sys.executable,
             "-m",
-            "mjdrive.train.evaluate",
+            "mjdrive.train.policies.eval_command",
             "--scripted",
             "--track",
             "oval",
@@ -246,7 +246,7 @@ def test_eval_cli_trace_of_the_scripted_driver(tmp_path):
         [
             sys.executable,
             "-m",
-            "mjdrive.train.evaluate",
+            "mjdrive.train.policies.eval_command",
             "--scripted",
             "--track",
             "oval",
@@ -295,7 +295,7 @@ def test_crash_approaches_reads_where_the_wall_first_showed(tmp_path):
 
 
 def test_eval_cli_rejects_a_bad_fps(tmp_path, capsys):
-    from mjdrive.train.eval_cli import main
+    from mjdrive.train.policies.eval_command import main
 
     out = tmp_path / "pp.mp4"
     base = ["--scripted", "--track", "oval", "--video", str(out)]
@@ -312,7 +312,7 @@ def test_eval_cli_rejects_a_bad_fps(tmp_path, capsys):
 @pytest.mark.gl
 def test_eval_cli_smooth_video_has_5x_the_frames(tmp_path, capsys):
     import imageio.v3 as iio
-    from mjdrive.train.eval_cli import main
+    from mjdrive.train.policies.eval_command import main
 
     counts = {}
     for fps in ("10", "50"):

@@ -7,9 +7,9 @@ import pytest
 import torch
 from helpers import make_standin
 from mjdrive.train import dqn
-from mjdrive.train.checkpoint import CheckpointError, load_checkpoint
 from mjdrive.train.config import TrainConfig, build_parser, field_docs, parse_args
-from mjdrive.train.evaluate import load_policy
+from mjdrive.train.policies.torch_policy import load_policy
+from mjdrive.train.runs.checkpoint import CheckpointError, load_checkpoint
 
 TINY = dict(
     num_envs=2,
@@ -140,7 +140,7 @@ def test_corrupt_and_mismatched_checkpoints(tmp_path):
     with pytest.raises(CheckpointError, match=r"checkpoint\.pt.*hidden.*\[16\].*\[32, 32\]"):
         dqn.train(other, resume=True, env_fn=make_standin)
     # different observation size
-    from mjdrive.train.checkpoint import check_compatible
+    from mjdrive.train.runs.checkpoint import check_compatible
 
     with pytest.raises(CheckpointError, match="obs_dim: checkpoint 10 vs run 12"):
         check_compatible(ckpt, load_checkpoint(ckpt), obs_dim=12, n_actions=7, hidden=(16,))

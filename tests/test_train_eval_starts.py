@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from helpers import StandInTrack
 from mjdrive.train import dqn
-from mjdrive.train.checkpoint import load_checkpoint
 from mjdrive.train.config import TrainConfig
+from mjdrive.train.runs.checkpoint import load_checkpoint
 from mjdrive.train.study.summary import summarize_run
 
 from mjdrive import run_folder, seeds

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 import torch
 from helpers import StandInTrack, make_standin
-from mjdrive.train.checkpoint import load_checkpoint
+from mjdrive.train.agent.q_network import QNetwork
 from mjdrive.train.config import TrainConfig
-from mjdrive.train.evaluate import evaluate_policy
-from mjdrive.train.evaluator import Evaluator, eval_key
-from mjdrive.train.logger import RunLogger
-from mjdrive.train.q_network import QNetwork
-from mjdrive.train.session import RunState
+from mjdrive.train.policies.torch_policy import evaluate_policy
+from mjdrive.train.policies.training_eval import Evaluator, eval_key
+from mjdrive.train.runs.checkpoint import load_checkpoint
+from mjdrive.train.runs.logger import RunLogger
+from mjdrive.train.runs.session import RunState
 
 from mjdrive import run_folder, seeds
 
@@ -160,7 +160,7 @@ def test_background_evaluation_uses_the_weights_at_submit(tmp_path):
 def test_evaluate_batch_drives_each_car_as_a_single_env_would():
     """All drives at once in mjdrive.vector = one single env per drive, seeded seed + i,
     bit for bit, including the cars that end early and are paused."""
-    from mjdrive.train.evaluate import evaluate_batch, load_policy, make_env
+    from mjdrive.train.policies.torch_policy import evaluate_batch, load_policy, make_env
 
     from mjdrive.vector import TrackVectorEnv
 

@@ -4,9 +4,9 @@ import pytest
 import torch
 from helpers import make_standin
 from mjdrive.train import dqn
-from mjdrive.train.checkpoint import CheckpointError, load_checkpoint
+from mjdrive.train.agent.schedules import linear_lr
 from mjdrive.train.config import TrainConfig
-from mjdrive.train.schedules import linear_lr
+from mjdrive.train.runs.checkpoint import CheckpointError, load_checkpoint
 
 # num_envs == train_freq: one gradient step after every lockstep env step, so the last
 # update saw the run's final env-step count.
@@ -143,7 +143,7 @@ def test_init_from_a_missing_file_is_a_clear_error_and_resume_does_not_need_it(t
 
 
 def test_fine_tune_lr_caps_the_schedule_in_the_fine_tuning_phase():
-    from mjdrive.train.learner import Learner
+    from mjdrive.train.agent.learner import Learner
 
     cfg = TrainConfig(
         lr=1e-3, lr_final=1e-4, lr_decay_start=0, lr_decay_steps=1000, fine_tune_lr=3e-4, **TINY
@@ -161,7 +161,7 @@ def test_fine_tune_lr_caps_the_schedule_in_the_fine_tuning_phase():
 
 @pytest.mark.parametrize("mode", ["sync", "async"])
 def test_fine_tune_lr_applies_from_the_first_traversal(tmp_path, monkeypatch, mode):
-    from mjdrive.train.evaluator import Evaluator
+    from mjdrive.train.policies.training_eval import Evaluator
 
     evaluate = Evaluator.evaluate
 

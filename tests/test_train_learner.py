@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
-from mjdrive.train.checkpoint import CheckpointError
+from mjdrive.train.agent.learner import Learner, UpdateBudget, clip_grad_norm
+from mjdrive.train.agent.q_network import QNetwork, sync_target, td_target
+from mjdrive.train.agent.replay_buffer import ReplayBuffer
+from mjdrive.train.agent.schedules import linear_lr
 from mjdrive.train.config import TrainConfig
-from mjdrive.train.learner import Learner, UpdateBudget, clip_grad_norm
-from mjdrive.train.q_network import QNetwork, sync_target, td_target
-from mjdrive.train.replay_buffer import ReplayBuffer
-from mjdrive.train.schedules import linear_lr
+from mjdrive.train.runs.checkpoint import CheckpointError
 from torch import nn
 
 

@@ -15,7 +15,7 @@ import pytest
 from helpers import make_standin
 from mjdrive.train import dqn
 from mjdrive.train.config import TrainConfig
-from mjdrive.train.evaluate import evaluate_policy, load_policy
+from mjdrive.train.policies.torch_policy import evaluate_policy, load_policy
 
 # Tuned with the plain learner (Huber, 1-step, constant lr), given explicitly: the trainer's
 # defaults are the paper-track study's.

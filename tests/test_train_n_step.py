@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from helpers import make_standin
 from mjdrive.train import dqn
+from mjdrive.train.agent.n_step import NStepAccumulator
 from mjdrive.train.config import TrainConfig
-from mjdrive.train.n_step import NStepAccumulator
 
 G = 0.9
 

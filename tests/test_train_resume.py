@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 from helpers import TINY_TRAIN, make_standin
 from mjdrive.train import dqn
-from mjdrive.train.checkpoint import load_checkpoint
 from mjdrive.train.config import TrainConfig
+from mjdrive.train.runs.checkpoint import load_checkpoint
 
 from mjdrive.provenance import code_info
 from mjdrive.run_folder import read_provenance

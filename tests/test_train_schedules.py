@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from mjdrive.train.schedules import EpsilonSchedule, epsilon_eq9, linear_lr
+from mjdrive.train.agent.schedules import EpsilonSchedule, epsilon_eq9, linear_lr
 
 
 def test_eq9_key_points():
@@ -58,7 +58,7 @@ def test_resuming_a_traversed_run_with_a_fine_tuning_epsilon_starts_the_phase():
     E applies from the next episode (the option is not silently ignored); a run that had the
     phase keeps the episode it started at."""
     from mjdrive.train.config import TrainConfig
-    from mjdrive.train.session import RunState, new_counters
+    from mjdrive.train.runs.session import RunState, new_counters
 
     traversed = {**new_counters(), "episodes": 1600, "first_traversal_episode": 1250}
     state = RunState(TrainConfig(fine_tune_eps=-1.0))

@@ -33,8 +33,8 @@ def test_resuming_one_checkpoint_twice_gives_the_same_run(tmp_path):
 
 
 def test_policy_ema_run_evaluates_and_keeps_the_average(tmp_path, monkeypatch):
-    from mjdrive.train.checkpoint import load_checkpoint
-    from mjdrive.train.evaluator import Evaluator
+    from mjdrive.train.policies.training_eval import Evaluator
+    from mjdrive.train.runs.checkpoint import load_checkpoint
 
     seen = []
     evaluate = Evaluator.evaluate
@@ -54,7 +54,7 @@ def test_policy_ema_run_evaluates_and_keeps_the_average(tmp_path, monkeypatch):
     best = load_checkpoint(tmp_path / "e" / run_folder.BEST)
     assert any(all(torch.equal(best["q_net"][k], s[k]) for k in s) for s in seen)
     # mjdrive-eval / export / ship of the checkpoint take the policy the run evaluated
-    from mjdrive.train.evaluate import load_policy
+    from mjdrive.train.policies.torch_policy import load_policy
 
     policy = load_policy(tmp_path / "e" / run_folder.CHECKPOINT)
     for k, v in policy.q_net.state_dict().items():

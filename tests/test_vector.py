@@ -14,8 +14,8 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import mjdrive  # noqa: F401  (registers the ids)
 from mjdrive.car import ACTION_TABLE, wheel_targets, wheel_targets_batch
-from mjdrive.gym import ENV_IDS, TrackEnv
-from mjdrive.track import load_track
+from mjdrive.centerline import load_track
+from mjdrive.gym_env import ENV_IDS, TrackEnv
 from mjdrive.vector import TrackVectorEnv
 from mjdrive.vector.pool import StepPool
 
@@ -414,7 +414,7 @@ def test_render_shows_the_chosen_car():
 @pytest.mark.slow  # imports torch and SB3 and trains: ~10 s
 def test_sb3_trains_on_the_adapter():
     require_module("stable_baselines3", "bench")
-    from mjdrive.train.sb3_vec_env import SB3VecEnv
+    from mjdrive.train.actor_learner.sb3_vec_env import SB3VecEnv
     from stable_baselines3 import DQN
     from stable_baselines3.common.vec_env import VecMonitor
 

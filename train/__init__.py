@@ -1,7 +1,7 @@
 """mjdrive.train: a torch DQN for the mjdrive track (paper eq. 1 and 9).
 
 ``mjdrive-train`` (:func:`mjdrive.train.dqn.main`) trains, ``mjdrive-eval``
-(:func:`mjdrive.train.eval_cli.main`) evaluates; from Python::
+(:func:`mjdrive.train.policies.eval_command.main`) evaluates; from Python::
 
     from mjdrive.train import TrainConfig, train, load_policy, evaluate_policy
     result = train(TrainConfig(track="oval", start="dynamic", max_episodes=2000))
@@ -16,25 +16,25 @@ import importlib
 # Lazy attributes (PEP 562): `python -m mjdrive.train.dqn` must not find the module already
 # imported by the package, and `import mjdrive.train` stays cheap.
 _EXPORTS = {
-    "Actor": "actor",
-    "CheckpointError": "checkpoint",
-    "Evaluator": "evaluator",
-    "Learner": "learner",
-    "LearnerDied": "session",
-    "RunLogger": "logger",
-    "UpdateBudget": "learner",
-    "load_checkpoint": "checkpoint",
+    "Actor": "actor_learner.actor",
+    "CheckpointError": "runs.checkpoint",
+    "Evaluator": "policies.training_eval",
+    "Learner": "agent.learner",
+    "LearnerDied": "runs.session",
+    "RunLogger": "runs.logger",
+    "UpdateBudget": "agent.learner",
+    "load_checkpoint": "runs.checkpoint",
     "TrainConfig": "config",
     "train": "dqn",
-    "evaluate_policy": "evaluate",
-    "load_policy": "evaluate",
-    "make_env": "evaluate",
-    "QNetwork": "q_network",
-    "sync_target": "q_network",
-    "td_target": "q_network",
-    "ReplayBuffer": "replay_buffer",
-    "EpsilonSchedule": "schedules",
-    "epsilon_eq9": "schedules",
+    "evaluate_policy": "policies.torch_policy",
+    "load_policy": "policies.torch_policy",
+    "make_env": "policies.torch_policy",
+    "QNetwork": "agent.q_network",
+    "sync_target": "agent.q_network",
+    "td_target": "agent.q_network",
+    "ReplayBuffer": "agent.replay_buffer",
+    "EpsilonSchedule": "agent.schedules",
+    "epsilon_eq9": "agent.schedules",
 }
 __all__ = sorted(_EXPORTS)
 

@@ -2,10 +2,11 @@
 
 ``train`` dispatches on ``--mode``: the synchronous loop (:mod:`.loop_sync`, the reference)
 or the actor-learner (:mod:`.loop_async`). Both are built from the same parts: the
-:class:`~mjdrive.train.learner.Learner` (networks, optimiser, the eq. 1 update), the
-:class:`~mjdrive.train.actor.Actor` (epsilon-greedy steps of a vector env into the replay,
-eq. 9), the :class:`~mjdrive.train.evaluator.Evaluator` (greedy evaluations, best.pt) and the
-:class:`~mjdrive.train.logger.RunLogger` (the run folder).
+:class:`~mjdrive.train.agent.learner.Learner` (networks, optimiser, the eq. 1 update), the
+:class:`~mjdrive.train.actor_learner.actor.Actor` (epsilon-greedy steps of a vector env into
+the replay, eq. 9), the :class:`~mjdrive.train.policies.training_eval.Evaluator` (greedy
+evaluations, best.pt) and the
+:class:`~mjdrive.train.runs.logger.RunLogger` (the run folder).
 
 Exit codes of ``mjdrive-train``: 0 finished (a stop criterion was met), 130 interrupted by
 SIGINT or SIGTERM after a final checkpoint was written (resume with ``--resume``), 2 bad
@@ -24,13 +25,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from mjdrive.run_folder import remove_stale_temp_files
+from mjdrive.train.actor_learner.envs import EnvFn, check_env
+from mjdrive.train.config import TrainConfig, parse_args
+from mjdrive.train.runs.checkpoint import CheckpointError, prepare_run_folder
+from mjdrive.train.runs.lock import RunLock
+from mjdrive.train.runs.session import LearnerDied
 
-from .checkpoint import CheckpointError, prepare_run_folder
-from .config import TrainConfig, parse_args
-from .envs import EnvFn, check_env
-from .run_lock import RunLock
-from .session import LearnerDied
+from mjdrive.run_folder import remove_stale_temp_files
 
 __all__ = ["train", "main", "LearnerDied"]
 
@@ -74,10 +75,10 @@ def train(cfg: TrainConfig, *, resume: bool = False, env_fn: EnvFn | None = None
         remove_stale_temp_files(run_dir)  # left by a process killed mid-write
         resume = prepare_run_folder(run_dir, resume)  # False: no checkpoint yet, start over
         if cfg.mode == "async":
-            from .loop_async import train_async
+            from mjdrive.train.actor_learner.loop_async import train_async
 
             return train_async(cfg, resume=resume, env_fn=env_fn)
-        from .loop_sync import train_sync
+        from mjdrive.train.actor_learner.loop_sync import train_sync
 
         return train_sync(cfg, resume=resume, env_fn=env_fn)
 

@@ -30,8 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mjdrive.centerline import Track, TrackError, load_track
 from mjdrive.run_folder import read_rows
-from mjdrive.track import Track, TrackError, load_track
 
 __all__ = [
     "FEATURES",

@@ -33,7 +33,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from mjdrive import seeds, suite
-from mjdrive.track import load_track
+from mjdrive.centerline import load_track
 
 #: Domain randomisation of the ``train_randomized`` cell (task kwargs of the track domain).
 DEFAULT_RANDOMIZATION = {

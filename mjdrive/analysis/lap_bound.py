@@ -21,7 +21,7 @@ import numpy as np
 
 from mjdrive.assets import track_names
 from mjdrive.car import ACCELERATION, DECELERATION, LATERAL_ACCELERATION, TOP_SPEED
-from mjdrive.track import Track, load_track
+from mjdrive.centerline import Track, load_track
 
 __all__ = ["speed_profile", "centerline_curvature", "min_lap_time", "main"]
 

@@ -12,7 +12,7 @@ Reads each run folder's ``config.json``, ``metrics.csv``, ``eval.csv`` and (opti
   (purple), the furthest point and the best greedy trajectory coloured by progress.
 
 :func:`plot_track_map` draws a track alone (walls, checkpoints, start, goal, arc-length marks);
-``mjdrive.track`` uses it for ``docs/track_<name>.png``. Matplotlib runs on the Agg backend:
+``mjdrive.centerline`` uses it for ``docs/track_<name>.png``. Matplotlib runs on the Agg backend:
 no display needed. Nothing here imports torch or MuJoCo.
 
 Why one module of ~480 lines: the figures share one run reader, colours, labels and the
@@ -159,7 +159,7 @@ def _load_track(name: str | None):
     if not name:
         return None
     try:
-        from mjdrive.track import load_track
+        from mjdrive.centerline import load_track
 
         return load_track(name)
     except Exception as err:  # noqa: BLE001 - plots without the map beat no plots
@@ -313,7 +313,7 @@ def plot_track_map(track, path: str | os.PathLike, marks_every: float = 500.0) -
     """Draw a track alone: walls, checkpoints, start, goal and arc-length marks.
 
     Args:
-        track: a :class:`mjdrive.track.Track` (or a name/CSV path for ``load_track``).
+        track: a :class:`mjdrive.centerline.Track` (or a name/CSV path for ``load_track``).
         path: output PNG.
         marks_every: spacing (m) of the arc-length marks along the centerline (0: none).
 
@@ -321,7 +321,7 @@ def plot_track_map(track, path: str | os.PathLike, marks_every: float = 500.0) -
         The written path.
     """
     if isinstance(track, str | os.PathLike):
-        from mjdrive.track import load_track
+        from mjdrive.centerline import load_track
 
         track = load_track(track)
     plt = _pyplot()

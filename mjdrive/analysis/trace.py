@@ -201,7 +201,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     try:
-        from mjdrive.track import load_track
+        from mjdrive.centerline import load_track
 
         rows = crash_approaches(read_trace(a.trace), load_track(a.track), d_max=a.d_max)
     except (OSError, ValueError) as exc:

@@ -9,7 +9,7 @@ and the greedy result measured from the fixed start with the command that measur
 The forward pass is numpy because the core (``pip install mjdrive``) must not import torch:
 a user without the trainer can still watch a trained car. It runs in float64, so a greedy
 action never hinges on the float32 summation order of one BLAS or another. The files are
-built by ``python -m mjdrive.train.ship`` (which also writes the card's figures).
+built by ``python -m mjdrive.train.policies.ship`` (which also writes the card's figures).
 """
 
 from __future__ import annotations
@@ -46,7 +46,8 @@ def names() -> list[str]:
 class PretrainedPolicy(QPolicy):
     """Greedy ``obs -> argmax_a Q(obs, a)`` of a ReLU MLP held as numpy arrays.
 
-    A :class:`~mjdrive.evaluation.QPolicy`, like ``mjdrive.train.evaluate.GreedyPolicy``:
+    A :class:`~mjdrive.evaluation.QPolicy`, like
+    ``mjdrive.train.policies.torch_policy.GreedyPolicy``:
     calling it with one observation returns an ``int``; :meth:`act_batch` takes
     ``(n, obs_dim)``; :meth:`q_values` gives the Q-values of one observation. The forward
     pass is :func:`mjdrive.evaluation.mlp_q_values` in float64.
@@ -117,7 +118,7 @@ def load_files(folder: str | os.PathLike, name: str) -> PretrainedPolicy:
         if not p.is_file():
             raise ValueError(
                 f"pretrained policy {name!r}: {p} is missing; reinstall mjdrive "
-                "or rebuild it with `python -m mjdrive.train.ship`"
+                "or rebuild it with `python -m mjdrive.train.policies.ship`"
             )
     try:
         card = json.loads(js.read_text(encoding="utf-8"))

@@ -2,7 +2,7 @@
 checks for wall contact after every physics sub-step but reads the rangefinders once.
 
 :func:`read_layout` (the model's names) and :func:`control_step` (the call sequence of one
-control step) are shared with ``mjdrive.vector.physics``, which steps N cars.
+control step) are shared with ``mjdrive.vector.batch_physics``, which steps N cars.
 """
 
 from __future__ import annotations

@@ -35,9 +35,9 @@ from mjdrive.car import (
     validate_action,
     validate_continuous_action,
 )
+from mjdrive.centerline import Track, load_track
 from mjdrive.rules import Rules
 from mjdrive.suite.physics import Physics
-from mjdrive.track import Track, load_track
 
 __all__ = [
     "SUITE",
@@ -202,7 +202,7 @@ class TrackTask(base.Task):
     """Drive from the start to the goal without touching a wall.
 
     Args:
-        track: The :class:`~mjdrive.track.Track`.
+        track: The :class:`~mjdrive.centerline.Track`.
         dynamic_start: Draw the start along the track (else the fixed start).
         continuous: The action is ``(speed, steer)`` in [-1, 1]^2 (a ``BoundedArray``,
             mapped by :func:`mjdrive.car.continuous_command`) instead of an int in 0..6. A

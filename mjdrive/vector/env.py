@@ -25,7 +25,7 @@ from mjdrive.car import (
     wheel_targets_batch,
 )
 from mjdrive.rules import DIAGNOSTICS, Rules
-from mjdrive.vector.physics import BatchPhysics
+from mjdrive.vector.batch_physics import BatchPhysics
 
 
 class TrackVectorEnv(gymnasium.vector.VectorEnv):
@@ -34,7 +34,7 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
     The batched twin of ``gymnasium.make("mjdrive/Track-v1", ...)``: each car runs exactly
     the single env's task (see docs/TASK.md), and the same seeds and actions give **bit-
     identical** observations, rewards, terminations, truncations and infos as N single
-    ``mjdrive.gym.TrackEnv`` (car i seeded ``seed + i``) in a ``SyncVectorEnv`` with
+    ``mjdrive.gym_env.TrackEnv`` (car i seeded ``seed + i``) in a ``SyncVectorEnv`` with
     ``autoreset_mode=SAME_STEP``, for any ``num_threads`` (tests/test_vector.py checks it).
 
     Autoreset mode: **SAME_STEP** (``metadata["autoreset_mode"]``). When a car's episode
@@ -47,13 +47,13 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
 
     Threads: ``num_threads`` threads step the cars (the calling thread and
     ``num_threads - 1`` workers), each its own copy of the model because the rangefinder
-    switch is a model flag (see ``mjdrive/vector/physics.py``). Task logic runs in numpy
+    switch is a model flag (see ``mjdrive/vector/batch_physics.py``). Task logic runs in numpy
     over all cars on the calling thread.
 
     Args:
         num_envs: Number of cars N (>= 1).
         task: ``"fixed_start"`` or ``"dynamic_start"``.
-        track: Shipped track name, centerline CSV path, or :class:`mjdrive.track.Track`.
+        track: Shipped track name, centerline CSV path, or :class:`mjdrive.centerline.Track`.
         task_kwargs: As ``TrackEnv``'s (reward magnitudes, jitter, ``start_period``,
             ``time_limit``, ``control_timestep``, ``stall_time``, ``range_noise``,
             ``friction_range``, ``motor_gain_range`` ...). ``random``: an int seeds car i
@@ -286,7 +286,7 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         :meth:`reset` resets them.
 
         For drivers that want one episode per car, such as
-        :func:`mjdrive.train.evaluate.evaluate_batch`: a car whose episode has ended would
+        :func:`mjdrive.evaluation.evaluate_batch`: a car whose episode has ended would
         otherwise keep costing physics until the last one ends. A paused car stands still, and
         its rows of what :meth:`step` returns mean nothing; the other cars are stepped exactly
         as without the pause (the cars are independent).
@@ -351,7 +351,7 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
             ValueError: ``states`` is not a list of one :meth:`get_rng_state` entry per car
                 (nothing is restored then).
         """
-        from mjdrive.gym import check_rng_state
+        from mjdrive.gym_env import check_rng_state
 
         if not isinstance(states, (list, tuple)) or len(states) != self.num_envs:
             got = f"{len(states)}" if isinstance(states, (list, tuple)) else type(states).__name__

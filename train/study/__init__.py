@@ -8,7 +8,7 @@ figures), :mod:`.generalization`, :mod:`.aggregate` (a track's summary) and :mod
 (the Markdown report from ``templates/RESULTS.md``).
 """
 
-from .cli import main
-from .presets import PRESETS, StudyConfig, preset
+from mjdrive.train.study.cli import main
+from mjdrive.train.study.presets import PRESETS, StudyConfig, preset
 
 __all__ = ["main", "PRESETS", "StudyConfig", "preset"]

@@ -10,16 +10,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from mjdrive.analysis import stats
-from mjdrive.provenance import machine_info, now
-
-from .generalization import generalization_matrix, generalization_settings, run_generalization
-from .launch import Job
-from .presets import PROTOCOLS, StudyConfig
-from .report import write_index_md, write_results_md
-from .statistics import study_statistics
-from .summary import (
+from mjdrive.train.study.generalization_step import (
+    generalization_matrix,
+    generalization_settings,
+    run_generalization,
+)
+from mjdrive.train.study.launch import Job
+from mjdrive.train.study.presets import PROTOCOLS, StudyConfig
+from mjdrive.train.study.report import write_index_md, write_results_md
+from mjdrive.train.study.rliable_stats import study_statistics
+from mjdrive.train.study.summary import (
     STALL_FRACTION,
     aggregate_protocol,
     differing_settings,
@@ -27,6 +27,9 @@ from .summary import (
     shared_settings,
     summarize_run,
 )
+
+from mjdrive.analysis import stats
+from mjdrive.provenance import machine_info, now
 
 __all__ = ["DEFINITIONS", "find_track_dirs", "find_run_dirs", "aggregate_track", "write_index"]
 
@@ -74,7 +77,7 @@ def _run_sort_key(p: Path):
 
 def _track_length(track: str) -> float | None:
     try:
-        from mjdrive.track import load_track
+        from mjdrive.centerline import load_track
 
         return float(load_track(track).goal_s)
     except Exception:  # noqa: BLE001 (a report without the length is still a report)

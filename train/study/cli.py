@@ -31,13 +31,26 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from mjdrive.train.config import TrainConfig, add_field_options
+from mjdrive.train.study.aggregate import aggregate_track, find_track_dirs, write_index
+from mjdrive.train.study.launch import (
+    EXIT_INTERRUPTED,
+    map_local,
+    plan_jobs,
+    run_jobs_local,
+    track_out,
+)
+from mjdrive.train.study.presets import (
+    PER_RUN_FIELDS,
+    PRESETS,
+    PROTOCOLS,
+    StudyConfig,
+    make_study,
+    preset,
+)
+
 from mjdrive.analysis import stats
 from mjdrive.provenance import code_info, machine_info, now
-
-from ..config import TrainConfig, add_field_options
-from .aggregate import aggregate_track, find_track_dirs, write_index
-from .launch import EXIT_INTERRUPTED, map_local, plan_jobs, run_jobs_local, track_out
-from .presets import PER_RUN_FIELDS, PRESETS, PROTOCOLS, StudyConfig, make_study, preset
 
 __all__ = ["PRESET_JOBS", "build_parser", "default_jobs", "jobs_note", "main", "resolve"]
 
@@ -357,7 +370,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     with contextlib.ExitStack() as stack:
         backend = None
         if args.backend == "ray" and not args.aggregate_only:
-            from .ray_backend import RayBackend
+            from mjdrive.train.study.ray_backend import RayBackend
 
             try:
                 backend = stack.enter_context(

@@ -20,11 +20,11 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mjdrive.train.study.presets import StudyConfig, run_name
+from mjdrive.train.study.summary import DONE
+
 from mjdrive.provenance import now
 from mjdrive.run_folder import write_json
-
-from .presets import StudyConfig, run_name
-from .summary import DONE
 
 __all__ = [
     "EXIT_INTERRUPTED",
@@ -159,7 +159,7 @@ def remaining_wall_time(job: Job) -> list[str]:
     is dropped on resume). Empty without a budget, or when the checkpoint cannot be read:
     the trainer then reports that itself.
     """
-    from ..checkpoint import CheckpointError, load_checkpoint
+    from mjdrive.train.runs.checkpoint import CheckpointError, load_checkpoint
 
     budget = float(json.loads(job.config_file.read_text()).get("max_wall_time") or 0.0)
     if budget <= 0:

@@ -17,7 +17,7 @@ import os
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..config import TrainConfig, check_fields
+from mjdrive.train.config import TrainConfig, check_fields
 
 __all__ = [
     "PROTOCOLS",

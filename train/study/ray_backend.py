@@ -20,7 +20,7 @@ from collections.abc import Callable
 from contextlib import redirect_stderr, redirect_stdout
 from typing import Any
 
-from .launch import (
+from mjdrive.train.study.launch import (
     Job,
     announce_skipped,
     attempt_argv,
@@ -68,7 +68,7 @@ def train_attempt(job: Job) -> dict:
     Returns:
         ``returncode``, ``seconds``, ``resumed``, ``argv`` and ``node`` of the attempt.
     """
-    from ..dqn import main as train_main
+    from mjdrive.train.dqn import main as train_main
 
     job.argv = attempt_argv(job)
     where = f"ray, {socket.gethostname()}, pid {os.getpid()}"

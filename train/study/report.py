@@ -14,7 +14,7 @@ from pathlib import Path
 from string import Template
 from typing import Any
 
-from .summary import AGG_METRICS, FAILURE_EPISODES, FRACTIONS
+from mjdrive.train.study.summary import AGG_METRICS, FAILURE_EPISODES, FRACTIONS
 
 __all__ = [
     "PAPER_TRACK_M",

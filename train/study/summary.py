@@ -15,10 +15,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from mjdrive.train.config import BEFORE_FIELD, TrainConfig
 
 from mjdrive.run_folder import read_columns
-
-from ..config import BEFORE_FIELD, TrainConfig
 
 __all__ = [
     "headline",
@@ -277,7 +276,7 @@ def _final_policy_eval(run_dir: Path, cfg: dict, e: dict) -> dict | None:
     """
     best = run_dir / "best.pt"
     if best.is_file():
-        from ..checkpoint import CheckpointError, load_checkpoint
+        from mjdrive.train.runs.checkpoint import CheckpointError, load_checkpoint
 
         try:
             record = load_checkpoint(best).get("eval")
@@ -288,7 +287,7 @@ def _final_policy_eval(run_dir: Path, cfg: dict, e: dict) -> dict | None:
     n = len(e.get("episode", ()))
     if not n:
         return None
-    from ..evaluator import eval_key
+    from mjdrive.train.policies.training_eval import eval_key
 
     rule = TrainConfig(
         best_by=cfg.get("best_by", "fixed"), eval_starts=int(cfg.get("eval_starts") or 0)
@@ -312,7 +311,7 @@ def failure_summary(run_dir: Path, cfg: dict) -> dict | None:
     None when the run has no metrics rows or its track cannot be loaded here.
     """
     from mjdrive.analysis import crash_map
-    from mjdrive.track import TrackError, load_track
+    from mjdrive.centerline import TrackError, load_track
 
     path = run_dir / "metrics.csv"
     if not path.is_file():

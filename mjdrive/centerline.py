@@ -486,7 +486,7 @@ def load_track(track: str | os.PathLike | Track) -> Track:
         return Track.from_csv(text)
     raise ValueError(
         f"unknown track {text!r}: use one of {sorted(assets.track_names())}, a path to a "
-        "centerline CSV, or a mjdrive.track.Track"
+        "centerline CSV, or a mjdrive.centerline.Track"
     )
 
 

@@ -13,11 +13,10 @@ import copy
 
 import torch
 import torch.nn.functional as F
-
-from .checkpoint import CheckpointError, check_compatible, load_checkpoint
-from .config import TrainConfig
-from .q_network import QNetwork, sync_target, td_target
-from .schedules import linear_lr
+from mjdrive.train.agent.q_network import QNetwork, sync_target, td_target
+from mjdrive.train.agent.schedules import linear_lr
+from mjdrive.train.config import TrainConfig
+from mjdrive.train.runs.checkpoint import CheckpointError, check_compatible, load_checkpoint
 
 __all__ = ["Learner", "UpdateBudget", "clip_grad_norm"]
 

@@ -21,17 +21,16 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from mjdrive.train.actor_learner.affinity import pin_this_thread
+from mjdrive.train.actor_learner.envs import EnvFn, default_env_fn, make_eval_envs
+from mjdrive.train.config import TrainConfig
+from mjdrive.train.runs.checkpoint import save_checkpoint
+from mjdrive.train.runs.logger import RunLogger
+from mjdrive.train.runs.session import RunState
 
 from mjdrive import run_folder, seeds
 from mjdrive.evaluation import evaluate_batch, summarize
 from mjdrive.run_folder import atomic_write_bytes
-
-from .affinity import pin_this_thread
-from .checkpoint import save_checkpoint
-from .config import TrainConfig
-from .envs import EnvFn, default_env_fn, make_eval_envs
-from .logger import RunLogger
-from .session import RunState
 
 __all__ = ["Evaluator", "eval_key"]
 
@@ -66,7 +65,7 @@ class Evaluator:
     Args:
         cfg: the run's configuration.
         env_fn: ``env_fn(start, seed)``, or ``None`` for the run's mjdrive envs; the
-            evaluation vector envs (:func:`~mjdrive.train.envs.make_eval_envs`) are
+            evaluation vector envs (:func:`~mjdrive.train.actor_learner.envs.make_eval_envs`) are
             ``eval_episodes`` ``fixed`` cars (seed ``cfg.seed + seeds.FIXED_EVAL``) and, with
             ``--eval-starts``, ``eval_starts`` ``dynamic`` ones (seed
             ``cfg.seed + seeds.EVAL_STARTS``).

@@ -15,19 +15,29 @@ from typing import Any
 
 import numpy as np
 import torch
+from mjdrive.train.actor_learner.actor import Actor
+from mjdrive.train.actor_learner.envs import (
+    EnvFn,
+    get_env_rng_states,
+    make_train_envs,
+    set_env_rng_states,
+)
+from mjdrive.train.agent.learner import Learner
+from mjdrive.train.agent.replay_buffer import ReplayBuffer
+from mjdrive.train.config import TrainConfig
+from mjdrive.train.policies.torch_policy import resolve_device
+from mjdrive.train.policies.training_eval import Evaluator
+from mjdrive.train.runs.checkpoint import (
+    CheckpointError,
+    check_compatible,
+    load_checkpoint,
+    rng_state,
+    set_rng_state,
+)
+from mjdrive.train.runs.logger import RunLogger
+from mjdrive.train.runs.session import RunState
 
 from mjdrive import run_folder
-
-from .actor import Actor
-from .checkpoint import CheckpointError, check_compatible, load_checkpoint, rng_state, set_rng_state
-from .config import TrainConfig
-from .envs import EnvFn, get_env_rng_states, make_train_envs, set_env_rng_states
-from .evaluate import resolve_device
-from .evaluator import Evaluator
-from .learner import Learner
-from .logger import RunLogger
-from .replay_buffer import ReplayBuffer
-from .session import RunState
 
 __all__ = ["Run", "build_run", "checkpoint_payload"]
 

@@ -1,7 +1,7 @@
 """The trainer's policies: :class:`GreedyPolicy` (torch) and :func:`load_policy` of a checkpoint.
 
 :func:`pretrained_q_network` is a shipped policy as a torch network (``load_policy``'s
-``"pretrained:NAME"``; :mod:`mjdrive.train.ship` writes the shipped files and imports this
+``"pretrained:NAME"``; :mod:`mjdrive.train.policies.ship` writes the shipped files and imports this
 module, never the reverse).
 
 The torch-free evaluation (``make_env``, ``evaluate_policy``, ``evaluate_batch``,
@@ -10,7 +10,7 @@ The torch-free evaluation (``make_env``, ``evaluate_policy``, ``evaluate_batch``
 checkpoint loader that the core's :func:`mjdrive.evaluation.load_policy` finds through the
 entry point ``mjdrive.policy_loaders:checkpoint``.
 
-The ``mjdrive-eval`` CLI is :mod:`mjdrive.train.eval_cli`.
+The ``mjdrive-eval`` CLI is :mod:`mjdrive.train.policies.eval_command`.
 """
 
 from __future__ import annotations
@@ -32,8 +32,7 @@ from mjdrive.evaluation import (
 
 if TYPE_CHECKING:  # torch is imported where it is used: `mjdrive-eval --pretrained` needs none
     import torch
-
-    from .q_network import QNetwork
+    from mjdrive.train.agent.q_network import QNetwork
 
 __all__ = [
     "make_env",
@@ -121,8 +120,8 @@ def load_policy(checkpoint_path: str | os.PathLike, device: str = "cpu") -> Gree
         CheckpointError: missing, corrupt or incompatible file (message names the file).
         ValueError: an unknown pretrained name (the message lists the shipped ones).
     """
-    from .checkpoint import load_checkpoint
-    from .q_network import QNetwork
+    from mjdrive.train.agent.q_network import QNetwork
+    from mjdrive.train.runs.checkpoint import load_checkpoint
 
     path = str(checkpoint_path)
     if path.startswith(PRETRAINED_PREFIX):
@@ -140,7 +139,7 @@ def load_policy(checkpoint_path: str | os.PathLike, device: str = "cpu") -> Gree
     try:
         q_net.load_state_dict(ckpt[weights])
     except RuntimeError as exc:
-        from .checkpoint import CheckpointError
+        from mjdrive.train.runs.checkpoint import CheckpointError
 
         raise CheckpointError(
             f"checkpoint {path}: weights do not fit the recorded network "
@@ -159,10 +158,9 @@ def pretrained_q_network(name: str) -> tuple[QNetwork, dict]:
         ValueError: unknown name (the message lists the shipped ones).
     """
     import torch
+    from mjdrive.train.agent.q_network import QNetwork
 
     from mjdrive.pretrained import load
-
-    from .q_network import QNetwork
 
     policy = load(name)
     q_net = QNetwork(policy.obs_dim, policy.n_actions, policy.hidden)
@@ -173,11 +171,3 @@ def pretrained_q_network(name: str) -> tuple[QNetwork, dict]:
         state[f"net.{2 * i}.bias"] = torch.from_numpy(arrays[f"b{i}"])
     q_net.load_state_dict(state)
     return q_net, dict(policy.meta)
-
-
-if __name__ == "__main__":  # `python -m mjdrive.train.evaluate` is `mjdrive-eval`, as before
-    import sys
-
-    from .eval_cli import main
-
-    sys.exit(main())

@@ -5,7 +5,7 @@ Gymnasium environment". :class:`SB3VecEnv` is the thin translation::
 
     from stable_baselines3 import DQN
     from stable_baselines3.common.vec_env import VecMonitor
-    from mjdrive.train.sb3_vec_env import SB3VecEnv
+    from mjdrive.train.actor_learner.sb3_vec_env import SB3VecEnv
     from mjdrive.vector import TrackVectorEnv
 
     env = VecMonitor(SB3VecEnv(TrackVectorEnv(8, "dynamic_start", num_threads=2)))
@@ -28,7 +28,7 @@ try:
     from stable_baselines3.common.vec_env import VecEnv
 except ImportError as e:  # pragma: no cover - depends on the install
     raise ImportError(
-        "mjdrive.train.sb3_vec_env needs Stable-Baselines3; install it with "
+        "mjdrive.train.actor_learner.sb3_vec_env needs Stable-Baselines3; install it with "
         'pip install "mjdrive[bench]"'
     ) from e
 

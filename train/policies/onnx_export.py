@@ -22,11 +22,16 @@ from pathlib import Path
 
 import numpy as np
 import torch
-
-from .checkpoint import CheckpointError
-from .evaluate import load_policy
-from .parity import FP32_RTOL, OnnxPolicy, compare, drive, record_states
-from .q_network import QNetwork
+from mjdrive.train.agent.q_network import QNetwork
+from mjdrive.train.policies.export_parity import (
+    FP32_RTOL,
+    OnnxPolicy,
+    compare,
+    drive,
+    record_states,
+)
+from mjdrive.train.policies.torch_policy import load_policy
+from mjdrive.train.runs.checkpoint import CheckpointError
 
 __all__ = ["load_q_network", "export_onnx", "export_torchscript", "quantize_int8", "check", "main"]
 
@@ -112,7 +117,8 @@ def check(
 
     Returns:
         ``states`` (how they were recorded), ``onnx_fp32`` (vs torch, see
-        :func:`mjdrive.train.parity.compare`), ``int8_vs_fp32`` (int8 against ONNX fp32),
+        :func:`mjdrive.train.policies.export_parity.compare`), ``int8_vs_fp32`` (int8 against
+        ONNX fp32),
         ``torchscript`` if given, and with ``drive_track`` the greedy fixed-start results
         ``drive_fp32`` and ``drive_int8`` (ONNX Runtime policies).
     """

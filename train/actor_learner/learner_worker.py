@@ -22,12 +22,11 @@ import time
 import traceback
 
 import torch
-
-from .affinity import pin_this_thread
-from .config import TrainConfig
-from .learner import Learner
-from .session import LearnerDied
-from .shared import Control, SharedReplayBuffer, SharedWeights
+from mjdrive.train.actor_learner.affinity import pin_this_thread
+from mjdrive.train.actor_learner.shared import Control, SharedReplayBuffer, SharedWeights
+from mjdrive.train.agent.learner import Learner
+from mjdrive.train.config import TrainConfig
+from mjdrive.train.runs.session import LearnerDied
 
 __all__ = ["LearnerWorker", "learner_loop"]
 
@@ -144,7 +143,7 @@ def _process_main(
     for s in (signal.SIGINT, signal.SIGTERM):  # the actor decides when to stop
         signal.signal(s, signal.SIG_IGN)
     try:
-        from .evaluate import resolve_device
+        from mjdrive.train.policies.torch_policy import resolve_device
 
         pin_this_thread(cores)  # before torch starts any thread of its own
         cfg = TrainConfig.from_dict(cfg_dict)
@@ -171,7 +170,7 @@ class LearnerWorker:
         replay: the shared replay the actor fills.
         backend: ``"process"`` or ``"thread"``.
         cores: the CPU cores of the learner process (``None``: any; see
-            :mod:`mjdrive.train.affinity`).
+            :mod:`mjdrive.train.actor_learner.affinity`).
     """
 
     def __init__(

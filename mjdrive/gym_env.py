@@ -39,7 +39,7 @@ class TrackEnv(gymnasium.Env):
 
     Args:
         task: ``"fixed_start"`` or ``"dynamic_start"``.
-        track: Shipped track name, centerline CSV path, or :class:`mjdrive.track.Track`.
+        track: Shipped track name, centerline CSV path, or :class:`mjdrive.centerline.Track`.
         task_kwargs: Further task options (reward magnitudes, jitter, ``time_limit``...).
         environment_kwargs: Passed to ``dm_control.rl.control.Environment``.
         render_mode: ``None`` or ``"rgb_array"``.
@@ -228,7 +228,7 @@ def register_envs() -> None:
             continue
         gymnasium.register(
             id=env_id,
-            entry_point="mjdrive.gym:TrackEnv",
+            entry_point="mjdrive.gym_env:TrackEnv",
             vector_entry_point=vector_entry_point,
             kwargs=kwargs,
             disable_env_checker=False,

@@ -19,9 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-
-from .n_step import NStepAccumulator
-from .replay_buffer import ReplayBuffer
+from mjdrive.train.agent.n_step import NStepAccumulator
+from mjdrive.train.agent.replay_buffer import ReplayBuffer
 
 __all__ = ["Actor", "Episode"]
 
@@ -71,7 +70,7 @@ class Actor:
     """Epsilon-greedy stepping of a ``SAME_STEP``-autoreset vector env into a replay buffer.
 
     Args:
-        envs: the training vector env (:func:`mjdrive.train.envs.make_vector_env`).
+        envs: the training vector env (:func:`mjdrive.train.actor_learner.envs.make_vector_env`).
         q_net: the Q-network that picks greedy actions (used in inference mode).
         replay: where transitions go.
         explore_rng: generator of the exploration draws (saved in checkpoints).

@@ -1,7 +1,8 @@
 """``mjdrive-eval``: greedy drives of a checkpoint, a shipped policy or the scripted driver.
 
 Apart from :mod:`mjdrive.evaluation` (the library: env construction, greedy episodes) and
-:mod:`mjdrive.train.evaluate` (checkpoint loading) so that each reads on its own. Options:
+:mod:`mjdrive.train.policies.torch_policy` (checkpoint loading) so that each reads on its
+own. Options:
 ``--checkpoint`` / ``--pretrained`` / ``--scripted``, ``--video`` (with ``--fps`` for smooth
 frames), ``--trace``, ``--json``; ``--env-id`` (or a checkpoint trained with one) evaluates
 on any Gymnasium env, reporting return and length.
@@ -16,9 +17,9 @@ import os
 import sys
 from typing import Any
 
-from mjdrive.evaluation import ScriptedPolicy, evaluate_policy, make_env, summarize
+from mjdrive.train.policies.torch_policy import load_policy
 
-from .evaluate import load_policy
+from mjdrive.evaluation import ScriptedPolicy, evaluate_policy, make_env, summarize
 
 __all__ = ["main"]
 
@@ -319,7 +320,7 @@ def _print_results(args: argparse.Namespace, results: list[dict], tracer: Any) -
 
 def _main_gym(args: argparse.Namespace, policy: Any, env_id: str, cfg: dict) -> int:
     """``mjdrive-eval`` on another Gymnasium env: greedy episodes, their return and length."""
-    from .envs import check_spaces, gym_env_fn
+    from mjdrive.train.actor_learner.envs import check_spaces, gym_env_fn
 
     unsupported = [
         opt

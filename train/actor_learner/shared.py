@@ -20,8 +20,7 @@ import time
 
 import numpy as np
 import torch
-
-from .replay_buffer import ReplayBuffer
+from mjdrive.train.agent.replay_buffer import ReplayBuffer
 
 __all__ = ["SharedReplayBuffer", "SharedWeights", "Control"]
 

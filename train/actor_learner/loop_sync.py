@@ -8,11 +8,11 @@ repeats a run exactly (on one CPU model), and a resumed run restores every rando
 
 from __future__ import annotations
 
-from .config import TrainConfig
-from .envs import EnvFn
-from .learner import UpdateBudget
-from .run import build_run, checkpoint_payload
-from .session import Checkpointer, StopSignals, stop_reason
+from mjdrive.train.actor_learner.envs import EnvFn
+from mjdrive.train.agent.learner import UpdateBudget
+from mjdrive.train.config import TrainConfig
+from mjdrive.train.runs.build import build_run, checkpoint_payload
+from mjdrive.train.runs.session import Checkpointer, StopSignals, stop_reason
 
 __all__ = ["train_sync"]
 

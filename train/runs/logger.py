@@ -23,6 +23,8 @@ from collections import deque
 from pathlib import Path
 
 import numpy as np
+from mjdrive.train.actor_learner.actor import Episode
+from mjdrive.train.config import TrainConfig
 
 from mjdrive import run_folder
 from mjdrive.provenance import code_info, machine_info, now
@@ -38,9 +40,6 @@ from mjdrive.run_folder import (
     truncate_csv,
     write_json,
 )
-
-from .actor import Episode
-from .config import TrainConfig
 
 __all__ = ["RunLogger", "gym_metrics_row"]
 

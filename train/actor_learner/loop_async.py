@@ -8,7 +8,7 @@ is more than ``--max-update-lag`` updates behind it. Weights come back every
 ``--weight-sync-every`` updates. Greedy evaluations run in a background thread on a frozen
 copy of the actor's weights (of the ``--policy-ema`` average, if on), so neither side stops
 for them. With ``--pin-learner`` the learner process has a core of its own
-(:mod:`mjdrive.train.affinity`). A checkpoint asks the learner
+(:mod:`mjdrive.train.actor_learner.affinity`). A checkpoint asks the learner
 for its state between two updates. If the learner dies, the actor writes a checkpoint with the
 learner's last handed-over state and raises :class:`LearnerDied`.
 """
@@ -18,16 +18,20 @@ from __future__ import annotations
 import time
 
 import torch
-
-from .actor import Episode
-from .affinity import CoreSplit, allowed_cores, learner_split, pin_this_thread
-from .config import TrainConfig
-from .envs import EnvFn
-from .learner import UpdateBudget
-from .learner_worker import LearnerWorker
-from .run import Run, build_run, checkpoint_payload
-from .session import Checkpointer, LearnerDied, StopSignals, stop_reason
-from .shared import SharedReplayBuffer
+from mjdrive.train.actor_learner.actor import Episode
+from mjdrive.train.actor_learner.affinity import (
+    CoreSplit,
+    allowed_cores,
+    learner_split,
+    pin_this_thread,
+)
+from mjdrive.train.actor_learner.envs import EnvFn
+from mjdrive.train.actor_learner.learner_worker import LearnerWorker
+from mjdrive.train.actor_learner.shared import SharedReplayBuffer
+from mjdrive.train.agent.learner import UpdateBudget
+from mjdrive.train.config import TrainConfig
+from mjdrive.train.runs.build import Run, build_run, checkpoint_payload
+from mjdrive.train.runs.session import Checkpointer, LearnerDied, StopSignals, stop_reason
 
 __all__ = ["train_async", "LEARNER_REPORT"]
 

@@ -5,7 +5,7 @@
 into a flag the loops check once per step; :class:`Checkpointer` is the one place that
 decides when ``checkpoint.pt`` is written (the loops call :meth:`Checkpointer.maybe` after
 every episode end and once per vector step, and :meth:`Checkpointer.save` at the end); its
-:class:`~mjdrive.train.checkpoint.CheckpointSchedule` says when one is due.
+:class:`~mjdrive.train.runs.checkpoint.CheckpointSchedule` says when one is due.
 """
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from .checkpoint import CheckpointSchedule, save_checkpoint
-from .config import TrainConfig
-from .schedules import EpsilonSchedule
+from mjdrive.train.agent.schedules import EpsilonSchedule
+from mjdrive.train.config import TrainConfig
+from mjdrive.train.runs.checkpoint import CheckpointSchedule, save_checkpoint
 
 __all__ = ["RunState", "StopSignals", "Checkpointer", "LearnerDied", "stop_reason", "new_counters"]
 

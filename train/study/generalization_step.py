@@ -10,9 +10,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from .presets import StudyConfig
-from .summary import num
+from mjdrive.train.study.presets import StudyConfig
+from mjdrive.train.study.summary import num
 
 __all__ = [
     "GEN_SEED",
@@ -68,9 +67,9 @@ def generalize_one(task: dict) -> list[dict]:
     import torch
 
     torch.set_num_threads(1)
-    from mjdrive.analysis.generalization import evaluate_generalization
+    from mjdrive.train.policies.torch_policy import load_policy
 
-    from ..evaluate import load_policy
+    from mjdrive.analysis.generalization import evaluate_generalization
 
     best = Path(task["best"])
     cache = best.parent / "generalization.json"

@@ -1,6 +1,6 @@
 """Build a shipped reference policy (``mjdrive/pretrained/NAME.{npz,json}``) from a best.pt.
 
-    python -m mjdrive.train.ship RUN_DIR/best.pt --name paper-dynamic
+    python -m mjdrive.train.policies.ship RUN_DIR/best.pt --name paper-dynamic
 
 Copies the Q-network's weights into a pickle-free ``.npz``, drives the numpy policy that
 :func:`mjdrive.pretrained.load` will return from the fixed start (one greedy episode, the
@@ -19,15 +19,14 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from mjdrive.train.agent.q_network import QNetwork
+from mjdrive.train.policies.torch_policy import evaluate_policy, load_policy, pretrained_q_network
+from mjdrive.train.runs.checkpoint import CheckpointError
 
 import mjdrive
-from mjdrive.gym import ENV_IDS
+from mjdrive.gym_env import ENV_IDS
 from mjdrive.pretrained import PretrainedPolicy, load_files, write_files
 from mjdrive.run_folder import EVAL, read_columns
-
-from .checkpoint import CheckpointError
-from .evaluate import evaluate_policy, load_policy, pretrained_q_network
-from .q_network import QNetwork
 
 __all__ = ["ENV_ID_OF_START", "arrays_from_q_network", "pretrained_q_network", "ship", "main"]
 
@@ -113,7 +112,7 @@ def ship(
     n = len(arrays) // 2
     policy = PretrainedPolicy([(arrays[f"w{i}"], arrays[f"b{i}"]) for i in range(n)], {}, name)
     result = _greedy_result(policy, track, cfg)
-    built_by = command or f"python -m mjdrive.train.ship {checkpoint} --name {name}"
+    built_by = command or f"python -m mjdrive.train.policies.ship {checkpoint} --name {name}"
     card = _card(name, policy, torch_policy.meta, track, start, description, result, built_by)
     return _write_and_check(out_dir, name, arrays, card, policy)
 
@@ -217,9 +216,9 @@ def _write_and_check(
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m mjdrive.train.ship``; returns the exit code."""
+    """``python -m mjdrive.train.policies.ship``; returns the exit code."""
     p = argparse.ArgumentParser(
-        prog="python -m mjdrive.train.ship", description=__doc__.split("\n\n")[0]
+        prog="python -m mjdrive.train.policies.ship", description=__doc__.split("\n\n")[0]
     )
     p.add_argument("checkpoint", help="best.pt / checkpoint.pt, or a run folder")
     p.add_argument("--name", required=True, help="policy name, e.g. paper-dynamic")
@@ -229,7 +228,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--track", default=None, help="measurement track (default: the run's)")
     p.add_argument("--description", default="", help="one line for the card")
     args = p.parse_args(argv)
-    cmd = "python -m mjdrive.train.ship " + shlex.join(sys.argv[1:] if argv is None else argv)
+    cmd = "python -m mjdrive.train.policies.ship " + shlex.join(
+        sys.argv[1:] if argv is None else argv
+    )
     try:
         card = ship(
             args.checkpoint,

@@ -1,0 +1,1 @@
+"""Feeding the learner: the actor, the training envs, the sync and async loops."""

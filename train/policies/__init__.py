@@ -1,0 +1,1 @@
+"""Trained policies: torch greedy policy, evaluation in training, mjdrive-eval, export, shipping."""
