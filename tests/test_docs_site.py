@@ -200,6 +200,6 @@ def test_the_site_builds_in_strict_mode(tmp_path):
         timeout=600,
     )
     assert proc.returncode == 0, proc.stderr[-4000:]
-    assert (site / "index.html").is_file() and (site / "api/gym/index.html").is_file()
+    assert (site / "index.html").is_file() and (site / "api/gym_env/index.html").is_file()
     html = (site / "index.html").read_text("utf-8")
     assert 'href="TASK/"' in html  # README's links to docs/TASK.md, rewritten
