@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -50,7 +51,8 @@ def test_card_is_complete(name):
     assert r["start"] == "fixed" and r["distance"] > 0 and isinstance(r["completed"], bool)
     assert (r["completion_time_min"] is not None) == r["completed"]
     assert r["command"] == f"mjdrive-eval --pretrained {name}"
-    assert "mjdrive.train.policies.ship" in r["built_by"]
+    # the command as it was run: the builder module (mjdrive.train.ship before 2026-12-25)
+    assert re.search(r"python -m mjdrive\.train\.(policies\.)?ship ", r["built_by"])
 
 
 @pytest.mark.parametrize("name", pretrained.names())
