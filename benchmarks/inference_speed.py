@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 import onnxruntime
 import torch
-from mjdrive.train.policies.export_parity import OnnxPolicy, record_states
+from mjdrive.onnx_policy import OnnxPolicy
+from mjdrive.train.policies.export_parity import record_states
 from mjdrive.train.policies.onnx_export import export_onnx, load_q_network, quantize_int8
 
 import mjdrive

@@ -4,15 +4,16 @@ A *policy* is anything that maps one observation to an action (:class:`Policy`);
 Q-network policies also take a batch and report Q-values (:class:`QPolicy`). Every policy
 class of the project implements one of the two:
 
-=================================================  ==========  ============================
-class                                              protocol    forward pass
-=================================================  ==========  ============================
-``mjdrive.train.policies.torch_policy.GreedyPolicy``            QPolicy     torch
-:class:`mjdrive.pretrained.PretrainedPolicy`        QPolicy     numpy (:func:`mlp_q_values`)
-``mjdrive.train.policies.export_parity.OnnxPolicy``                QPolicy     ONNX Runtime
-:class:`ScriptedPolicy`                             Policy      pure pursuit on the physics
-:class:`mjdrive.analysis.trace.TracingPolicy`       Policy      wraps another policy
-=================================================  ==========  ============================
+====================================================  ========  =============================
+class                                                 protocol  forward pass
+====================================================  ========  =============================
+``mjdrive.train.policies.torch_policy.GreedyPolicy``  QPolicy   torch
+:class:`mjdrive.pretrained.PretrainedPolicy`          QPolicy   numpy (:func:`mlp_q_values`)
+:class:`mjdrive.onnx_policy.OnnxPolicy`               QPolicy   ONNX Runtime
+``mjdrive.train.policies.sb3_policy.SB3Policy``       Policy    Stable-Baselines3 ``predict``
+:class:`ScriptedPolicy`                               Policy    pure pursuit on the physics
+:class:`mjdrive.analysis.trace.TracingPolicy`         Policy    wraps another policy
+====================================================  ========  =============================
 
 :func:`evaluate_policy` runs whole episodes of one policy and :func:`evaluate_batch` one
 episode in every env of a vector env. On an mjdrive env each episode reports the paper's
@@ -116,32 +117,39 @@ def make_env(
     )
 
 
-def load_policy(source: str | os.PathLike, device: str = "cpu") -> QPolicy:
-    """The greedy policy of a shipped policy or of a trainer's checkpoint.
+def load_policy(source: str | os.PathLike, device: str = "cpu") -> Policy:
+    """The greedy policy of a shipped policy, a checkpoint, an ONNX file or an SB3 model.
 
     Args:
-        source: ``"pretrained:NAME"`` (a :class:`mjdrive.pretrained.PretrainedPolicy`, numpy),
-            or a ``.pt`` file or run folder, read by the loader registered under the entry
-            point group :data:`POLICY_LOADERS` (``mjdrive.train``'s: its ``GreedyPolicy``).
-        device: passed to the checkpoint loader (a torch device string).
+        source: ``"pretrained:NAME"`` (a :class:`mjdrive.pretrained.PretrainedPolicy`, numpy);
+            an ``.onnx`` file (:class:`mjdrive.onnx_policy.OnnxPolicy`, ONNX Runtime); a
+            Stable-Baselines3 ``.zip`` or a trainer's ``.pt`` file or run folder, read by the
+            loaders registered under the entry point group :data:`POLICY_LOADERS` (``sb3``
+            and ``checkpoint``, both in ``mjdrive.train``).
+        device: passed to the checkpoint and SB3 loaders (a torch device string).
 
     Raises:
-        ValueError: an unknown pretrained name; no checkpoint loader is installed (the
-            message says what to install).
+        ValueError: an unknown pretrained name, a missing file, or no loader installed for
+            the file's kind (the message says what to install).
     """
     path = str(source)
     if path.startswith(PRETRAINED_PREFIX):
         from mjdrive.pretrained import load
 
         return load(path[len(PRETRAINED_PREFIX) :])
+    if path.endswith(".onnx"):
+        from mjdrive.onnx_policy import OnnxPolicy
+
+        return OnnxPolicy(path)
+    kind, extra = ("sb3", "bench") if path.endswith(".zip") else ("checkpoint", "train")
     loaders = {ep.name: ep for ep in entry_points(group=POLICY_LOADERS)}
-    if "checkpoint" not in loaders:
+    if kind not in loaders:
         raise ValueError(
-            f"reading the checkpoint {path} needs the trainer, which registers the entry "
-            f"point {POLICY_LOADERS}:checkpoint: pip install 'mjdrive[train]' (an editable "
-            "install: rerun pip install -e .), or pass pretrained:NAME"
+            f"reading {path} needs the trainer, which registers the entry point "
+            f"{POLICY_LOADERS}:{kind}: pip install 'mjdrive[{extra}]' (an editable install: "
+            "rerun pip install -e .), or pass pretrained:NAME"
         )
-    policy: QPolicy = loaders["checkpoint"].load()(path, device)
+    policy: Policy = loaders[kind].load()(path, device)
     return policy
 
 

@@ -14,3 +14,7 @@ UNSEEN_STARTS = 2_000_003
 RANDOMIZED = 3_000_017
 #: The generalisation cell of jittered fixed starts.
 JITTERED_FIXED = 4_000_037
+#: mjdrive-score's jittered fixed starts (mjdrive.benchmark).
+SCORE_JITTERED = 5_000_011
+#: mjdrive-score's unseen starts (mjdrive.benchmark).
+SCORE_UNSEEN = 6_000_023

@@ -2,6 +2,7 @@
 
 import pytest
 
+from mjdrive import speed_bound
 from mjdrive.analysis import car_limits, lap_bound
 from mjdrive.car import ACCELERATION, DECELERATION, LATERAL_ACCELERATION
 
@@ -31,7 +32,7 @@ def test_measured_lap_bound_is_slower_than_the_controller_bound(capsys):
     out = capsys.readouterr().out
     assert "measured by mjdrive.analysis.car_limits" in out
     measured = float(out.strip().splitlines()[-1].split()[2])
-    assert measured * 60 > lap_bound.min_lap_time("oval")
+    assert measured * 60 > speed_bound.min_lap_time("oval")
 
 
 def test_bad_speed_is_refused(capsys):

@@ -54,7 +54,7 @@ def test_every_policy_class_implements_the_protocol(tmp_path):
 
 def test_the_onnx_policy_implements_the_q_policy(tmp_path):
     pytest.importorskip("onnxruntime")
-    from mjdrive.train.policies.export_parity import OnnxPolicy
+    from mjdrive.onnx_policy import OnnxPolicy
     from mjdrive.train.policies.onnx_export import export_onnx
 
     q_net = _q_network()

@@ -11,7 +11,8 @@ import torch
 from helpers import make_standin
 from mjdrive.train import dqn
 from mjdrive.train.config import TrainConfig
-from mjdrive.train.policies.export_parity import OnnxPolicy, compare, record_states
+from mjdrive.onnx_policy import OnnxPolicy
+from mjdrive.train.policies.export_parity import compare, record_states
 from mjdrive.train.policies.onnx_export import (
     export_onnx,
     export_torchscript,

@@ -1,11 +1,12 @@
-"""The lap-time lower bound: analytic speed profiles, and the bound under the scripted lap."""
+"""The lap-time lower bound (mjdrive.speed_bound): analytic speed profiles, the scripted lap."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from mjdrive.analysis import lap_bound
+from mjdrive import speed_bound as lap_bound
+from mjdrive.analysis.lap_bound import main as lap_bound_main
 
 
 def test_straight_from_rest_accelerates_then_cruises():
@@ -75,5 +76,20 @@ def test_oval_bound_matches_the_hand_computed_lap():
 
 
 def test_cli_names_an_unknown_track(capsys):
-    assert lap_bound.main(["no_such_track"]) == 2
+    assert lap_bound_main(["no_such_track"]) == 2
     assert "unknown track 'no_such_track'" in capsys.readouterr().err
+
+
+def test_a_drive_from_partway_round_is_bounded_over_its_own_arc():
+    # From the fixed start the drive is the whole lap; from halfway it is the rest of it, and
+    # the two halves of the loop (each from rest) take at least the lap from rest.
+    from mjdrive.centerline import load_track
+
+    track = load_track("oval")
+    lap = lap_bound.drive_bound_seconds(track, 0.0)
+    assert lap == pytest.approx(lap_bound.min_lap_time(track))
+    half = track.goal_s / 2
+    rest = lap_bound.drive_bound_seconds(track, half)
+    assert 0.4 * lap < rest < 0.7 * lap
+    # a start just past the goal drives (nearly) the whole loop again
+    assert lap_bound.drive_bound_seconds(track, track.goal_s + 1.0) > 0.9 * lap

@@ -1,6 +1,6 @@
 """A lower bound on a track's lap time for our car: the fastest speed profile on the centerline.
 
-The paper reports lap times (11.0 min at the first traversal, 6.2 min after fine-tuning) but
+The bound itself is :mod:`mjdrive.speed_bound` (core). The paper reports lap times (11.0 min at the first traversal, 6.2 min after fine-tuning) but
 not its track's corners, so "is our track as hard as theirs?" needs a number that depends only
 on geometry and the car's limits. This is it: the classic forward-backward speed profile
 (start from rest; never faster than the top speed or than ``sqrt(a_lat / curvature)``;
@@ -17,74 +17,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-import numpy as np
-
 from mjdrive.assets import track_names
 from mjdrive.car import ACCELERATION, DECELERATION, LATERAL_ACCELERATION, TOP_SPEED
-from mjdrive.centerline import Track, load_track
+from mjdrive.centerline import load_track
+from mjdrive.speed_bound import min_lap_time
 
-__all__ = ["speed_profile", "centerline_curvature", "min_lap_time", "main"]
-
-#: The car's limits are the drive controller's (mjdrive.suite.track); the top speed is what
-#: the fastest action asks for (the wheels' 100 rad/s x 0.2 m).
-
-
-def speed_profile(
-    curvature: np.ndarray,
-    ds: float,
-    top_speed: float = TOP_SPEED,
-    acceleration: float = ACCELERATION,
-    deceleration: float = DECELERATION,
-    lateral_acceleration: float = LATERAL_ACCELERATION,
-) -> np.ndarray:
-    """The fastest speed (m/s) at each of the points ``ds`` apart, starting from rest."""
-    k = np.abs(np.asarray(curvature, dtype=float))
-    if k.ndim != 1 or k.size < 2 or not ds > 0:
-        raise ValueError("curvature must be a 1-D array of >= 2 points and ds > 0")
-    for name, value in (
-        ("top_speed", top_speed),
-        ("acceleration", acceleration),
-        ("deceleration", deceleration),
-        ("lateral_acceleration", lateral_acceleration),
-    ):
-        if not value > 0:
-            raise ValueError(f"{name} must be > 0, got {value!r}")
-    with np.errstate(divide="ignore"):
-        v = np.minimum(top_speed, np.sqrt(lateral_acceleration / k))
-    v[0] = 0.0
-    for i in range(1, v.size):  # accelerate
-        v[i] = min(v[i], np.sqrt(v[i - 1] ** 2 + 2.0 * acceleration * ds))
-    for i in range(v.size - 2, -1, -1):  # brake in time
-        v[i] = min(v[i], np.sqrt(v[i + 1] ** 2 + 2.0 * deceleration * ds))
-    return v
-
-
-def centerline_curvature(track: Track, ds: float = 0.25):
-    """Arc lengths from the start to the goal and |curvature| there (1/m).
-
-    The centerline is a polyline: corners are arcs of short segments, so curvature lives at
-    the vertices. Each vertex gets its turning angle over the mean length of its two segments
-    (exact for a uniformly sampled arc), and each point of the centerline the curvature of
-    the nearest vertex.
-    """
-    length = track.segment_lengths  # segment i: vertex i -> i + 1 (closed loop)
-    d = np.diff(track.closed, axis=0)
-    heading = np.arctan2(d[:, 1], d[:, 0])
-    turn = np.abs((heading - np.roll(heading, 1) + np.pi) % (2 * np.pi) - np.pi)  # at vertex i
-    kappa = turn / (0.5 * (length + np.roll(length, 1)))
-    s = np.arange(0.0, track.goal_s, ds)
-    # fractional vertex index along the loop, rounded: the nearest vertex
-    nearest = np.rint(np.interp(s, track.cumulative_s, np.arange(len(track.cumulative_s))))
-    return s, kappa[nearest.astype(int) % len(kappa)]
-
-
-def min_lap_time(track: Track | str, ds: float = 0.25, **limits) -> float:
-    """Seconds of the fastest start-to-goal drive along the centerline (see module doc)."""
-    track = load_track(track)
-    s, k = centerline_curvature(track, ds)
-    v = speed_profile(k, ds, **limits)
-    mean = np.maximum(0.5 * (v[1:] + v[:-1]), 1e-6)
-    return float(np.sum(np.diff(s) / mean))
+__all__ = ["main"]
 
 
 def main(argv: list[str] | None = None) -> int:

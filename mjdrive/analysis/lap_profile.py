@@ -7,7 +7,7 @@ top speed), at the hairpins (it brakes early or turns in place), or everywhere. 
 each policy greedily from the fixed start, records the speed, the arc length and the action
 of every control step, and sets them against
 
-* the fastest speed the car could have there (:func:`mjdrive.analysis.lap_bound.speed_profile`
+* the fastest speed the car could have there (:func:`mjdrive.speed_bound.speed_profile`
   on the centerline's curvature; ``--measured``: at the limits the car achieves), and
 * the scripted pure-pursuit driver (:mod:`mjdrive.controllers`) over the same seven actions.
 
@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mjdrive.analysis.crash_map import FEATURES, bin_edges, feature_labels
-from mjdrive.analysis.lap_bound import centerline_curvature, speed_profile
+from mjdrive.speed_bound import centerline_curvature, speed_profile
 from mjdrive.car import ACTION_NAMES
 from mjdrive.centerline import Track, load_track
 from mjdrive.evaluation import ScriptedPolicy, load_policy, make_env

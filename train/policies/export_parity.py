@@ -8,74 +8,16 @@ agreement on states the car never sees says little.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 
 import numpy as np
 
-from mjdrive.evaluation import QPolicy, evaluate_policy, make_env
+from mjdrive.evaluation import evaluate_policy, make_env
 
-__all__ = ["FP32_RTOL", "OnnxPolicy", "record_states", "compare", "drive"]
+__all__ = ["FP32_RTOL", "record_states", "compare", "drive"]
 
 #: fp32 ONNX Runtime vs torch: Q-values agree within ``FP32_RTOL * max(1, max |Q|)``.
 FP32_RTOL = 1e-5
-
-
-def _ort():
-    try:
-        import onnxruntime
-    except ImportError as exc:
-        raise ImportError(
-            "ONNX export needs onnx and onnxruntime: pip install 'mjdrive[export]'"
-        ) from exc
-    return onnxruntime
-
-
-class OnnxPolicy(QPolicy):
-    """Greedy policy of an exported ``.onnx`` Q-network, run by ONNX Runtime on the CPU (a
-    :class:`~mjdrive.evaluation.QPolicy`).
-
-    Args:
-        path: the ``.onnx`` file (input ``obs`` ``(batch, obs_dim)`` float32, output Q-values).
-        threads: intra-op threads (1: one core, as on a small embedded CPU).
-    """
-
-    def __init__(self, path: str | os.PathLike, threads: int = 1) -> None:
-        ort = _ort()
-        if not os.path.isfile(path):
-            raise ValueError(
-                f"ONNX model {path} does not exist; write one with "
-                "`mjdrive-export CHECKPOINT --onnx OUT.onnx`"
-            )
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = int(threads)
-        opts.inter_op_num_threads = 1
-        try:
-            self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
-        except Exception as exc:  # onnxruntime raises its own exception types
-            raise ValueError(
-                f"ONNX model {path} cannot be loaded ({type(exc).__name__}: "
-                f"{exc}); re-export it with mjdrive-export"
-            ) from exc
-        inp = self.session.get_inputs()[0]
-        self.input_name = inp.name
-        self.obs_dim = int(inp.shape[1])
-        self.path = str(path)
-
-    def q_batch(self, obs: np.ndarray) -> np.ndarray:
-        """Q-values ``(n, n_actions)`` of ``(n, obs_dim)`` observations, in one run."""
-        x = np.asarray(obs, dtype=np.float32).reshape(-1, self.obs_dim)
-        return self.session.run(None, {self.input_name: x})[0]
-
-    def q_values(self, obs: np.ndarray) -> np.ndarray:
-        """Q-values of one observation, float64."""
-        return self.q_batch(obs)[0].astype(np.float64)
-
-    def act_batch(self, obs: np.ndarray) -> np.ndarray:
-        return self.q_batch(obs).argmax(axis=1)
-
-    def __call__(self, obs: np.ndarray) -> int:
-        return int(self.q_batch(obs)[0].argmax())
 
 
 def record_states(

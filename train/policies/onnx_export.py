@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from mjdrive.onnx_policy import OnnxPolicy
 from mjdrive.train.agent.q_network import QNetwork
 from mjdrive.train.policies.export_parity import (
     FP32_RTOL,
-    OnnxPolicy,
     compare,
     drive,
     record_states,
