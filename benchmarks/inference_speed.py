@@ -25,12 +25,12 @@ from pathlib import Path
 import numpy as np
 import onnxruntime
 import torch
-from mjdrive.onnx_policy import OnnxPolicy
 from mjdrive.train.policies.export_parity import record_states
 from mjdrive.train.policies.onnx_export import export_onnx, load_q_network, quantize_int8
 
 import mjdrive
 from mjdrive import pretrained
+from mjdrive.onnx_policy import OnnxPolicy
 
 if __package__ in (None, ""):  # `python benchmarks/<this>.py` from the repo root
     sys.path.append(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))

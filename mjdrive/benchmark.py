@@ -53,17 +53,19 @@ __all__ = ["PROTOCOL", "score", "env_ids", "latest_version", "markdown_row", "ma
 
 #: The start jitter of both streams (the dynamic start's own, ``train_jittered_fixed``'s).
 JITTER = {"lateral_jitter": 0.5, "yaw_jitter": 0.15}
+#: The two streams of drives: their task kwargs and the offset of their env seed.
+STREAMS: dict[str, dict[str, Any]] = {
+    "jittered_fixed": {"task_kwargs": dict(JITTER), "seed_offset": seeds.SCORE_JITTERED},
+    "unseen_starts": {
+        "task_kwargs": {**JITTER, "start_period": 1},
+        "seed_offset": seeds.SCORE_UNSEEN,
+    },
+}
 #: What a score's JSON records as its protocol (with the episodes, seed and env ids).
-PROTOCOL = {
+PROTOCOL: dict[str, Any] = {
     "name": "mjdrive-score",
     "protocol_version": 1,
-    "streams": {
-        "jittered_fixed": {"task_kwargs": dict(JITTER), "seed_offset": seeds.SCORE_JITTERED},
-        "unseen_starts": {
-            "task_kwargs": {**JITTER, "start_period": 1},
-            "seed_offset": seeds.SCORE_UNSEEN,
-        },
-    },
+    "streams": STREAMS,
     "score": "mean over drives of completed * bound_s / sim_time_s; bound_s: "
     "mjdrive.speed_bound.drive_bound_seconds over the drive's start-to-goal arc",
 }
@@ -140,7 +142,7 @@ def score(
     version = latest_version() if version is None else int(version)
     ids = env_ids(version, continuous)
     drives = []
-    for stream, spec in PROTOCOL["streams"].items():
+    for stream, spec in STREAMS.items():
         env = gymnasium.make(
             ids[stream],
             track=track,
@@ -148,7 +150,7 @@ def score(
             disable_env_checker=True,
         )
         try:
-            fn = ScriptedPolicy(env.unwrapped, track) if policy == "scripted" else policy
+            fn: Any = ScriptedPolicy(env.unwrapped, track) if policy == "scripted" else policy
             results = evaluate_policy(fn, env=env, episodes=int(episodes), trajectory=False)
         finally:
             env.close()
@@ -176,8 +178,7 @@ def _summary(drives, track, ids, version, episodes, seed, label) -> dict:
     )
     failed = np.array([d["distance"] for d in drives if not d["completed"]])
     rate = {
-        s: float(np.mean([d["completed"] for d in drives if d["stream"] == s]))
-        for s in PROTOCOL["streams"]
+        s: float(np.mean([d["completed"] for d in drives if d["stream"] == s])) for s in STREAMS
     }
     return {
         "label": label,
@@ -244,6 +245,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     a = _parser().parse_args(argv)
+    policy: Any
     try:
         if a.scripted:
             policy, label = "scripted", "scripted"

@@ -54,8 +54,9 @@ def test_every_policy_class_implements_the_protocol(tmp_path):
 
 def test_the_onnx_policy_implements_the_q_policy(tmp_path):
     pytest.importorskip("onnxruntime")
-    from mjdrive.onnx_policy import OnnxPolicy
     from mjdrive.train.policies.onnx_export import export_onnx
+
+    from mjdrive.onnx_policy import OnnxPolicy
 
     q_net = _q_network()
     policy = OnnxPolicy(export_onnx(q_net, tmp_path / "p.onnx"))

@@ -11,7 +11,6 @@ import torch
 from helpers import make_standin
 from mjdrive.train import dqn
 from mjdrive.train.config import TrainConfig
-from mjdrive.onnx_policy import OnnxPolicy
 from mjdrive.train.policies.export_parity import compare, record_states
 from mjdrive.train.policies.onnx_export import (
     export_onnx,
@@ -24,6 +23,7 @@ from mjdrive.train.policies.ship import ship
 from mjdrive.train.policies.torch_policy import evaluate_policy
 from mjdrive.train.runs.checkpoint import CheckpointError
 
+from mjdrive.onnx_policy import OnnxPolicy
 from mjdrive.pretrained import load_files
 
 # torch marks TorchScript and its TorchScript-based ONNX exporter deprecated (docs/EXPORT.md)

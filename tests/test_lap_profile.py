@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from mjdrive.speed_bound import min_lap_time
 from mjdrive.analysis.lap_profile import bound_profile, drive_lap, feature_table, main
 from mjdrive.car import ACTION_NAMES
 from mjdrive.centerline import load_track
+from mjdrive.speed_bound import min_lap_time
 
 
 @pytest.fixture(scope="module")

@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -297,6 +298,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-episode-seconds", type=float, default=None)
     args = p.parse_args(argv)
+    policy: Any
     if args.policy == "heuristic":
         policy = range_heuristic_policy
     else:

@@ -1,6 +1,7 @@
 """A lower bound on a track's lap time for our car: the fastest speed profile on the centerline.
 
-The bound itself is :mod:`mjdrive.speed_bound` (core). The paper reports lap times (11.0 min at the first traversal, 6.2 min after fine-tuning) but
+The bound itself is :mod:`mjdrive.speed_bound` (core). The paper reports lap times (11.0 min
+at the first traversal, 6.2 min after fine-tuning) but
 not its track's corners, so "is our track as hard as theirs?" needs a number that depends only
 on geometry and the car's limits. This is it: the classic forward-backward speed profile
 (start from rest; never faster than the top speed or than ``sqrt(a_lat / curvature)``;

@@ -31,10 +31,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mjdrive.analysis.crash_map import FEATURES, bin_edges, feature_labels
-from mjdrive.speed_bound import centerline_curvature, speed_profile
 from mjdrive.car import ACTION_NAMES
 from mjdrive.centerline import Track, load_track
 from mjdrive.evaluation import ScriptedPolicy, load_policy, make_env
+from mjdrive.speed_bound import centerline_curvature, speed_profile
 
 __all__ = ["Lap", "drive_lap", "bound_profile", "feature_table", "plot_laps", "main"]
 
@@ -87,9 +87,13 @@ def drive_lap(
         dt = float(env.dm_env.control_timestep())
     finally:
         env.close()
+    arrays = {k: np.asarray(v) for k, v in cols.items()}
     return Lap(
         label=label,
-        **{k: np.asarray(v) for k, v in cols.items()},
+        progress=arrays["progress"],
+        arc_length=arrays["arc_length"],
+        speed=arrays["speed"],
+        action=arrays["action"],
         dt=dt,
         completed=bool(info["goal"]),
         lap_min=float(info["sim_time"]) / 60.0,
@@ -214,7 +218,9 @@ def _parse_policy(text: str) -> tuple[str, str]:
 
 
 def _print_table(lap: Lap, rows: list[dict]) -> None:
-    print(f"\n{lap.label}: {_lap_text(lap)}" + (f" ({lap.distance:.0f} m)" if lap.completed else ""))
+    print(
+        f"\n{lap.label}: {_lap_text(lap)}" + (f" ({lap.distance:.0f} m)" if lap.completed else "")
+    )
     print("feature    time (s)  bound (s)  lost (s)  mean v (m/s)  brake  in place  reverse")
     for r in rows:
         print(

@@ -22,7 +22,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from mjdrive.onnx_policy import OnnxPolicy
 from mjdrive.train.agent.q_network import QNetwork
 from mjdrive.train.policies.export_parity import (
     FP32_RTOL,
@@ -32,6 +31,8 @@ from mjdrive.train.policies.export_parity import (
 )
 from mjdrive.train.policies.torch_policy import load_policy
 from mjdrive.train.runs.checkpoint import CheckpointError
+
+from mjdrive.onnx_policy import OnnxPolicy
 
 __all__ = ["load_q_network", "export_onnx", "export_torchscript", "quantize_int8", "check", "main"]
 
