@@ -89,6 +89,7 @@ nav:
       - ARCHITECTURE.md
       - EXPORT.md
   - Results:
+      - BENCHMARK.md
       - REPRODUCE.md
       - RESULTS.md
   - Notebook:
@@ -123,6 +124,7 @@ nav:
       - api/centerline.md
       - api/evaluation.md
       - api/pretrained.md
+      - api/benchmark.md
       - api/render.md
       - api/train.md
       - api/train-config.md
