@@ -44,6 +44,8 @@ plugins:
           # `.`: the checkout, so `train` (installed as `mjdrive.train`) is found too.
           paths: [.]
           options:
+            # `opt(default, help)` config fields: the help as the field's docstring.
+            extensions: [docs_hooks/griffe_config_fields.py]
             docstring_style: google
             docstring_options:
               # Types come from the signatures (or are left out), not from the docstrings.

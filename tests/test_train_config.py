@@ -1,13 +1,27 @@
-"""Config validation, the generated CLI, and clear errors for bad checkpoints."""
+"""Config validation (by group and across groups), the generated CLI, loading old configs,
+and clear errors for bad checkpoints."""
 
+import dataclasses
+import glob
+import inspect
 import json
 import os
+from pathlib import Path
 
 import pytest
 import torch
 from helpers import make_standin
 from mjdrive.train import dqn
-from mjdrive.train.config import TrainConfig, build_parser, field_docs, parse_args
+from mjdrive.train.config import (
+    BEFORE_FIELD,
+    GROUPS,
+    TrainConfig,
+    build_parser,
+    field_docs,
+    options_table,
+    parse_args,
+)
+from mjdrive.train.config.groups import EnvConfig, ReplayConfig, StopConfig
 from mjdrive.train.policies.torch_policy import load_policy
 from mjdrive.train.runs.checkpoint import CheckpointError, load_checkpoint
 
@@ -85,14 +99,205 @@ def test_never_ending_run_rejected():
 
 
 def test_every_field_documented_and_in_cli():
-    import dataclasses
-
     docs = field_docs()
     names = [f.name for f in dataclasses.fields(TrainConfig)]
-    assert set(docs) == set(names), set(names) - set(docs)
+    assert set(docs) == set(names) and all(len(docs[n]) > 10 for n in names)
     helptext = build_parser().format_help()
     for n in names:
         assert "--" + n.replace("_", "-") in helptext
+    for group in GROUPS:  # one --help section per group
+        assert f"{group.title} ({group.__name__}):" in helptext
+
+
+def test_help_needs_no_source_files(monkeypatch):
+    """The help text is the fields' metadata: an install without .py sources keeps it."""
+
+    def no_source(obj):
+        raise OSError("could not get source code")
+
+    monkeypatch.setattr(inspect, "getsource", no_source)
+    monkeypatch.setattr(inspect, "getsourcelines", no_source)
+    assert field_docs()["lr"].startswith("Adam learning rate")
+    assert "Adam learning rate" in build_parser().format_help()
+
+
+#: Every field option of mjdrive-train before the config was split into groups (issue #33):
+#: users' commands and the study presets pass them, so each keeps its name, kind and default.
+#: (--help, --resume and --config are the parser's own.)
+CLI_FLAGS = {
+    "--name": ("str", ""),
+    "--runs-dir": ("str", "runs"),
+    "--seed": ("int", 0),
+    "--checkpoint-every": ("int", 500),
+    "--checkpoint-every-seconds": ("float", 120.0),
+    "--save-buffer": ("bool", True),
+    "--tensorboard": ("bool", True),
+    "--progress": ("bool", True),
+    "--device": ("str", "auto"),
+    "--torch-threads": ("int", 1),
+    "--mode": ("str", "sync"),
+    "--async-learner": ("str", "process"),
+    "--weight-sync-every": ("int", 10),
+    "--max-update-lag": ("int", 100),
+    "--pin-learner": ("bool", True),
+    "--env-id": ("str", ""),
+    "--env-kwargs": ("json", {}),
+    "--track": ("str", "paper"),
+    "--start": ("str", "fixed"),
+    "--task-kwargs": ("json", {}),
+    "--environment-kwargs": ("json", {}),
+    "--num-envs": ("int", 4),
+    "--env-threads": ("int", 0),
+    "--hidden": ("ints", (256, 256)),
+    "--lr": ("float", 0.0003),
+    "--lr-decay-steps": ("int", 650000),
+    "--lr-decay-start": ("int", 650000),
+    "--lr-final": ("float", 3e-05),
+    "--max-grad-norm": ("float", 10.0),
+    "--flush-denormal": ("bool", True),
+    "--policy-ema": ("float", 0.0),
+    "--gamma": ("float", 0.99),
+    "--n-step": ("int", 3),
+    "--double-dqn": ("bool", True),
+    "--loss": ("str", "mse"),
+    "--reward-scale": ("float", 1.0),
+    "--target-update-interval": ("int", 1000),
+    "--tau": ("float", 1.0),
+    "--buffer-size": ("int", 1000000),
+    "--batch-size": ("int", 128),
+    "--learning-starts": ("int", 5000),
+    "--train-freq": ("int", 4),
+    "--gradient-steps": ("int", 1),
+    "--eps-unit": ("str", "episode"),
+    "--exploration-episodes": ("int", 100),
+    "--eps-k-max": ("int", 3000),
+    "--eps-power": ("float", 2.0),
+    "--eps-start": ("float", 0.95),
+    "--eps-min": ("float", 0.05),
+    "--init-from": ("str", ""),
+    "--fine-tune-lr": ("float", 0.0),
+    "--fine-tune-eps": ("float", 0.01),
+    "--fine-tune-episodes": ("int", -1),
+    "--max-episodes": ("int", 40000),
+    "--max-env-steps": ("int", 0),
+    "--max-wall-time": ("float", 0.0),
+    "--eval-every": ("int", 50),
+    "--eval-episodes": ("int", 1),
+    "--eval-starts": ("int", 0),
+    "--best-by": ("str", "fixed"),
+    "--video-every": ("int", 0),
+    "--video-frame-skip": ("int", 2),
+}
+
+
+def test_cli_flags_keep_names_kinds_and_defaults():
+    parser = build_parser()
+    found = {}
+    for a in parser._actions:
+        if a.dest in ("help", "resume", "config"):
+            continue
+        if a.option_strings[-1].startswith("--no-"):
+            assert a.option_strings == [
+                "--" + a.dest.replace("_", "-"),
+                "--no-" + a.dest.replace("_", "-"),
+            ]
+            kind = "bool"
+        elif a.metavar == "JSON":
+            kind = "json"
+        elif a.nargs == "+":
+            kind = "ints"
+        else:
+            kind = a.type.__name__
+        found[a.option_strings[0]] = (kind, getattr(TrainConfig(), a.dest))
+        assert a.choices is None  # the names are checked by validate, with the fix
+    assert found == CLI_FLAGS
+
+
+def test_groups_make_up_the_flat_config():
+    """GROUPS partitions the fields, in TrainConfig's field order; the bases agree."""
+    assert TrainConfig.__bases__ == tuple(reversed(GROUPS))
+    per_group = [f.name for g in GROUPS for f in dataclasses.fields(g)]
+    assert per_group == [f.name for f in dataclasses.fields(TrainConfig)]
+    assert len(set(per_group)) == len(per_group)
+    cfg = TrainConfig(lr=1e-3, track="oval")
+    assert cfg.lr == 1e-3 and cfg.to_dict()["track"] == "oval"  # flat attributes and JSON
+
+
+def test_each_group_validates_itself():
+    ReplayConfig(batch_size=32, buffer_size=64).validate()
+    with pytest.raises(ValueError, match="'batch_size'=128 must be <= buffer_size=64"):
+        ReplayConfig(buffer_size=64).validate()
+    with pytest.raises(ValueError, match="'max_wall_time'"):
+        StopConfig(max_wall_time=-1.0).validate()
+    EnvConfig(env_id="CartPole-v1").validate()
+    with pytest.raises(ValueError, match="'track'='oval'.*--env-id CartPole-v1.*drop --track"):
+        EnvConfig(env_id="CartPole-v1", track="oval").validate()
+
+
+@pytest.mark.parametrize(
+    "field,value,match",
+    [
+        ("lr", "1e-3", "'lr'.*a number"),
+        ("num_envs", 2.5, "'num_envs'.*an integer"),
+        ("double_dqn", 1, "'double_dqn'.*true or false"),
+        ("task_kwargs", [1], "'task_kwargs'.*JSON object"),
+        ("mode", "parallel", r"'mode'.*\['sync', 'async'\] \(--mode sync\|async\)"),
+    ],
+)
+def test_wrong_types_and_names_are_clear_errors(field, value, match):
+    with pytest.raises(ValueError, match=match):
+        TrainConfig(**{field: value}).validate()
+
+
+@pytest.mark.parametrize(
+    "argv,flag",
+    [
+        (["--track", "oval"], "--track"),
+        (["--track", "paper"], "--track"),  # the default, given: refused as well
+        (["--start", "dynamic"], "--start"),
+        (["--task-kwargs", "{}"], "--task-kwargs"),
+    ],
+)
+def test_env_id_refuses_the_mjdrive_task_options(argv, flag, capsys):
+    with pytest.raises(
+        ValueError, match=f"mjdrive task, which --env-id CartPole-v1 replaces: drop {flag}"
+    ):
+        parse_args(["--env-id", "CartPole-v1", *argv])
+    assert dqn.main(["--env-id", "CartPole-v1", *argv]) == 2
+    assert f"drop {flag}" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="--env-id CartPole-v1 replaces"):
+        TrainConfig(env_id="CartPole-v1", track="oval").validate()
+
+
+def _saved_configs() -> list[tuple[str, dict]]:
+    """The config of every run recorded in the repository: the committed study summaries
+    (docs/results/*/summary.json) and the shipped policies' cards (mjdrive/pretrained/)."""
+    root = Path(__file__).resolve().parents[1]
+    found = []
+    for path in sorted(glob.glob(str(root / "docs/results/*/summary.json"))):
+        summary = json.loads(Path(path).read_text())
+        runs = [r for r in summary["runs"] if "train_settings" in r]
+        found += [(f"{path}:{r['run']}", r["train_settings"]) for r in runs]
+    for path in sorted(glob.glob(str(root / "mjdrive/pretrained/*.json"))):
+        found.append((path, json.loads(Path(path).read_text())["training"]["config"]))
+    return found
+
+
+def test_old_saved_configs_still_load():
+    """Configs written by older trainers load and validate, as a resume loads them (the
+    fields they lack from BEFORE_FIELD), every saved value kept."""
+    configs = _saved_configs()
+    assert len(configs) >= 20
+    for where, saved in configs:
+        cfg = TrainConfig.from_dict({**BEFORE_FIELD, **saved}).validate()
+        loaded = cfg.to_dict()
+        assert all(loaded[k] == v for k, v in saved.items()), where
+
+
+def test_training_md_lists_every_option_as_generated():
+    """docs/TRAINING.md's option tables are options_table()'s output (no copy to drift)."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "TRAINING.md").read_text()
+    assert options_table() in text
 
 
 def test_cli_parsing_and_json_round_trip(tmp_path):
