@@ -14,7 +14,7 @@ from conftest import require_module
 from helpers import PLATEAU, TINY_QUICK, TRAVERSE, make_run, write_csv
 from mjdrive.train.config import TrainConfig
 from mjdrive.train.runs.checkpoint import save_checkpoint
-from mjdrive.train.study import cli, launch, report, summary
+from mjdrive.train.study import cli, launch, protocol_aggregates, report, summary
 from mjdrive.train.study import generalization_step as gen
 
 import mjdrive
@@ -115,7 +115,7 @@ def test_headline_counts_a_seed_without_a_traversal_as_later_than_any():
 
     runs = [run("a", 300.0, 20.0, 0.5), run("b", 100.0, 24.0, 1.0), run("c", None)]
     gen = [{"run": "a", "cell": "train_jittered_fixed", "completion_rate": 0.9}]
-    h = summary.headline(runs, gen)["dynamic"]
+    h = protocol_aggregates.headline(runs, gen)["dynamic"]
     assert h["seeds"] == 3 and h["traversed"] == 2
     assert h["first_traversal_wall_s_median"] == 300.0  # of 100, 300 and "never"
     assert h["lap_first_min_median"] == 22.0 and h["lap_final_min_median"] == 21.0
@@ -123,7 +123,7 @@ def test_headline_counts_a_seed_without_a_traversal_as_later_than_any():
     assert h["completion_rate_jittered_fixed"] == 0.9
     assert h["completion_rate_unseen_starts"] is None
     runs.append(run("d", None))
-    assert summary.headline(runs)["dynamic"]["first_traversal_wall_s_median"] is None
+    assert protocol_aggregates.headline(runs)["dynamic"]["first_traversal_wall_s_median"] is None
 
 
 def test_aggregate_only_writes_reports(out, capsys):

@@ -32,8 +32,10 @@ import numpy as np
 
 from mjdrive.run_folder import read_columns, read_config
 
+DASH = "     -"
 
-def main(argv: list[str] | None = None) -> None:
+
+def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+", type=Path, help="run folders (runs/<name>)")
     p.add_argument("--window", type=float, default=150.0, help="window length, s")
@@ -50,7 +52,11 @@ def main(argv: list[str] | None = None) -> None:
         default=25.0,
         help="arc length (m) counted as 'near the fixed start' (default 25)",
     )
-    a = p.parse_args(argv)
+    return p
+
+
+def main(argv: list[str] | None = None) -> None:
+    a = _parser().parse_args(argv)
     ends = np.arange(a.window, a.until + 1e-9, a.window)
     head = " ".join(f"{e:>6.0f}" for e in ends)
     unit = "wall time (s)" if a.by == "wall_time" else "env steps"
@@ -60,65 +66,84 @@ def main(argv: list[str] | None = None) -> None:
         if not m:
             print(f"{run.name}: no episodes yet")
             continue
-        means, best, median, long = [], [], [], []
-        speed, full, lap, starts, every = [], [], [], [], []
         n_starts = _eval_starts(run) if e and "starts_completed" in e else 0
-        for t in ends:
-            sel = (m[a.by] > t - a.window) & (m[a.by] <= t)
-            means.append(f"{m['distance'][sel].mean():6.0f}" if sel.any() else "     -")
-            done = e[a.by] <= t if e else np.zeros(0, bool)
-            best.append(f"{e['distance'][done].max():6.0f}" if done.any() else "     -")
-            win = (e[a.by] > t - a.window) & done if e else np.zeros(0, bool)
-            median.append(f"{np.median(e['distance'][win]):6.0f}" if win.any() else "     -")
-            long.append(f"{int((e['distance'][win] >= 1000).sum()):6d}" if win.any() else "     -")
-            full.append(f"{int(e['completed'][win].sum()):6d}" if win.any() else "     -")
-            laps = e["completion_time_min"][win & (e["completed"] > 0.5)] if e else []
-            lap.append(f"{np.min(laps):6.2f}" if len(laps) else "     -")
-            if n_starts:
-                k = e["starts_completed"][win]
-                starts.append(f"{np.median(k):6.1f}" if win.any() else "     -")
-                all_done = (e["completed"][win] > 0.5) & (k >= n_starts)
-                every.append(f"{int(all_done.sum()):6d}" if win.any() else "     -")
-            sim = m["sim_time"][sel].sum() if sel.any() else 0.0
-            speed.append(f"{m['distance'][sel].sum() / sim:6.2f}" if sim > 0 else "     -")
+        rows = _window_rows(m, e, ends, a.window, a.by, n_starts)
         label = str(run) if [r.name for r in a.runs].count(run.name) > 1 else run.name
-        print(f"{label}\n{'':>20}  mean training distance (m): {' '.join(means)}")
-        print(f"{'':>20}  best greedy distance (m):   {' '.join(best)}")
-        print(f"{'':>20}  median greedy distance (m): {' '.join(median)}")
-        print(f"{'':>20}  greedy evals >= 1000 m:     {' '.join(long)}")
-        print(f"{'':>20}  mean training speed (m/s):  {' '.join(speed)}")
-        print(f"{'':>20}  greedy evals completed:     {' '.join(full)}")
-        print(f"{'':>20}  fastest lap (sim min):      {' '.join(lap)}")
+        print(f"{label}\n{'':>20}  mean training distance (m): {' '.join(rows['means'])}")
+        for key, text in (
+            ("best", "best greedy distance (m):   "),
+            ("median", "median greedy distance (m): "),
+            ("long", "greedy evals >= 1000 m:     "),
+            ("speed", "mean training speed (m/s):  "),
+            ("full", "greedy evals completed:     "),
+            ("lap", "fastest lap (sim min):      "),
+        ):
+            print(f"{'':>20}  {text}{' '.join(rows[key])}")
         if n_starts:
-            print(f"{'':>20}  starts completed (median):  {' '.join(starts)}")
+            print(f"{'':>20}  starts completed (median):  {' '.join(rows['starts'])}")
             label = f"evals completing all {n_starts + 1}:"
-            print(f"{'':>20}  {label:<28}{' '.join(every)}")
-        last = int(m["episode"][-1]), int(m["env_steps"][-1]), float(m["wall_time"][-1])
-        evals = (
-            f", {len(e['distance'])} greedy evals (median {np.median(e['distance']):.0f} m,"
-            f" {int(e['completed'].sum())} completed)"
-            if e
-            else ", no greedy evals"
+            print(f"{'':>20}  {label:<28}{' '.join(rows['every'])}")
+        _print_totals(m, e, a.near_start)
+
+
+def _window_rows(
+    m: dict, e: dict, ends: np.ndarray, window: float, by: str, n_starts: int
+) -> dict[str, list[str]]:
+    """The cells of each line of one run, one per window ending at each of ``ends``."""
+    rows: dict[str, list[str]] = {
+        k: []
+        for k in ("means", "best", "median", "long", "speed", "full", "lap", "starts", "every")
+    }
+    for t in ends:
+        sel = (m[by] > t - window) & (m[by] <= t)
+        rows["means"].append(f"{m['distance'][sel].mean():6.0f}" if sel.any() else DASH)
+        done = e[by] <= t if e else np.zeros(0, bool)
+        rows["best"].append(f"{e['distance'][done].max():6.0f}" if done.any() else DASH)
+        win = (e[by] > t - window) & done if e else np.zeros(0, bool)
+        rows["median"].append(f"{np.median(e['distance'][win]):6.0f}" if win.any() else DASH)
+        rows["long"].append(f"{int((e['distance'][win] >= 1000).sum()):6d}" if win.any() else DASH)
+        rows["full"].append(f"{int(e['completed'][win].sum()):6d}" if win.any() else DASH)
+        laps = e["completion_time_min"][win & (e["completed"] > 0.5)] if e else []
+        rows["lap"].append(f"{np.min(laps):6.2f}" if len(laps) else DASH)
+        if n_starts:
+            k = e["starts_completed"][win]
+            rows["starts"].append(f"{np.median(k):6.1f}" if win.any() else DASH)
+            all_done = (e["completed"][win] > 0.5) & (k >= n_starts)
+            rows["every"].append(f"{int(all_done.sum()):6d}" if win.any() else DASH)
+        sim = m["sim_time"][sel].sum() if sel.any() else 0.0
+        rows["speed"].append(f"{m['distance'][sel].sum() / sim:6.2f}" if sim > 0 else DASH)
+    return rows
+
+
+def _print_totals(m: dict, e: dict, near_start: float) -> None:
+    """The run's summing-up lines: its totals, the episodes begun near the fixed start, and
+    the episodes after the first greedy traversal."""
+    last = int(m["episode"][-1]), int(m["env_steps"][-1]), float(m["wall_time"][-1])
+    evals = (
+        f", {len(e['distance'])} greedy evals (median {np.median(e['distance']):.0f} m,"
+        f" {int(e['completed'].sum())} completed)"
+        if e
+        else ", no greedy evals"
+    )
+    print(f"{'':>20}  {last[0]} episodes, {last[1]} env steps, {last[2]:.0f} s{evals}")
+    if "start_arc_length" in m:
+        near = int((m["start_arc_length"] < near_start).sum())
+        print(
+            f"{'':>20}  training episodes that began within {near_start:g} m of the "
+            f"fixed start: {near} ({near / len(m['episode']):.2%})"
         )
-        print(f"{'':>20}  {last[0]} episodes, {last[1]} env steps, {last[2]:.0f} s{evals}")
-        if "start_arc_length" in m:
-            near = int((m["start_arc_length"] < a.near_start).sum())
+    if e and (e["completed"] > 0.5).any():
+        first = e["episode"][np.argmax(e["completed"] > 0.5)]
+        ft = m["episode"] > first
+        if ft.any():
+            i0 = int(np.argmax(ft))
+            wall = m["wall_time"][-1] - (m["wall_time"][i0 - 1] if i0 else 0.0)
             print(
-                f"{'':>20}  training episodes that began within {a.near_start:g} m of the "
-                f"fixed start: {near} ({near / len(m['episode']):.2%})"
+                f"{'':>20}  after the first traversal (episode {first:.0f}): "
+                f"{int(ft.sum())} episodes, mean distance "
+                f"{m['distance'][ft].mean():.0f} m, {wall / ft.sum():.1f} s of wall "
+                f"time each"
             )
-        if e and (e["completed"] > 0.5).any():
-            first = e["episode"][np.argmax(e["completed"] > 0.5)]
-            ft = m["episode"] > first
-            if ft.any():
-                i0 = int(np.argmax(ft))
-                wall = m["wall_time"][-1] - (m["wall_time"][i0 - 1] if i0 else 0.0)
-                print(
-                    f"{'':>20}  after the first traversal (episode {first:.0f}): "
-                    f"{int(ft.sum())} episodes, mean distance "
-                    f"{m['distance'][ft].mean():.0f} m, {wall / ft.sum():.1f} s of wall "
-                    f"time each"
-                )
 
 
 def _eval_starts(run: Path) -> int:

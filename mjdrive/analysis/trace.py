@@ -147,7 +147,7 @@ def crash_approaches(
     """
     labels = None
     if track is not None:
-        from .crash_map import bin_edges, feature_labels
+        from .crash_bins import bin_edges, feature_labels
 
         labels, _ = feature_labels(track, bin_edges(track, bin_m))  # the bins of crash_map
     out = []

@@ -72,7 +72,7 @@ def build_parser(prog: str = "mjdrive-train") -> argparse.ArgumentParser:
 
 
 def add_field_options(
-    parser: argparse.ArgumentParser | argparse._ArgumentGroup,
+    parser: Any,
     exclude: tuple[str, ...] = (),
     *,
     grouped: bool = False,

@@ -12,8 +12,9 @@ A new group: a dataclass here (a ``title``, its fields, a ``validate`` that call
 ``self._check_declared(<Group>)``), then a base of ``TrainConfig`` and an entry of ``GROUPS``
 (train_config.py). Field names must stay unique across groups: ``cfg.<field>`` is flat.
 
-Why one module of ~500 lines: the ten groups are the one list of fields a user reads, in the
-order ``mjdrive-train --help`` shows them; each group is ~40 lines of declarations and checks.
+Why one module of ~670 lines: the ten groups are the one list of fields a user reads, in the
+order ``mjdrive-train --help`` shows them; each group is ~50 lines of declarations (a field
+with its help text takes 4-6 lines) and checks.
 """
 
 from __future__ import annotations

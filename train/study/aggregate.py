@@ -17,13 +17,12 @@ from mjdrive.train.study.generalization_step import (
 )
 from mjdrive.train.study.launch import Job
 from mjdrive.train.study.presets import PROTOCOLS, StudyConfig
+from mjdrive.train.study.protocol_aggregates import aggregate_protocol, headline
 from mjdrive.train.study.report import write_index_md, write_results_md
 from mjdrive.train.study.rliable_stats import study_statistics
 from mjdrive.train.study.summary import (
     STALL_FRACTION,
-    aggregate_protocol,
     differing_settings,
-    headline,
     shared_settings,
     summarize_run,
 )
@@ -121,10 +120,6 @@ def aggregate_track(
         )
     )
     track = next((r["track"] for r in runs if r["track"]), None) or study.tracks[0]
-    settings: dict[str, Any] = {**study.to_dict(), "tracks": [track], "backend": backend}
-    if from_runs and runs:  # the report covers the runs found, not one command's plan
-        seeds = sorted({int(r["seed"]) for r in runs if r["seed"] is not None})
-        settings.update(protocols=protos, first_seed=seeds[0] if seeds else 0, seeds=len(seeds))
     track_len = _track_length(track)
     summary: dict[str, Any] = {
         "generated": now(),
@@ -134,33 +129,20 @@ def aggregate_track(
         "train_commands": history,
         "track_length_m": track_len,
         "definitions": DEFINITIONS,
-        "settings": settings,
+        "settings": _settings(study, track, backend, runs, protos, from_runs),
         "shared_settings": shared_settings(runs),
         "differing_settings": differing_settings(runs),
         "runs": runs,
         "aggregate": {
             p: aggregate_protocol([r for r in runs if r["protocol"] == p], reps) for p in protos
         },
-        "compute": {
-            "runs": len(runs),
-            "env_steps": int(sum(r["env_steps"] or 0 for r in runs)),
-            "episodes": int(sum(r["episodes"] or 0 for r in runs)),
-            "wall_time_s": float(sum(r["wall_time_s"] or 0.0 for r in runs)),
-        },
+        "compute": _compute(runs),
     }
     if jobs is not None:
         summary["jobs"] = [j.record() for j in jobs if j.run_dir.parent.parent == track_dir]
     figs = track_dir / "figs"
     summary["statistics"] = study_statistics(runs, track_len, figs, reps=reps)
-    if run_dirs:
-        try:
-            from mjdrive.analysis import plots
-
-            plots.main([str(d) for d in run_dirs] + ["-o", str(figs)])
-        except Exception as exc:  # noqa: BLE001 (the numbers must still be written)
-            traceback.print_exc()
-            summary["figures_note"] = f"plotting failed: {exc!r}"
-    summary["figures"] = sorted(str(p.relative_to(track_dir)) for p in figs.glob("*.png"))
+    summary.update(_figures(track_dir, run_dirs, figs))
     rows: list[dict] = []
     if not study.generalization:
         summary["generalization_note"] = "skipped (--no-generalization)"
@@ -172,6 +154,49 @@ def aggregate_track(
     (track_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     write_results_md(summary, track_dir / "RESULTS.md")
     return summary
+
+
+def _settings(
+    study: StudyConfig,
+    track: str,
+    backend: str,
+    runs: list[dict],
+    protos: list[str],
+    from_runs: bool,
+) -> dict[str, Any]:
+    """The study settings a track's summary records: the study's, for this track and
+    backend; with ``from_runs``, the protocols and seeds of the runs found."""
+    settings: dict[str, Any] = {**study.to_dict(), "tracks": [track], "backend": backend}
+    if from_runs and runs:  # the report covers the runs found, not one command's plan
+        seeds = sorted({int(r["seed"]) for r in runs if r["seed"] is not None})
+        settings.update(protocols=protos, first_seed=seeds[0] if seeds else 0, seeds=len(seeds))
+    return settings
+
+
+def _compute(runs: list[dict]) -> dict[str, Any]:
+    """The compute the runs took: their count, env steps, episodes and wall time."""
+    return {
+        "runs": len(runs),
+        "env_steps": int(sum(r["env_steps"] or 0 for r in runs)),
+        "episodes": int(sum(r["episodes"] or 0 for r in runs)),
+        "wall_time_s": float(sum(r["wall_time_s"] or 0.0 for r in runs)),
+    }
+
+
+def _figures(track_dir: Path, run_dirs: list[Path], figs: Path) -> dict[str, Any]:
+    """Draw the runs' figures into ``figs`` (mjdrive-plot); ``{"figures": [...]}``, and a
+    ``figures_note`` when plotting failed (the numbers are written all the same)."""
+    out: dict[str, Any] = {}
+    if run_dirs:
+        try:
+            from mjdrive.analysis import plots
+
+            plots.main([str(d) for d in run_dirs] + ["-o", str(figs)])
+        except Exception as exc:  # noqa: BLE001 (the numbers must still be written)
+            traceback.print_exc()
+            out["figures_note"] = f"plotting failed: {exc!r}"
+    out["figures"] = sorted(str(p.relative_to(track_dir)) for p in figs.glob("*.png"))
+    return out
 
 
 def write_index(

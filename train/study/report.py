@@ -2,6 +2,11 @@
 
 The template holds the prose, one ``string.Template`` section per part of the report
 (``<!-- section: NAME -->``); this module fills in the numbers and the tables.
+
+Why one module of ~440 lines: each function renders one section or table of the one
+template, in the template's order, from the one summary.json; split, a reader following the
+report would go back and forth between modules. The numbers themselves are computed
+elsewhere (``summary``, ``protocol_aggregates``, ``rliable_stats``).
 """
 
 from __future__ import annotations
