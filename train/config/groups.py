@@ -12,7 +12,7 @@ A new group: a dataclass here (a ``title``, its fields, a ``validate`` that call
 ``self._check_declared(<Group>)``), then a base of ``TrainConfig`` and an entry of ``GROUPS``
 (train_config.py). Field names must stay unique across groups: ``cfg.<field>`` is flat.
 
-Why one module of ~670 lines: the ten groups are the one list of fields a user reads, in the
+Why one module of ~620 lines: the ten groups are the one list of fields a user reads, in the
 order ``mjdrive-train --help`` shows them; each group is ~50 lines of declarations (a field
 with its help text takes 4-6 lines) and checks.
 """
@@ -155,10 +155,7 @@ class RunConfig(ConfigGroup):
         "",
         "Run name; the run folder is <runs_dir>/<name>. Empty: '<track>-<start>-s<seed>'.",
     )
-    runs_dir: str = opt(
-        "runs",
-        "Parent folder of run folders.",
-    )
+    runs_dir: str = opt("runs", "Parent folder of run folders.")
     seed: int = opt(
         0,
         "Seed of python, numpy, torch and the environments (env i gets seed + i).",
@@ -182,14 +179,8 @@ class RunConfig(ConfigGroup):
         "resumed run learns from the replay it had; --no-save-buffer: ~1 MB checkpoints, and "
         "a resumed run starts from an empty replay.",
     )
-    tensorboard: bool = opt(
-        True,
-        "Write TensorBoard events under <run>/tb.",
-    )
-    progress: bool = opt(
-        True,
-        "Show a tqdm progress bar.",
-    )
+    tensorboard: bool = opt(True, "Write TensorBoard events under <run>/tb.")
+    progress: bool = opt(True, "Show a tqdm progress bar.")
 
     def validate(self) -> None:
         """Types and counts, and a checkpoint period in seconds that is a number >= 0."""
@@ -342,32 +333,16 @@ class NetworkConfig(ConfigGroup):
 
     title: ClassVar[str] = "Q-network and optimiser"
 
-    hidden: tuple[int, ...] = opt(
-        (256, 256),
-        "Hidden layer widths of the Q-network MLP.",
-    )
-    lr: float = opt(
-        3e-4,
-        "Adam learning rate (the start of the decay when lr_decay_steps > 0).",
-    )
+    hidden: tuple[int, ...] = opt((256, 256), "Hidden layer widths of the Q-network MLP.")
+    lr: float = opt(3e-4, "Adam learning rate (the start of the decay when lr_decay_steps > 0).")
     lr_decay_steps: int = opt(
         650_000,
         "Decay the learning rate linearly over this many env steps (0: constant lr).",
         minimum=0,
     )
-    lr_decay_start: int = opt(
-        650_000,
-        "Env step at which the linear lr decay begins.",
-        minimum=0,
-    )
-    lr_final: float = opt(
-        3e-5,
-        "Learning rate at the end of the decay (and after it).",
-    )
-    max_grad_norm: float = opt(
-        10.0,
-        "Clip the gradient to this global L2 norm (0 disables).",
-    )
+    lr_decay_start: int = opt(650_000, "Env step at which the linear lr decay begins.", minimum=0)
+    lr_final: float = opt(3e-5, "Learning rate at the end of the decay (and after it).")
+    max_grad_norm: float = opt(10.0, "Clip the gradient to this global L2 norm (0 disables).")
     flush_denormal: bool = opt(
         True,
         "Flush denormal floats to zero during each gradient step (the CPU's FTZ/DAZ modes): "
@@ -413,10 +388,7 @@ class TargetConfig(ConfigGroup):
 
     title: ClassVar[str] = "DQN target"
 
-    gamma: float = opt(
-        0.99,
-        "Discount factor of eq. 1.",
-    )
+    gamma: float = opt(0.99, "Discount factor of eq. 1.")
     n_step: int = opt(
         3,
         "Bootstrap after this many env steps (n-step return, Rainbow); 1 = the paper's eq. 1.",
@@ -472,11 +444,7 @@ class ReplayConfig(ConfigGroup):
         "Replay buffer capacity in transitions (86 bytes each for the 10-float state).",
         minimum=1,
     )
-    batch_size: int = opt(
-        128,
-        "Minibatch size of each gradient step.",
-        minimum=1,
-    )
+    batch_size: int = opt(128, "Minibatch size of each gradient step.", minimum=1)
     learning_starts: int = opt(
         5_000,
         "Env steps collected before the first gradient step.",
@@ -487,11 +455,7 @@ class ReplayConfig(ConfigGroup):
         "Do `gradient_steps` updates every `train_freq` env steps (summed over all envs).",
         minimum=1,
     )
-    gradient_steps: int = opt(
-        1,
-        "Gradient steps per training round.",
-        minimum=1,
-    )
+    gradient_steps: int = opt(1, "Gradient steps per training round.", minimum=1)
 
     def validate(self) -> None:
         """Counts, and a minibatch that fits the buffer."""
@@ -524,18 +488,9 @@ class ExplorationConfig(ConfigGroup):
         3_000,
         "k_max of eq. 9: eps reaches eps_min at the latest at this episode (the paper's 40 000).",
     )
-    eps_power: float = opt(
-        2.0,
-        "Power-law exponent p of eq. 9.",
-    )
-    eps_start: float = opt(
-        0.95,
-        "eps at the first decay episode (the paper's 95 %).",
-    )
-    eps_min: float = opt(
-        0.05,
-        "Floor of eps during the decay (the paper's 5 %).",
-    )
+    eps_power: float = opt(2.0, "Power-law exponent p of eq. 9.")
+    eps_start: float = opt(0.95, "eps at the first decay episode (the paper's 95 %).")
+    eps_min: float = opt(0.05, "Floor of eps during the decay (the paper's 5 %).")
 
     def validate(self) -> None:
         """Probabilities in [0, 1] with eps_min <= eps_start, a positive power, and a decay
@@ -603,11 +558,7 @@ class StopConfig(ConfigGroup):
         "Stop after this many training episodes (0: no limit).",
         minimum=0,
     )
-    max_env_steps: int = opt(
-        0,
-        "Stop after this many env steps (0: no limit).",
-        minimum=0,
-    )
+    max_env_steps: int = opt(0, "Stop after this many env steps (0: no limit).", minimum=0)
     max_wall_time: float = opt(
         0.0,
         "Stop after this many seconds of wall time in this process (0: no limit).",
@@ -657,11 +608,7 @@ class EvalConfig(ConfigGroup):
         "(0: off). Needs an OpenGL backend (MUJOCO_GL=egl or osmesa).",
         minimum=0,
     )
-    video_frame_skip: int = opt(
-        2,
-        "Keep one video frame every this many control steps.",
-        minimum=1,
-    )
+    video_frame_skip: int = opt(2, "Keep one video frame every this many control steps.", minimum=1)
 
     def validate(self) -> None:
         """Types, choices and counts; --best-by starts needs start points to evaluate."""
