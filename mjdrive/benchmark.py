@@ -49,7 +49,7 @@ from mjdrive.centerline import load_track
 from mjdrive.evaluation import ScriptedPolicy, evaluate_policy, load_policy
 from mjdrive.speed_bound import drive_bound_seconds
 
-__all__ = ["PROTOCOL", "score", "env_ids", "latest_version", "markdown_row", "main"]
+__all__ = ["SCORING_PROTOCOL", "score", "env_ids", "latest_version", "markdown_row", "main"]
 
 #: The start jitter of both streams (the dynamic start's own, ``train_jittered_fixed``'s).
 JITTER = {"lateral_jitter": 0.5, "yaw_jitter": 0.15}
@@ -62,7 +62,7 @@ STREAMS: dict[str, dict[str, Any]] = {
     },
 }
 #: What a score's JSON records as its protocol (with the episodes, seed and env ids).
-PROTOCOL: dict[str, Any] = {
+SCORING_PROTOCOL: dict[str, Any] = {
     "name": "mjdrive-score",
     "protocol_version": 1,
     "streams": STREAMS,
@@ -130,7 +130,7 @@ def score(
         A JSON-ready dict: ``score``, ``completion_rate`` (and per stream),
         ``lap_min_median`` / ``lap_min_iqr`` (completed fixed-start drives; NaN if none),
         ``failed_distance_median`` (m), ``bound_lap_min``, ``env_ids``, ``versions``,
-        ``protocol``, ``episodes``, ``seed`` and one row per drive in ``drives``.
+        ``scoring_protocol``, ``episodes``, ``seed`` and one row per drive in ``drives``.
     """
     if isinstance(episodes, bool) or not isinstance(episodes, int | np.integer) or episodes < 1:
         raise ValueError(f"episodes must be an int >= 1 (drives per stream), got {episodes!r}")
@@ -195,7 +195,7 @@ def _summary(drives, track, ids, version, episodes, seed, label) -> dict:
         "seed": seed,
         "env_ids": ids,
         "versions": {"env": version, "mjdrive": __version__, "mujoco": mujoco.__version__},
-        "protocol": PROTOCOL,
+        "scoring_protocol": SCORING_PROTOCOL,
         "drives": drives,
     }
 

@@ -35,7 +35,7 @@ def test_the_score_matches_the_recorded_one():
     want = json.loads(GOLDEN.read_text())
     got = benchmark.score("scripted", "oval", episodes=2)
     assert got["score"] == pytest.approx(want["score"], rel=1e-6)
-    assert got["protocol"] == want["protocol"] and got["env_ids"] == want["env_ids"]
+    assert got["scoring_protocol"] == want["scoring_protocol"] and got["env_ids"] == want["env_ids"]
     for g, w in zip(got["drives"], want["drives"], strict=True):
         assert g["steps"] == w["steps"] and g["completed"] == w["completed"]
         assert g["start_arc_length"] == pytest.approx(w["start_arc_length"], abs=1e-6)
