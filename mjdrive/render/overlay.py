@@ -29,6 +29,9 @@ __all__ = [
 def model_data(physics) -> tuple[mujoco.MjModel, mujoco.MjData]:
     """The raw ``(MjModel, MjData)`` of a dm_control Physics, or the pair itself.
 
+    A physics with ``render_model_data()`` (``mjdrive.suite.physics.Physics``) gives that:
+    the full model, every wall, when its own model holds only the walls near the car.
+
     Args:
         physics: a dm_control ``Physics`` (``.model.ptr``/``.data.ptr``) or a
             ``(MjModel, MjData)`` pair.
@@ -38,6 +41,9 @@ def model_data(physics) -> tuple[mujoco.MjModel, mujoco.MjData]:
     """
     if isinstance(physics, tuple):
         return physics
+    full = getattr(physics, "render_model_data", None)
+    if full is not None:  # mjdrive.suite.physics.Physics: every wall, also when pooled
+        return full()
     model, data = physics.model, physics.data
     return getattr(model, "ptr", model), getattr(data, "ptr", data)
 

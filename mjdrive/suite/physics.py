@@ -17,6 +17,7 @@ from dm_control.rl import control
 
 from mjdrive import scene
 from mjdrive.car import N_RAYS, wheel_targets
+from mjdrive.suite import walls as wall_pool
 
 _SENSOR_BIT = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
@@ -64,7 +65,7 @@ def read_layout(model: mujoco.MjModel) -> Layout:
     )
 
 
-def control_step(model, data, opt, n_sub: int, walls: frozenset[int]) -> bool:
+def control_step(model, data, opt, n_sub: int, walls: frozenset[int], pool=None) -> bool:
     """One control step of ``n_sub`` physics steps, sensors evaluated after the last only;
     whether any contact of any sub-step touched a wall.
 
@@ -73,16 +74,25 @@ def control_step(model, data, opt, n_sub: int, walls: frozenset[int]) -> bool:
     once, on the new state. Wall contact is checked after *every* sub-step: a car that hits a
     wall at speed can bounce clear within one control step, and a check at its end alone
     would miss the crash. ``opt`` is ``model.opt`` (passed, as callers keep it at hand).
+
+    ``pool``: the :class:`mjdrive.suite.walls.WallPool` of a pooled model, moved to the car
+    before each call that runs collision or sensors (``mj_step``, ``mj_step1``), on the
+    state that call reads.
     """
     hit = False
     opt.disableflags |= _SENSOR_BIT
+    qpos = data.qpos
     try:
         mujoco.mj_step2(model, data)
         for _ in range(n_sub - 1):
+            if pool is not None:
+                pool.follow(qpos)
             mujoco.mj_step(model, data)  # collision runs on each sub-step's state
             if not hit and data.ncon:
                 hit = not walls.isdisjoint(data.contact.geom.flat)
         opt.disableflags &= ~_SENSOR_BIT
+        if pool is not None:
+            pool.follow(qpos)
         mujoco.mj_step1(model, data)
         if not hit and data.ncon:
             hit = not walls.isdisjoint(data.contact.geom.flat)
@@ -92,7 +102,65 @@ def control_step(model, data, opt, n_sub: int, walls: frozenset[int]) -> bool:
 
 
 class Physics(dm_mujoco.Physics):
-    """Physics with named accessors for the car; rangefinders run once per control step."""
+    """Physics with named accessors for the car; rangefinders run once per control step.
+
+    Built by :meth:`for_track`, the model holds a pool of wall slots that follows the car
+    (:mod:`mjdrive.suite.walls`; the readings are those of every wall) and
+    :meth:`render_model_data` gives the full model for frames.
+    """
+
+    @classmethod
+    def for_track(cls, xml: str, assets: dict, d_max: float, width: float, pooled: bool = True):
+        """The physics of a track's MJCF: with the wall pool of :mod:`mjdrive.suite.walls`
+        when ``pooled`` and the walls allow it (boxes alike but for pose and size), else
+        the full model (also with ``mjdrive.suite.walls.ENABLED = False``).
+
+        Args:
+            xml: The track's MJCF.
+            assets: Its assets.
+            d_max: The rangefinders' cutoff (m): the pool holds every wall within it.
+            width: The corridor's width (m).
+            pooled: Hold only the walls near the car.
+        """
+        if pooled and wall_pool.ENABLED:
+            key = tuple(sorted(assets.items()))
+            model, grid = wall_pool.build(xml, key, float(d_max), float(width))
+            if model is not None:
+                physics = cls.from_model(dm_mujoco.wrapper.MjModel(wall_pool.new_model(model)))
+                physics.attach_walls(grid)
+                return physics
+        return cls.from_xml_string(xml, assets)
+
+    def attach_walls(self, grid) -> None:
+        """Keeps this (pooled) model's wall slots on the walls around the car."""
+        self.wall_grid = grid
+        self.wall_pool = wall_pool.WallPool(grid, self.model.ptr, self.data.ptr, self._qpos_adr)
+        self.wall_pool.follow(self._qpos)
+
+    def copy(self, share_model=False):
+        new = super().copy(share_model)
+        if self.wall_grid is not None:
+            if share_model:
+                raise ValueError(
+                    "a pooled Physics cannot share its model (its wall slots follow its car); "
+                    "use copy(share_model=False)"
+                )
+            new.attach_walls(self.wall_grid)
+        return new
+
+    def forward(self):
+        """``mj_forward``, the wall slots moved to the car first."""
+        pool = getattr(self, "wall_pool", None)  # None while dm_control builds the physics
+        if pool is not None:
+            pool.follow(self._qpos)
+        super().forward()
+
+    def render_model_data(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        """The ``(MjModel, MjData)`` to draw: with a wall pool, the full model (every wall)
+        holding this state; otherwise this physics' own."""
+        if self.wall_grid is None:
+            return self.model.ptr, self.data.ptr
+        return self.wall_grid.walls.render_data(self.model.ptr, self.data.ptr)
 
     def _reload_from_data(self, data):
         super()._reload_from_data(data)
@@ -112,6 +180,8 @@ class Physics(dm_mujoco.Physics):
         self.hit_wall = False  # any wall contact during the last step() (all sub-steps)
         self._mj_model, self._mj_data = model, self.data.ptr
         self._qpos = self._mj_data.qpos
+        self.wall_grid = None  # set by attach_walls
+        self.wall_pool = None
 
     def step(self, nstep: int = 1) -> None:
         """Advances ``nstep`` physics steps, evaluating sensors only after the last one
@@ -123,7 +193,7 @@ class Physics(dm_mujoco.Physics):
         hit = False
         try:
             with self.check_invalid_state():
-                hit = control_step(model, data, model.opt, nstep, self._walls)
+                hit = control_step(model, data, model.opt, nstep, self._walls, self.wall_pool)
         except control.PhysicsError:
             self.diverged = True
         if not np.isfinite(data.qpos).all():
@@ -198,3 +268,5 @@ class Physics(dm_mujoco.Physics):
         self.data.ctrl[:] = 0.0
         self.diverged = False
         self.hit_wall = False
+        if self.wall_pool is not None:
+            self.wall_pool.move(float(x), float(y))

@@ -85,8 +85,12 @@ def _make(task_cls, track, random, time_limit, control_timestep, environment_kwa
     checks.seed("random", random)
     track_obj = load_track(track)
     xml, model_assets = get_model_and_assets(track)
-    physics = Physics.from_xml_string(xml, model_assets)
     task = task_cls(track_obj, random=random, **task_kw)
+    # The walls near the car only (mjdrive.suite.walls), but for range noise: its draws
+    # count the rays that hit a wall at any distance, so it needs every wall.
+    physics = Physics.for_track(
+        xml, model_assets, task.d_max, track_obj.width, pooled=not task.range_noise
+    )
     if time_limit is None:
         # Long enough to drive start to goal at an average of 4 m/s.
         time_limit = max(60.0, track_obj.goal_s / 4.0)

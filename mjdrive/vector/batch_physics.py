@@ -16,6 +16,9 @@ single env's, so which thread steps which car changes nothing). With domain rand
 the model every episode, each car has its own model copy instead, and only the thread that
 steps a car touches its flags.
 
+With a wall pool (``mjdrive.suite.walls``: the model holds only the walls near its car, and
+the slots follow the car), each car has its own model copy too: the pool writes the model.
+
 Resets, rendering and the model edits of domain randomisation run on the calling thread
 between steps, while no worker runs.
 """
@@ -33,6 +36,7 @@ from mjdrive import scene
 from mjdrive.car import N_RAYS
 from mjdrive.rules import map_float
 from mjdrive.suite.physics import control_step, read_layout
+from mjdrive.suite.walls import WallPool
 from mjdrive.vector.pool import StepPool
 
 _ACTUATION_BIT = int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
@@ -48,6 +52,8 @@ class BatchPhysics:
         n_sub_steps: Physics steps per control step.
         per_car_models: One model copy per car (domain randomisation) instead of one per
             thread.
+        wall_grid: The ``mjdrive.suite.walls.WallGrid`` of a pooled ``model`` (the single
+            env's ``physics.wall_grid``): each car gets its own model copy and wall pool.
 
     Attributes (row i is car i; refreshed after every :meth:`step` and car reset):
         ctrl: ``(N, 2)`` wheel targets; write them before :meth:`step`.
@@ -68,11 +74,13 @@ class BatchPhysics:
         num_threads: int,
         n_sub_steps: int,
         per_car_models: bool = False,
+        wall_grid=None,
     ):
         n = self.num_envs = int(num_envs)
         self.n_sub_steps = int(n_sub_steps)
         self._read_layout(model)
-        if per_car_models:
+        self.wall_grid = wall_grid
+        if per_car_models or wall_grid is not None:
             self._car_models = [copy.copy(model) for _ in range(n)]
             self._thread_models = []
         else:
@@ -80,6 +88,12 @@ class BatchPhysics:
             self._thread_models = [copy.copy(model) for _ in range(num_threads)]
         models = self._car_models or [self._thread_models[0]] * n
         self._datas = [mujoco.MjData(m) for m in models]
+        self._pools = [None] * n
+        if wall_grid is not None:
+            self._pools = [
+                WallPool(wall_grid, m, d, self._qpos_adr)
+                for m, d in zip(models, self._datas, strict=True)
+            ]
         self._nominal = [
             (
                 m.geom_friction[self._wheel_geoms, 0].copy(),
@@ -151,7 +165,7 @@ class BatchPhysics:
         d = self._datas[i]
         self._ctrl_v[i][:2] = self.ctrl[i]
         self._warn_before[i] = self._warn_v[i]
-        hit = control_step(m, d, opt, self.n_sub_steps, self._walls)
+        hit = control_step(m, d, opt, self.n_sub_steps, self._walls, self._pools[i])
         self.hit_wall[i] = hit
         self._warn_after[i] = self._warn_v[i]
         self.qpos[i] = self._qpos_v[i]
@@ -187,6 +201,8 @@ class BatchPhysics:
         ``reset_context`` enters (its PhysicsError is ignored there too)."""
         m, d = self._model(i), self._datas[i]
         mujoco.mj_resetData(m, d)
+        if self._pools[i] is not None:
+            self._pools[i].follow(d.qpos)
         self._forward(m, d)
 
     def randomize(self, i: int, random, friction_range=None, motor_gain_range=None) -> None:
@@ -210,6 +226,8 @@ class BatchPhysics:
         d.ctrl[:] = 0.0
         self.diverged[i] = False
         self.hit_wall[i] = False
+        if self._pools[i] is not None:
+            self._pools[i].move(float(x), float(y))
 
     def end_reset(self, i: int) -> None:
         """The forward pass dm_control's ``reset_context`` ends with; gathers car ``i``.
@@ -218,6 +236,8 @@ class BatchPhysics:
             PhysicsError: the start state is invalid (as ``dm_control`` raises it).
         """
         m, d = self._model(i), self._datas[i]
+        if self._pools[i] is not None:
+            self._pools[i].follow(d.qpos)
         if self._forward(m, d):
             raise PhysicsError(f"car {i}: the physics state at the episode start is invalid")
         self.qpos[i], self.qvel[i], self._sens[i], self.time[i] = (
@@ -245,7 +265,10 @@ class BatchPhysics:
 
     # ------------------------------------------------------------------ rendering, closing
     def model_and_data(self, i: int) -> tuple[mujoco.MjModel, mujoco.MjData]:
-        """The ``(MjModel, MjData)`` pair of car ``i``, for ``mjdrive.render.render_frame``."""
+        """The ``(MjModel, MjData)`` pair of car ``i``, for ``mjdrive.render.render_frame``:
+        with a wall pool, the full model (every wall) holding car ``i``'s state."""
+        if self.wall_grid is not None:
+            return self.wall_grid.walls.render_data(self._model(i), self._datas[i])
         return self._model(i), self._datas[i]
 
     def close(self, wait: bool = True) -> None:

@@ -124,7 +124,9 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         self._step_limit = single_task.time_limit / (physics.timestep() * n_sub)
         self._dt = single_task.control_timestep
         self._randomized = bool(single_task.friction_range or single_task.motor_gain_range)
-        self.physics = BatchPhysics(physics.model.ptr, n, threads, n_sub, self._randomized)
+        self.physics = BatchPhysics(
+            physics.model.ptr, n, threads, n_sub, self._randomized, physics.wall_grid
+        )
         randoms = [np.random.RandomState(None if seed is None else int(seed) + i) for i in range(n)]
         self.task = Rules(single_task, randoms)
 

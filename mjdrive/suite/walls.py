@@ -1,0 +1,469 @@
+"""The walls at their cost: the physics holds only the wall boxes near the car.
+
+A shipped track's MJCF has every wall box (``wall_left_i`` / ``wall_right_i``: 1 532 on the
+paper track) in its world body, and MuJoCo pays for each of them on every sub-step
+(``mj_kinematics`` places every geom, the rangefinders test every geom, the collision's
+midphase walks them). The car only ever meets the walls near it: a ray reads at most
+``d_max`` (a farther hit or a miss reads ``d_max``, :meth:`mjdrive.rules.Rules.state`), and
+a contact needs a wall within the car's own size. So the physics model built here
+(:func:`build`) holds two small pools of box slots instead, and :class:`WallPool` rewrites
+the slots' ``geom_pos`` / ``geom_quat`` / ``geom_size`` (and their bounding volumes) from
+the full wall list as the car moves:
+
+* *contact slots*, in the world body and colliding as the walls do: every wall within the
+  car's reach (its farthest geom's bounding sphere) of the car's grid cell;
+* *ray slots*, in a static body ``wall_rays`` whose geoms do not collide (contype and
+  conaffinity 0: the collision's broadphase skips the body): every other wall within
+  ``d_max`` plus the rangefinders' offset of the cell.
+
+The pool follows the car on a grid of :data:`CELL` m cells, checked before every physics
+step that runs collision or sensors (``mj_step``, ``mj_step1``, ``mj_forward``): the slots
+then hold every wall a ray of the coming step can meet within ``d_max`` and every wall a
+contact of that step can involve, with the same boxes at the same poses (copied from the
+full model's compiled ``geom_pos`` / ``geom_quat`` / ``geom_size``). The same boxes at the
+same poses give the same ray distances and the same contacts, so the readings are the full
+model's (``tests/test_walls.py`` checks it against the full model, step by step, over laps
+and crashes; the goldens pass unchanged). Free slots are parked 1 km below the floor,
+invisible to the rays (no material, alpha 0).
+
+MuJoCo's collision midphase walks a body's bounding-volume tree, which the compiler builds
+once from the geoms' poses; the world body's tree would go stale as the contact slots move,
+so the pooled model turns the midphase off (``mjDSBL_MIDPHASE``). With a handful of contact
+slots the all-pairs test it falls back to is cheaper, and MuJoCo sorts a midphase's contacts
+into the all-pairs order, so the contacts come out in the same order either way.
+
+The full model (every wall) is kept for rendering: :meth:`FullWalls.render_data` copies a
+car's state into it, so frames show every wall.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import math
+import xml.etree.ElementTree as ET
+
+import mujoco
+import numpy as np
+
+#: Build the pooled model (``False``: every env gets the full model, every wall; what the
+#: tests compare the pool against). Read when an env is made.
+ENABLED = True
+#: Edge of a grid cell (m): the pool is rewritten when the car enters a new cell.
+CELL = 4.0
+#: Where free slots wait (m): far below the floor, beyond every ray and contact.
+PARK_Z = -1000.0
+_MIDPHASE_BIT = int(mujoco.mjtDisableBit.mjDSBL_MIDPHASE)
+_SLEEP_BIT = int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+_NEVER_SLEEPS = (
+    int(mujoco.mjtSleepPolicy.mjSLEEP_NEVER),
+    int(mujoco.mjtSleepPolicy.mjSLEEP_AUTO_NEVER),
+)
+_CONTACT_PREFIX = "wall_contact_"
+_RAY_PREFIX = "wall_ray_"
+#: Fields that must be the same for every wall for a slot to stand in for any of them.
+_SHARED_FIELDS = (
+    "geom_type", "geom_contype", "geom_conaffinity", "geom_condim", "geom_priority",
+    "geom_friction", "geom_solmix", "geom_solref", "geom_solimp", "geom_margin", "geom_gap",
+    "geom_matid", "geom_rgba", "geom_group",
+)  # fmt: skip
+
+
+class FullWalls:
+    """The wall list of one full model: each wall's compiled box, and their distances.
+
+    Row ``n`` (one past the last wall) is a parked box, the filler of free slots.
+    """
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, ids: np.ndarray):
+        self.model = model  # the full model (kept for rendering)
+        self.ids = ids
+        n = self.n = len(ids)
+        park = np.array([[0.0, 0.0, PARK_Z]])
+        # The poses mj_kinematics gives the walls (world-body geoms: their own frames).
+        self.xpos = np.vstack([data.geom_xpos[ids], park])
+        self.xmat = np.vstack([data.geom_xmat[ids], np.eye(3).reshape(1, 9)])
+        self.pos = np.vstack([model.geom_pos[ids], park])
+        self.quat = np.vstack([model.geom_quat[ids], [[1.0, 0.0, 0.0, 0.0]]])
+        self.size = np.vstack([model.geom_size[ids], [[0.01, 0.01, 0.01]]])
+        self.aabb = np.vstack([model.geom_aabb[ids], [[0.0, 0.0, 0.0, 0.01, 0.01, 0.01]]])
+        self.rbound = np.append(model.geom_rbound[ids], 0.02)
+        matid = int(model.geom_matid[ids[0]]) if n else -1
+        self.matid = np.append(np.full(n, matid, dtype=model.geom_matid.dtype), -1)
+        rgba = model.geom_rgba[ids[0]] if n else np.ones(4)
+        self.rgba = np.vstack([np.tile(rgba, (n, 1)), [[0.0, 0.0, 0.0, 0.0]]]).astype(
+            model.geom_rgba.dtype
+        )
+        # The footprint of each box: centre, heading and half extents in the plane.
+        w, z = self.quat[:n, 0], self.quat[:n, 3]
+        yaw = 2.0 * np.arctan2(z, w)
+        self._xy = self.pos[:n, :2]
+        self._cos, self._sin = np.cos(yaw), np.sin(yaw)
+        self._half = self.size[:n, :2]
+        self._data: mujoco.MjData | None = None
+
+    def distance(self, x: float, y: float) -> np.ndarray:
+        """Distance (m) in the plane from ``(x, y)`` to each wall's footprint."""
+        dx, dy = x - self._xy[:, 0], y - self._xy[:, 1]
+        lx = np.abs(dx * self._cos + dy * self._sin) - self._half[:, 0]
+        ly = np.abs(dy * self._cos - dx * self._sin) - self._half[:, 1]
+        return np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0))
+
+    def distance_rows(self, x: np.ndarray, y: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Distance (m) in the plane from each ``(x[k], y[k])`` to wall ``rows[k]``."""
+        dx, dy = x - self._xy[rows, 0], y - self._xy[rows, 1]
+        cs, sn, half = self._cos[rows], self._sin[rows], self._half[rows]
+        lx = np.abs(dx * cs + dy * sn) - half[:, 0]
+        ly = np.abs(dy * cs - dx * sn) - half[:, 1]
+        return np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0))
+
+    def centre_lines(self, spacing: float) -> np.ndarray:
+        """Points at most ``spacing`` m apart along each wall box's centre line."""
+        n = self.n
+        hl = self._half[:, 0]
+        k = np.maximum(np.ceil(2 * hl / spacing).astype(int), 1)
+        rows = np.repeat(np.arange(n), k + 1)
+        t = np.concatenate([np.linspace(-1.0, 1.0, kk + 1) for kk in k]) * hl[rows]
+        return self._xy[rows] + t[:, None] * np.stack([self._cos[rows], self._sin[rows]], 1)
+
+    def render_data(
+        self, model: mujoco.MjModel, data: mujoco.MjData
+    ) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        """The full model and a data holding a pooled model's state, for drawing.
+
+        Every wall, the car where ``data`` has it, the rangefinders' readings of ``data``;
+        the visual fields of everything but the walls (the car's geoms, sites, materials,
+        cameras, lights) are copied from ``model`` first, so that what a caller paints on
+        its model shows. One data per full model: draw from one thread.
+        """
+        m = self.model
+        if self._data is None:
+            self._data = mujoco.MjData(m)
+            self._others = np.setdiff1d(np.arange(m.ngeom), self.ids)
+        pooled = _non_slot_geoms(model)
+        if len(pooled) != len(self._others):
+            raise ValueError("the model is not a pooled model of these walls")
+        for name in _GEOM_VISUALS:
+            getattr(m, name)[self._others] = getattr(model, name)[pooled]
+        for name in _OTHER_VISUALS:
+            getattr(m, name)[:] = getattr(model, name)
+        d = self._data
+        d.qpos[:], d.qvel[:], d.ctrl[:] = data.qpos, data.qvel, data.ctrl
+        d.time = data.time
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_camlight(m, d)
+        d.sensordata[:] = data.sensordata
+        return m, d
+
+
+_GEOM_VISUALS = ("geom_rgba", "geom_matid", "geom_group", "geom_size", "geom_pos", "geom_quat")
+_OTHER_VISUALS = (
+    "mat_rgba", "site_rgba", "site_size", "site_group", "cam_pos", "cam_quat", "cam_fovy",
+    "light_pos", "light_dir", "light_diffuse", "light_ambient", "light_specular", "light_active",
+)  # fmt: skip
+
+
+def _non_slot_geoms(model: mujoco.MjModel) -> np.ndarray:
+    """Ids of a pooled model's geoms that are not slots (in the full model's order)."""
+    (c0, c1), (r0, r1) = _slot_range(model, _CONTACT_PREFIX), _slot_range(model, _RAY_PREFIX)
+    ids = np.arange(model.ngeom)
+    return ids[((ids < c0) | (ids >= c1)) & ((ids < r0) | (ids >= r1))]
+
+
+class WallGrid:
+    """What the pool of one track holds in each grid cell, and the slot counts.
+
+    Args:
+        walls: The full wall list.
+        contact_reach: Distance (m) from the car's origin within which a wall may touch it.
+        ray_reach: Distance (m) from the car's origin within which a ray may meet a wall
+            that it reads (``d_max`` plus the rangefinders' offset).
+        corridor: ``(M, 2)`` points where the car drives; the slot counts are the most any
+            cell within ``corridor_halfwidth`` of them needs.
+        corridor_halfwidth: Half width (m) of the corridor around ``corridor``.
+        cell: Edge of a grid cell (m).
+
+    A cell holds the walls whose footprint lies within the reach plus half the cell's
+    diagonal of the cell's centre, so within the reach of every point of the cell.
+    """
+
+    def __init__(self, walls, contact_reach, ray_reach, corridor, corridor_halfwidth, cell=CELL):
+        self.walls = walls
+        c = self.cell = float(cell)
+        half_diag = c * math.sqrt(0.5)
+        self.r_contact = float(contact_reach) + half_diag + 1e-3
+        self.r_ray = float(ray_reach) + half_diag + 1e-3
+        self._cache: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+        # Every (cell, wall) pair within the ray radius, by rasterising each wall's box.
+        n, r = walls.n, self.r_ray
+        ext = np.abs(walls._cos[:, None] * walls._half[:, :1]) + np.abs(
+            walls._sin[:, None] * walls._half[:, 1:]
+        )
+        ext = np.hstack([ext, np.abs(walls._sin[:, None] * walls._half[:, :1])
+                         + np.abs(walls._cos[:, None] * walls._half[:, 1:])])  # fmt: skip
+        lo = np.floor((walls._xy - ext - r) / c).astype(np.int64)
+        hi = np.floor((walls._xy + ext + r) / c).astype(np.int64)
+        nx, ny = hi[:, 0] - lo[:, 0] + 1, hi[:, 1] - lo[:, 1] + 1
+        counts = nx * ny
+        rows = np.repeat(np.arange(n), counts)
+        k = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+        ix = lo[rows, 0] + k % nx[rows]
+        iy = lo[rows, 1] + k // nx[rows]
+        d = walls.distance_rows((ix + 0.5) * c, (iy + 0.5) * c, rows)
+        keep = d <= r
+        ix, iy, rows, d = ix[keep], iy[keep], rows[keep], d[keep]
+        key = _key(ix, iy)
+        order = np.lexsort((rows, key))
+        self._key, self._rows = key[order], rows[order]
+        self._near = (d[order] <= self.r_contact).astype(np.int64)
+        self._ukey, self._start = np.unique(self._key, return_index=True)
+        self._end = np.append(self._start[1:], len(self._key))
+        # The slot counts: the most any corridor cell needs.
+        pts = np.asarray(corridor, dtype=float)
+        steps = np.arange(-corridor_halfwidth, corridor_halfwidth + c, c)
+        cells = np.unique(np.concatenate([
+            _key(*np.floor((pts + (ox, oy)) / c).astype(np.int64).T)
+            for ox in steps for oy in steps
+        ]))  # fmt: skip
+        where = np.searchsorted(self._ukey, cells)
+        where = where[
+            (where < len(self._ukey))
+            & (self._ukey[np.minimum(where, len(self._ukey) - 1)] == cells)
+        ]
+        near = np.add.reduceat(self._near, self._start[where]) if len(where) else np.zeros(1)
+        total = self._end[where] - self._start[where] if len(where) else np.zeros(1)
+        self.n_contact = max(1, int(np.max(near)))
+        self.n_ray = max(1, int(np.max(total - near)))
+        self.overflows = 0  # cells that needed more slots than there are (see cell_pools)
+
+    def _select(self, i: int, j: int) -> tuple[np.ndarray, np.ndarray]:
+        """Wall rows within the contact radius and the rest within the ray radius."""
+        key = int(_key(np.int64(i), np.int64(j)))
+        at = int(np.searchsorted(self._ukey, key))
+        if at == len(self._ukey) or self._ukey[at] != key:
+            return np.empty(0, np.intp), np.empty(0, np.intp)
+        a, b = self._start[at], self._end[at]
+        rows, near = self._rows[a:b], self._near[a:b].astype(bool)
+        return rows[near], rows[~near]
+
+    def cell_pools(self, i: int, j: int) -> tuple[np.ndarray, np.ndarray]:
+        """Wall rows of the contact and the ray slots in cell ``(i, j)``, padded with the
+        parked row to the slot counts (cached).
+
+        A cell off the corridor that needs more slots than there are keeps the nearest
+        walls that fit (counted in :attr:`overflows`; it cannot happen on the corridor,
+        where the counts come from).
+        """
+        hit = self._cache.get((i, j))
+        if hit is not None:
+            return hit
+        near, far = self._select(i, j)
+        if len(near) > self.n_contact or len(far) > self.n_ray:
+            self.overflows += 1
+            c = self.cell
+            d = self.walls.distance((i + 0.5) * c, (j + 0.5) * c)
+            near = near[np.argsort(d[near], kind="stable")[: self.n_contact]]
+            far = far[np.argsort(d[far], kind="stable")[: self.n_ray]]
+        park = self.walls.n
+        pools = (_pad(near, self.n_contact, park), _pad(far, self.n_ray, park))
+        self._cache[(i, j)] = pools
+        return pools
+
+
+def _key(i, j):
+    """One int64 per cell ``(i, j)`` (|i|, |j| < 2**31)."""
+    return (np.asarray(i, np.int64) << 32) + (np.asarray(j, np.int64) + (1 << 31))
+
+
+def _pad(rows: np.ndarray, n: int, fill: int) -> np.ndarray:
+    out = np.full(n, fill, dtype=np.intp)
+    out[: len(rows)] = np.sort(rows)
+    return out
+
+
+class WallPool:
+    """The slots of one pooled model, kept on the walls around its car.
+
+    Args:
+        grid: The track's :class:`WallGrid`.
+        model: A pooled model from :func:`build` (this pool writes its slots).
+        data: The model's data (this pool writes the slots' poses, which MuJoCo computes
+            only at ``mj_resetData``: the pooled model lets static bodies be, see
+            :func:`build`).
+        qpos_adr: ``qpos`` address of the car's free joint.
+    """
+
+    def __init__(self, grid: WallGrid, model: mujoco.MjModel, data: mujoco.MjData, qpos_adr: int):
+        self.grid, self.model, self.data = grid, model, data
+        self._adr = int(qpos_adr)
+        c0, c1 = _slot_range(model, _CONTACT_PREFIX)
+        r0, r1 = _slot_range(model, _RAY_PREFIX)
+        if c1 - c0 != grid.n_contact or r1 - r0 != grid.n_ray:
+            raise ValueError("the model's wall slots do not match the grid's slot counts")
+        self._slots = (slice(c0, c1), slice(r0, r1))
+        self.cell: tuple[int, int] | None = None
+        self._lo_x = self._hi_x = self._lo_y = self._hi_y = 0.0
+        self.rewrites = 0
+
+    def follow(self, qpos) -> None:
+        """Puts the slots on the walls around the car at ``qpos`` (a no-op within the cell
+        of the last call)."""
+        a = self._adr
+        x, y = qpos[a], qpos[a + 1]
+        if self._lo_x <= x < self._hi_x and self._lo_y <= y < self._hi_y:
+            return
+        self.move(float(x), float(y))
+
+    def move(self, x: float, y: float) -> None:
+        """Rewrites the slots for the cell of ``(x, y)``."""
+        g = self.grid
+        c = g.cell
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return  # a diverged state: the task ends the episode; keep the slots
+        i, j = math.floor(x / c), math.floor(y / c)
+        self.cell = (i, j)
+        self._lo_x, self._hi_x = i * c, (i + 1) * c
+        self._lo_y, self._hi_y = j * c, (j + 1) * c
+        m, d, w = self.model, self.data, g.walls
+        for slots, rows in zip(self._slots, g.cell_pools(i, j), strict=True):
+            d.geom_xpos[slots] = w.xpos[rows]
+            d.geom_xmat[slots] = w.xmat[rows]
+            m.geom_pos[slots] = w.pos[rows]
+            m.geom_quat[slots] = w.quat[rows]
+            m.geom_size[slots] = w.size[rows]
+            m.geom_aabb[slots] = w.aabb[rows]
+            m.geom_rbound[slots] = w.rbound[rows]
+            m.geom_matid[slots] = w.matid[rows]
+            m.geom_rgba[slots] = w.rgba[rows]
+        self.rewrites += 1
+
+    def walls_held(self) -> np.ndarray:
+        """Rows (into the full wall list) of the walls the slots hold now."""
+        rows = np.concatenate(self.grid.cell_pools(*self.cell)) if self.cell else []
+        return np.unique(np.asarray(rows, dtype=np.intp)[np.asarray(rows) < self.grid.walls.n])
+
+
+def _slot_range(model: mujoco.MjModel, prefix: str) -> tuple[int, int]:
+    ids = [
+        i
+        for i in range(model.ngeom)
+        if (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or "").startswith(prefix)
+    ]
+    if not ids or ids != list(range(ids[0], ids[0] + len(ids))):
+        raise ValueError(f"the model has no contiguous {prefix}* slots")
+    return ids[0], ids[-1] + 1
+
+
+def wall_ids(model: mujoco.MjModel) -> np.ndarray:
+    """Ids of the geoms named ``wall_*`` (the walls of a full model)."""
+    return np.array(
+        [
+            i
+            for i in range(model.ngeom)
+            if (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or "").startswith("wall_")
+        ],
+        dtype=np.intp,
+    )
+
+
+def poolable(model: mujoco.MjModel, ids: np.ndarray) -> bool:
+    """Whether the walls ``ids`` of ``model`` can be pooled: boxes of the world body that
+    differ only in pose and size."""
+    if len(ids) == 0 or (model.geom_bodyid[ids] != 0).any():
+        return False
+    for name in _SHARED_FIELDS:
+        values = getattr(model, name)[ids]
+        if not (values == values[:1]).all():
+            return False
+    return int(model.geom_type[ids[0]]) == int(mujoco.mjtGeom.mjGEOM_BOX)
+
+
+@functools.lru_cache(maxsize=16)
+def build(xml: str, assets_key: tuple, d_max: float, width: float, cell: float = CELL):
+    """The pooled model of the track MJCF ``xml`` (cached): ``(model, grid)``, or
+    ``(None, None)`` when its walls cannot be pooled (the caller then uses the full model).
+
+    Args:
+        xml: The track's MJCF (as :func:`mjdrive.scene.get_model_and_assets` returns it).
+        assets_key: Its assets as a tuple of ``(name, bytes)`` pairs (hashable).
+        d_max: The rangefinders' cutoff (m): walls farther than this are never read.
+        width: The corridor's width (m): the slot counts are the most that any cell within
+            half of it (and a metre) of a wall needs.
+        cell: Grid cell edge (m).
+
+    The returned model is shared: copy it (``copy.copy``) before stepping it.
+    """
+    assets = dict(assets_key)
+    full = mujoco.MjModel.from_xml_string(xml, assets)
+    ids = wall_ids(full)
+    if not poolable(full, ids):
+        return None, None
+    full_data = mujoco.MjData(full)
+    mujoco.mj_forward(full, full_data)
+    walls = FullWalls(full, full_data, ids)
+    car = full.body("car").id
+    car_geoms = np.flatnonzero(full.body_rootid[full.geom_bodyid] == car)
+    origin = full_data.xpos[car]
+    contact_reach = float(
+        np.max(np.linalg.norm(full_data.geom_xpos[car_geoms] - origin, axis=1)
+               + full.geom_rbound[car_geoms] + full.geom_margin[car_geoms])
+        + full.geom_margin[ids[0]]
+    )  # fmt: skip
+    sites = [i for i in range(full.nsite) if full.site_bodyid[i] == car]
+    ray_reach = float(d_max) + float(
+        max(np.linalg.norm(full_data.site_xpos[sites] - origin, axis=1), default=0.0)
+    )
+    # Where the car can be: within half the width of a wall (points every metre along each).
+    grid = WallGrid(walls, contact_reach, ray_reach, walls.centre_lines(1.0), width / 2 + 1.0, cell)
+    model = _pooled_model(xml, assets, full, ids, grid)
+    return model, grid
+
+
+def _pooled_model(xml, assets, full, ids, grid) -> mujoco.MjModel:
+    """The MJCF with the walls replaced by the slots, compiled."""
+    root = ET.fromstring(xml)
+    world = root.find("worldbody")
+    if world is None:
+        raise ValueError("the track MJCF has no <worldbody>")
+    template = None
+    for geom in list(world.findall("geom")):
+        if (geom.get("name") or "").startswith("wall_"):
+            template = template if template is not None else dict(geom.attrib)
+            world.remove(geom)
+    assert template is not None
+    for key in ("name", "pos", "size", "euler", "quat", "axisangle", "xyaxes", "zaxis"):
+        template.pop(key, None)
+    # A yawed initial pose: a slot must never be compiled as "same frame as its body",
+    # or MuJoCo would ignore the geom_quat written into it.
+    pose = {"pos": f"0 0 {PARK_Z}", "size": "0.01 0.01 0.01", "euler": "0 0 30"}
+    for k in range(grid.n_contact):
+        world.append(ET.Element("geom", {**template, "name": f"{_CONTACT_PREFIX}{k}", **pose}))
+    body = ET.SubElement(world, "body", {"name": "wall_rays"})
+    quiet = {"contype": "0", "conaffinity": "0", "mass": "0"}
+    for k in range(grid.n_ray):
+        body.append(ET.Element("geom", {**template, "name": f"{_RAY_PREFIX}{k}", **pose, **quiet}))
+    model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"), assets)
+    model.opt.disableflags |= _MIDPHASE_BIT
+    # Sleep on: mj_kinematics then skips the geoms of static bodies (the floor and the
+    # slots, whose poses WallPool writes); the car's tree never sleeps (it is actuated:
+    # MuJoCo's automatic policy), so its dynamics are the full model's.
+    model.opt.enableflags |= _SLEEP_BIT
+    car_tree = model.body_treeid[model.body("car").id]
+    if model.tree_sleep_policy[car_tree] not in _NEVER_SLEEPS:
+        raise ValueError("the car's tree may sleep; the wall pool needs it awake")
+    model.geom_sameframe[model.geom_bodyid == model.body("wall_rays").id] = 0
+    model.geom_sameframe[_slot_ids(model, _CONTACT_PREFIX)] = 0
+    # The visual scale of the full map, not of the few slots.
+    model.stat.extent, model.stat.center[:] = full.stat.extent, full.stat.center
+    return model
+
+
+def _slot_ids(model, prefix):
+    a, b = _slot_range(model, prefix)
+    return np.arange(a, b)
+
+
+def new_model(shared: mujoco.MjModel) -> mujoco.MjModel:
+    """A copy of a pooled model that one car may write."""
+    return copy.copy(shared)
