@@ -23,8 +23,8 @@ contact of that step can involve, with the same boxes at the same poses (copied 
 full model's compiled ``geom_pos`` / ``geom_quat`` / ``geom_size``). The same boxes at the
 same poses give the same ray distances and the same contacts, so the readings are the full
 model's (``tests/test_walls.py`` checks it against the full model, step by step, over laps
-and crashes; the goldens pass unchanged). Free slots are parked 1 km below the floor,
-invisible to the rays (no material, alpha 0).
+and crashes; the goldens pass unchanged). Free slots are parked 1 km below the floor, out
+of every ray's and contact's reach.
 
 MuJoCo's collision midphase walks a body's bounding-volume tree, which the compiler builds
 once from the geoms' poses; the world body's tree would go stale as the contact slots move,
@@ -88,12 +88,6 @@ class FullWalls:
         self.size = np.vstack([model.geom_size[ids], [[0.01, 0.01, 0.01]]])
         self.aabb = np.vstack([model.geom_aabb[ids], [[0.0, 0.0, 0.0, 0.01, 0.01, 0.01]]])
         self.rbound = np.append(model.geom_rbound[ids], 0.02)
-        matid = int(model.geom_matid[ids[0]]) if n else -1
-        self.matid = np.append(np.full(n, matid, dtype=model.geom_matid.dtype), -1)
-        rgba = model.geom_rgba[ids[0]] if n else np.ones(4)
-        self.rgba = np.vstack([np.tile(rgba, (n, 1)), [[0.0, 0.0, 0.0, 0.0]]]).astype(
-            model.geom_rgba.dtype
-        )
         # The footprint of each box: centre, heading and half extents in the plane.
         w, z = self.quat[:n, 0], self.quat[:n, 3]
         yaw = 2.0 * np.arctan2(z, w)
@@ -301,7 +295,20 @@ class WallPool:
         r0, r1 = _slot_range(model, _RAY_PREFIX)
         if c1 - c0 != grid.n_contact or r1 - r0 != grid.n_ray:
             raise ValueError("the model's wall slots do not match the grid's slot counts")
-        self._slots = (slice(c0, c1), slice(r0, r1))
+        w, d = grid.walls, data
+        # (wall table, view of the slots' rows) pairs: the views never move.
+        self._writes = [
+            [
+                (w.xpos, d.geom_xpos[a:b]),
+                (w.xmat, d.geom_xmat[a:b]),
+                (w.pos, model.geom_pos[a:b]),
+                (w.quat, model.geom_quat[a:b]),
+                (w.size, model.geom_size[a:b]),
+                (w.aabb, model.geom_aabb[a:b]),
+                (w.rbound, model.geom_rbound[a:b]),
+            ]
+            for a, b in ((c0, c1), (r0, r1))
+        ]
         self.cell: tuple[int, int] | None = None
         self._lo_x = self._hi_x = self._lo_y = self._hi_y = 0.0
         self.rewrites = 0
@@ -325,17 +332,9 @@ class WallPool:
         self.cell = (i, j)
         self._lo_x, self._hi_x = i * c, (i + 1) * c
         self._lo_y, self._hi_y = j * c, (j + 1) * c
-        m, d, w = self.model, self.data, g.walls
-        for slots, rows in zip(self._slots, g.cell_pools(i, j), strict=True):
-            d.geom_xpos[slots] = w.xpos[rows]
-            d.geom_xmat[slots] = w.xmat[rows]
-            m.geom_pos[slots] = w.pos[rows]
-            m.geom_quat[slots] = w.quat[rows]
-            m.geom_size[slots] = w.size[rows]
-            m.geom_aabb[slots] = w.aabb[rows]
-            m.geom_rbound[slots] = w.rbound[rows]
-            m.geom_matid[slots] = w.matid[rows]
-            m.geom_rgba[slots] = w.rgba[rows]
+        for rows, writes in zip(g.cell_pools(i, j), self._writes, strict=True):
+            for table, view in writes:
+                np.take(table, rows, axis=0, out=view)
         self.rewrites += 1
 
     def walls_held(self) -> np.ndarray:
