@@ -11,7 +11,8 @@ descheduled moves the mean, not the median), of ``gymnasium.make(
                       random actions, resets untimed.
   Physics.step(n)     the dm_control physics' step of the n sub-steps (sensors once), timed
                       inside those same env.step calls (a wrapper on the physics' ``step``).
-  mj_kinematics       one call, as in every sub-step (the poses of every body and geom).
+  mj_kinematics       one call, as in every sub-step (the poses of every body and geom;
+                      with the wall pool of mjdrive.suite.walls, not of static ones).
   mj_collision        one call, as in every sub-step (broad and narrow phase).
   mj_sensorPos        the position sensors, once per control step: the 8 rangefinders.
   mj_multiRay         the same 8 rays in one call from the rangefinders' common origin, the
@@ -114,7 +115,7 @@ def profile(track: str, calls: int = 2000, states: int = 300, inner: int = 5, se
 
     def restore(s) -> None:
         data.qpos[:], data.qvel[:], data.act[:], data.ctrl[:] = s
-        mujoco.mj_forward(model, data)
+        physics.forward()  # mj_forward; a pooled model's wall slots move to the car first
 
     sites = [int(model.sensor_objid[model.sensor(f"range_{i}").id]) for i in range(N_RAYS)]
     car_body = int(model.site_bodyid[sites[0]])
@@ -151,16 +152,25 @@ def profile(track: str, calls: int = 2000, states: int = 300, inner: int = 5, se
         for i in range(model.ngeom)
         if (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or "").startswith("wall_")
     )
+    grid = getattr(physics, "wall_grid", None)  # the wall pool (mjdrive.suite.walls)
     return {"geoms": int(model.ngeom), "wall_geoms": walls, "substeps": nsub, "calls": calls,
+            "track_walls": grid.walls.n if grid is not None else walls,
             "states": len(saved), "inner": inner, "us": us}  # fmt: skip
+
+
+def _geoms(r: dict) -> str:
+    """The model's geoms; a wall pool's slots and the track's walls where they differ."""
+    walls, track_walls = r["wall_geoms"], r.get("track_walls", r["wall_geoms"])
+    if walls == track_walls:
+        return f"{r['geoms']} geoms, {walls} of them walls"
+    return f"{r['geoms']} geoms, {walls} of them wall slots for the track's {track_walls} walls"
 
 
 def table(results: dict[str, dict]) -> list[str]:
     """The issue's table: a column per track."""
     tracks = list(results)
     nsub = results[tracks[0]]["substeps"]
-    head = " | ".join(f"{t} ({r['geoms']} geoms, {r['wall_geoms']} of them walls)"
-                      for t, r in results.items())  # fmt: skip
+    head = " | ".join(f"{t} ({_geoms(r)})" for t, r in results.items())
     lines = [f"| | {head} |", "| --- |" + " --- |" * len(tracks)]
     for key, label in ROWS:
         cells = " | ".join(f"{results[t]['us'][key]:.1f}" for t in tracks)

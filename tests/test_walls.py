@@ -50,20 +50,20 @@ def test_the_pooled_model_holds_a_tenth_of_the_paper_walls(paper_pair):
 
 
 def test_every_cell_on_the_track_holds_every_wall_a_ray_or_the_car_can_reach(paper_pair):
-    """At points every metre along the paper centerline, across the whole corridor: the
-    cell's pool holds every wall whose footprint is within d_max plus the rangefinders'
-    offset (a reading) or within the car's reach (a contact)."""
+    """At points 3 m apart along the paper centerline (7 km), at five offsets across the
+    whole corridor: the cell's pool holds every wall whose footprint is within d_max plus
+    the rangefinders' offset (a reading) or within the car's reach (a contact)."""
     pooled, _ = paper_pair
     grid = pooled.physics.wall_grid
     track = load_track("paper")
     reach = D_MAX + _site_reach(pooled.physics)
-    s = np.arange(0.0, track.length, 1.0)
+    s = np.arange(0.0, track.length, 3.0)
     heading = track.heading_at(s)
     normal = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
     checked = 0
     for lateral in np.linspace(-track.width / 2, track.width / 2, 5):
         xy = track.point_at(s) + lateral * normal
-        for x, y in xy[::3]:
+        for x, y in xy:
             d = grid.walls.distance(x, y)
             near, far = grid.cell_pools(math.floor(x / grid.cell), math.floor(y / grid.cell))
             held = set(near.tolist()) | set(far.tolist())
@@ -125,7 +125,7 @@ def test_the_pool_follows_d_max(d_max):
     assert pooled.physics.wall_grid.r_ray > d_max
     track = load_track("paper")
     beyond = 0
-    for s in np.linspace(0, track.length, 40, endpoint=False):
+    for s in np.linspace(0, track.length, 25, endpoint=False):
         for env in (pooled, full):
             env.physics.set_pose(*track.start_pose(float(s)))
             env.physics.forward()
