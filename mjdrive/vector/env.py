@@ -46,9 +46,11 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
     where some episode ended.
 
     Threads: ``num_threads`` threads step the cars (the calling thread and
-    ``num_threads - 1`` workers), each its own copy of the model because the rangefinder
-    switch is a model flag (see ``mjdrive/vector/batch_physics.py``). Task logic runs in numpy
-    over all cars on the calling thread.
+    ``num_threads - 1`` workers). Each car has its own copy of the model, whose wall slots
+    follow that car (``mjdrive.suite.walls``; without the pool, as with ``range_noise``, each
+    thread has one, because the rangefinder switch is a model flag: see
+    ``mjdrive/vector/batch_physics.py``). Task logic runs in numpy over all cars on the
+    calling thread.
 
     Args:
         num_envs: Number of cars N (>= 1).
@@ -68,7 +70,7 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         height: Frame height (pixels).
 
     Domain randomisation (``friction_range``, ``motor_gain_range``) writes the model every
-    episode, so with it each car gets its own model copy (N copies instead of T).
+    episode, so with it each car gets its own model copy too.
 
     ``info`` (every step and reset): the single env's keys (``arc_length``, ``distance``,
     ``checkpoint``, ``collision``, ``goal``, ``r_goal`` ... ``r_time``; docs/TASK.md) as
