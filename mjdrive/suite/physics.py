@@ -124,7 +124,7 @@ class Physics(dm_mujoco.Physics):
         """
         if pooled and wall_pool.ENABLED:
             key = tuple(sorted(assets.items()))
-            model, grid = wall_pool.build(xml, key, float(d_max), float(width))
+            model, grid = wall_pool.build(xml, key, float(d_max), float(width), wall_pool.CELL)
             if model is not None:
                 physics = cls.from_model(dm_mujoco.wrapper.MjModel(wall_pool.new_model(model)))
                 physics.attach_walls(grid)
