@@ -239,3 +239,16 @@ def test_a_scripted_lap_is_bit_identical_to_the_full_model(track):
         np.testing.assert_array_equal(pooled.physics.data.qpos, full.physics.data.qpos)
         steps += 1
     assert pooled.task.diagnostics["goal"] and steps > 100
+
+
+@pytest.mark.gl
+def test_dm_controls_render_shows_every_wall(paper_pair):
+    pooled, full = paper_pair
+    track = load_track("paper")
+    pooled.physics.set_pose(*track.start_pose(2500.0))
+    full.physics.data.qpos[:] = pooled.physics.data.qpos
+    for env in (pooled, full):
+        env.physics.forward()
+    a = pooled.physics.render(120, 160, camera_id="chase")
+    b = full.physics.render(120, 160, camera_id="chase")
+    np.testing.assert_array_equal(a, b)

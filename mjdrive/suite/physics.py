@@ -162,6 +162,18 @@ class Physics(dm_mujoco.Physics):
             return self.model.ptr, self.data.ptr
         return self.wall_grid.walls.render_data(self.model.ptr, self.data.ptr)
 
+    def render(self, *args, **kwargs):
+        """dm_control's ``Physics.render``; with a wall pool, of the full model (every wall)
+        holding this state, so frames look as without the pool."""
+        if self.wall_grid is None:
+            return super().render(*args, **kwargs)
+        if self._render_twin is None:
+            full = dm_mujoco.wrapper.MjModel(self.wall_grid.walls.model)
+            self._render_twin = dm_mujoco.Physics.from_model(full)
+        twin = self._render_twin
+        self.wall_grid.walls.sync(self.model.ptr, self.data.ptr, twin.data.ptr)
+        return twin.render(*args, **kwargs)
+
     def _reload_from_data(self, data):
         super()._reload_from_data(data)
         model = self.model.ptr
@@ -182,6 +194,7 @@ class Physics(dm_mujoco.Physics):
         self._qpos = self._mj_data.qpos
         self.wall_grid = None  # set by attach_walls
         self.wall_pool = None
+        self._render_twin = None  # the full model's dm_control Physics, for render()
 
     def step(self, nstep: int = 1) -> None:
         """Advances ``nstep`` physics steps, evaluating sensors only after the last one

@@ -95,6 +95,7 @@ class FullWalls:
         self._cos, self._sin = np.cos(yaw), np.sin(yaw)
         self._half = self.size[:n, :2]
         self._data: mujoco.MjData | None = None
+        self._others: np.ndarray | None = None  # the full model's geoms but the walls
 
     def distance(self, x: float, y: float) -> np.ndarray:
         """Distance (m) in the plane from ``(x, y)`` to each wall's footprint."""
@@ -130,9 +131,16 @@ class FullWalls:
         cameras, lights) are copied from ``model`` first, so that what a caller paints on
         its model shows. One data per full model: draw from one thread.
         """
-        m = self.model
         if self._data is None:
-            self._data = mujoco.MjData(m)
+            self._data = mujoco.MjData(self.model)
+        self.sync(model, data, self._data)
+        return self.model, self._data
+
+    def sync(self, model: mujoco.MjModel, data: mujoco.MjData, full_data: mujoco.MjData) -> None:
+        """Puts a pooled model's state and visuals into ``full_data``, a data of the full
+        model (see :meth:`render_data`)."""
+        m = self.model
+        if self._others is None:
             self._others = np.setdiff1d(np.arange(m.ngeom), self.ids)
         pooled = _non_slot_geoms(model)
         if len(pooled) != len(self._others):
@@ -141,14 +149,13 @@ class FullWalls:
             getattr(m, name)[self._others] = getattr(model, name)[pooled]
         for name in _OTHER_VISUALS:
             getattr(m, name)[:] = getattr(model, name)
-        d = self._data
+        d = full_data
         d.qpos[:], d.qvel[:], d.ctrl[:] = data.qpos, data.qvel, data.ctrl
         d.time = data.time
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         mujoco.mj_camlight(m, d)
         d.sensordata[:] = data.sensordata
-        return m, d
 
 
 _GEOM_VISUALS = ("geom_rgba", "geom_matid", "geom_group", "geom_size", "geom_pos", "geom_quat")
