@@ -13,10 +13,13 @@ another moves one pair, not the figure), printed with its min-max and quartiles.
 
 Variants:
   raw        plain mujoco: the same sub-steps per control step and the same sensor trick as
-             ``Physics.step``, ctrl from ``ACTION_TABLE``; reset on wall contact (or after
+             ``Physics.step``, on the env's own model (the wall pool of
+             ``mjdrive.suite.walls``: the walls near the car, moved by the env's
+             ``control_step``), ctrl from ``ACTION_TABLE``; reset on wall contact (or after
              200 steps, the stall limit) so the visited states resemble the envs' episodes.
   minimal    ``benchmarks.minimal_env.MinimalTrackEnv``: raw mujoco + the same 10-float state,
-             progress reward and wall termination, hand-written.
+             progress reward and wall termination, hand-written; on the full model (every
+             wall: it has no wall pool).
   dm_control ``mjdrive.suite.load("track", "fixed_start")``, ``env.step``.
   gym        ``gymnasium.make("mjdrive/Track-v1")`` (the main figure) and its ``.unwrapped``.
   shimmy     ``DmControlCompatibilityV0`` over the same dm_control env.
@@ -60,6 +63,7 @@ from benchmarks.minimal_env import MinimalTrackEnv, control_step, load_model, wa
 from mjdrive import scene, suite  # noqa: E402
 from mjdrive.car import ACTION_TABLE, wheel_targets  # noqa: E402
 from mjdrive.centerline import load_track  # noqa: E402
+from mjdrive.suite.physics import control_step as physics_control_step  # noqa: E402
 from mjdrive.vector import TrackVectorEnv  # noqa: E402
 
 ENV_ID = "mjdrive/Track-v1"
@@ -123,9 +127,12 @@ def make_actions(steps: int, seed: int = 0, n_envs: int | None = None) -> np.nda
 
 
 def make_raw(track: str, seed: int = 0):
-    model, data = load_model(track)
+    # The env's own model: with the wall pool (mjdrive.suite.walls), the walls near the car,
+    # kept there by the env's control step; the rest is raw mujoco.
+    physics = suite.load("track", "fixed_start", task_kwargs={"track": track}).physics
+    model, data, pool = physics.model.ptr, physics.data.ptr, physics.wall_pool
     nsub = int(round(CONTROL_TIMESTEP / model.opt.timestep))
-    walls = wall_mask(model)
+    walls = physics.layout.walls
     range_adr = np.array([model.sensor_adr[model.sensor(f"range_{i}").id] for i in range(8)])
     qadr = int(model.jnt_qposadr[model.joint("car_root").id])
     top = float(model.actuator_ctrlrange[0, 1])
@@ -140,6 +147,8 @@ def make_raw(track: str, seed: int = 0):
     def reset():
         mujoco.mj_resetData(model, data)
         data.qpos[qadr : qadr + 7] = start
+        if pool is not None:
+            pool.move(x, y)
         mujoco.mj_forward(model, data)
 
     def run(actions):
@@ -152,7 +161,7 @@ def make_raw(track: str, seed: int = 0):
             yaw = math.atan2(2 * w * z, 1 - 2 * z * z)
             v = data.qvel[vadr] * math.cos(yaw) + data.qvel[vadr + 1] * math.sin(yaw)
             ctrl[0], ctrl[1] = wheel_targets(commands[a], v, dt, half_track, radius, top)
-            hit = control_step(model, data, nsub, walls)
+            hit = physics_control_step(model, data, model.opt, nsub, walls, pool)
             _ = data.sensordata[range_adr]  # what an agent reads
             t += 1
             if hit or t >= RAW_EPISODE_STEPS:
@@ -605,8 +614,10 @@ def main(argv=None) -> int:
     print(machine_info())
     model, _ = load_model(args.track)
     nsub = int(round(CONTROL_TIMESTEP / model.opt.timestep))
+    pooled = suite.load("track", "fixed_start", task_kwargs={"track": args.track}).physics.model
     print(
-        f"track {args.track}: {model.ngeom} geoms, {model.nsensor} sensors, timestep "
+        f"track {args.track}: {model.ngeom} geoms ({pooled.ngeom} in the envs' model, the wall "
+        f"pool), {model.nsensor} sensors, timestep "
         f"{model.opt.timestep} s, {nsub} substeps per {CONTROL_TIMESTEP} s control step | "
         f"steps {args.steps} x repeats {args.repeats} (interleaved), seed {args.seed}, "
         f"load average {', '.join(f'{x:.2f}' for x in load_start)}"
