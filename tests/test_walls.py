@@ -221,6 +221,12 @@ def test_unpoolable_walls_give_the_full_model():
     </worldbody></mujoco>"""
     model = mujoco.MjModel.from_xml_string(xml)
     assert not walls.poolable(model, walls.wall_ids(model))
+    tilted = xml.replace('type="capsule" size=".1 1"', 'type="box" size="1 .1 .5" euler="5 0 0"')
+    model = mujoco.MjModel.from_xml_string(tilted)
+    assert not walls.poolable(model, walls.wall_ids(model))
+    upright = xml.replace('type="capsule" size=".1 1"', 'type="box" size="2 .1 .5" euler="0 0 30"')
+    model = mujoco.MjModel.from_xml_string(upright)
+    assert walls.poolable(model, walls.wall_ids(model))
 
 
 @pytest.mark.slow

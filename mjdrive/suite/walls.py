@@ -382,7 +382,10 @@ def poolable(model: mujoco.MjModel, ids: np.ndarray) -> bool:
         values = getattr(model, name)[ids]
         if not (values == values[:1]).all():
             return False
-    return int(model.geom_type[ids[0]]) == int(mujoco.mjtGeom.mjGEOM_BOX)
+    if int(model.geom_type[ids[0]]) != int(mujoco.mjtGeom.mjGEOM_BOX):
+        return False
+    # Upright boxes (turned about z only): the pool measures their footprints in the plane.
+    return bool(np.all(np.abs(model.geom_quat[ids, 1:3]) < 1e-12))
 
 
 @functools.lru_cache(maxsize=16)
@@ -423,6 +426,10 @@ def build(xml: str, assets_key: tuple, d_max: float, width: float, cell: float =
     # Where the car can be: within half the width of a wall (points every metre along each).
     grid = WallGrid(walls, contact_reach, ray_reach, walls.centre_lines(1.0), width / 2 + 1.0, cell)
     model = _pooled_model(xml, assets, full, ids, grid)
+    slots = _slot_ids(model, _CONTACT_PREFIX)
+    for name in _SHARED_FIELDS:  # a contact slot must collide and look as a wall does
+        if not (getattr(model, name)[slots] == getattr(full, name)[ids[:1]]).all():
+            return None, None
     return model, grid
 
 
