@@ -426,6 +426,8 @@ def build(xml: str, assets_key: tuple, d_max: float, width: float, cell: float =
     # Where the car can be: within half the width of a wall (points every metre along each).
     grid = WallGrid(walls, contact_reach, ray_reach, walls.centre_lines(1.0), width / 2 + 1.0, cell)
     model = _pooled_model(xml, assets, full, ids, grid)
+    if model is None:
+        return None, None
     slots = _slot_ids(model, _CONTACT_PREFIX)
     for name in _SHARED_FIELDS:  # a contact slot must collide and look as a wall does
         if not (getattr(model, name)[slots] == getattr(full, name)[ids[:1]]).all():
@@ -433,8 +435,9 @@ def build(xml: str, assets_key: tuple, d_max: float, width: float, cell: float =
     return model, grid
 
 
-def _pooled_model(xml, assets, full, ids, grid) -> mujoco.MjModel:
-    """The MJCF with the walls replaced by the slots, compiled."""
+def _pooled_model(xml, assets, full, ids, grid) -> mujoco.MjModel | None:
+    """The MJCF with the walls replaced by the slots, compiled (``None`` if the car's tree
+    may sleep)."""
     root = ET.fromstring(xml)
     world = root.find("worldbody")
     if world is None:
@@ -464,7 +467,7 @@ def _pooled_model(xml, assets, full, ids, grid) -> mujoco.MjModel:
     model.opt.enableflags |= _SLEEP_BIT
     car_tree = model.body_treeid[model.body("car").id]
     if model.tree_sleep_policy[car_tree] not in _NEVER_SLEEPS:
-        raise ValueError("the car's tree may sleep; the wall pool needs it awake")
+        return None  # a car that may sleep would stop; the caller uses the full model
     model.geom_sameframe[model.geom_bodyid == model.body("wall_rays").id] = 0
     model.geom_sameframe[_slot_ids(model, _CONTACT_PREFIX)] = 0
     # The visual scale of the full map, not of the few slots.
