@@ -30,10 +30,16 @@ MuJoCo's collision midphase walks a body's bounding-volume tree, which the compi
 once from the geoms' poses; the world body's tree would go stale as the contact slots move,
 so the pooled model turns the midphase off (``mjDSBL_MIDPHASE``). With a handful of contact
 slots the all-pairs test it falls back to is cheaper, and MuJoCo sorts a midphase's contacts
-into the all-pairs order, so the contacts come out in the same order either way.
+into the all-pairs order; the slots hold their walls in the full model's order, so the
+contacts come out in the full model's order too. The pooled model also turns sleep on
+(``mjENBL_SLEEP``; the car, being actuated, never sleeps): ``mj_kinematics`` then leaves the
+geoms of static bodies alone, and the pool writes its slots' ``geom_xpos`` / ``geom_xmat``
+itself (MuJoCo sets them from the model at ``mj_resetData``, which the model's rewritten
+``geom_pos`` / ``geom_quat`` keep right).
 
-The full model (every wall) is kept for rendering: :meth:`FullWalls.render_data` copies a
-car's state into it, so frames show every wall.
+The full model (every wall) is kept for drawing: :meth:`FullWalls.render_data` copies a
+car's state into it (``Physics.render_model_data``, ``Physics.render``, the vector env's
+frames), so frames show every wall.
 """
 
 from __future__ import annotations
@@ -343,11 +349,6 @@ class WallPool:
             for table, view in writes:
                 np.take(table, rows, axis=0, out=view)
         self.rewrites += 1
-
-    def walls_held(self) -> np.ndarray:
-        """Rows (into the full wall list) of the walls the slots hold now."""
-        rows = np.concatenate(self.grid.cell_pools(*self.cell)) if self.cell else []
-        return np.unique(np.asarray(rows, dtype=np.intp)[np.asarray(rows) < self.grid.walls.n])
 
 
 def _slot_range(model: mujoco.MjModel, prefix: str) -> tuple[int, int]:
