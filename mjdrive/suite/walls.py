@@ -40,6 +40,10 @@ itself (MuJoCo sets them from the model at ``mj_resetData``, which the model's r
 The full model (every wall) is kept for drawing: :meth:`FullWalls.render_data` copies a
 car's state into it (``Physics.render_model_data``, ``Physics.render``, the vector env's
 frames), so frames show every wall.
+
+Why one module of ~480 lines: the wall table, the grid, the pool and the model builder
+share one slot layout (the slots' names, order and parked row); split, each part would
+read the others' private names.
 """
 
 from __future__ import annotations
