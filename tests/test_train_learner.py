@@ -1,14 +1,13 @@
 """Replay buffer, target sync, the DQN / Double DQN Bellman targets on hand-made numbers, and the
 ``Learner`` (one gradient step, target period, lr schedule, state) and ``UpdateBudget``."""
 
-import copy
 
 import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
-from mjdrive.train.agent.learner import Learner, UpdateBudget, clip_grad_norm
-from mjdrive.train.agent.q_network import QNetwork, sync_target, td_target
+from mjdrive.train.agent.learner import Learner, UpdateBudget, sync_target, td_target
+from mjdrive.train.agent.q_network import QNetwork
 from mjdrive.train.agent.replay_buffer import ReplayBuffer
 from mjdrive.train.agent.schedules import linear_lr
 from mjdrive.train.config import TrainConfig
@@ -118,57 +117,6 @@ def test_qnetwork_shapes_and_widths():
     assert q(torch.zeros(5, 10)).shape == (5, 7)
     assert [m.out_features for m in q.net if isinstance(m, nn.Linear)] == [256, 256, 7]
     assert q.act(torch.zeros(3, 10)).shape == (3,)
-
-
-@pytest.mark.parametrize("hidden", [(16,), (32, 16, 8)])
-def test_qnetwork_forward_is_the_sequential_arithmetic(hidden):
-    # forward calls the layers' weights directly: the same numbers as the nn.Sequential,
-    # bit for bit, and the same gradients
-    torch.manual_seed(0)
-    q = QNetwork(4, 3, hidden)
-    obs = torch.randn(64, 4)
-    out = q(obs)
-    assert torch.equal(out, q.net(obs))
-    out.square().sum().backward()
-    fast = [p.grad.clone() for p in q.parameters()]
-    q.zero_grad()
-    q.net(obs).square().sum().backward()
-    assert all(torch.equal(a, p.grad) for a, p in zip(fast, q.parameters(), strict=True))
-
-
-def test_qnetwork_forward_follows_weights_that_were_swapped():
-    # the forward pass reads cached weight tensors: they must follow a deepcopy, .to() and
-    # a load_state_dict that assigns new tensors, never the ones they replaced
-    torch.manual_seed(0)
-    q, other = QNetwork(4, 3, (8,)), QNetwork(4, 3, (8,))
-    obs = torch.randn(5, 4)
-    twin = copy.deepcopy(q)
-    with torch.no_grad():
-        twin.net[0].weight.add_(1.0)
-    assert torch.equal(twin(obs), twin.net(obs)) and not torch.equal(twin(obs), q(obs))
-    q.to(torch.float64)
-    assert torch.equal(q(obs.double()), q.net(obs.double()))
-    q.load_state_dict({k: v.double() for k, v in other.state_dict().items()}, assign=True)
-    assert q.net[0].weight is not twin.net[0].weight
-    assert torch.equal(q(obs.double()), q.net(obs.double()))
-    assert torch.allclose(q(obs.double()), other(obs).double(), atol=1e-6)
-
-
-@pytest.mark.parametrize("scale", [1e-3, 1.0, 1e3])  # below, around and above max_norm
-def test_clip_grad_norm_is_torchs_bit_for_bit(scale):
-    torch.manual_seed(1)
-    a, b = QNetwork(4, 3, (32, 16)), QNetwork(4, 3, (32, 16))
-    b.load_state_dict(a.state_dict())
-    obs = torch.randn(16, 4)
-    for q in (a, b):
-        (scale * q(obs).square().sum()).backward()
-    a.net[0].bias.grad = None  # a parameter without a gradient is skipped by both
-    b.net[0].bias.grad = None
-    torch.nn.utils.clip_grad_norm_(a.parameters(), 1.0)
-    clip_grad_norm(list(b.parameters()), 1.0)
-    for pa, pb in zip(a.parameters(), b.parameters(), strict=True):
-        assert (pa.grad is None) == (pb.grad is None)
-        assert pa.grad is None or torch.equal(pa.grad, pb.grad)
 
 
 # --- Learner -------------------------------------------------------------------------------

@@ -227,6 +227,28 @@ class TrainConfig:
     progress: bool = True
     """Show a tqdm progress bar."""
 
+    # --- speed switches (train/agent/fast_paths.py; docs/TRAINING.md, "Speed switches") ----
+    # Each replaces one stock torch call of the reference update; all off (with
+    # --no-flush-denormal and --no-pin-learner) is the stock update. Defaults: what the
+    # trainer did before the switches existed.
+    fused_adam: bool = True
+    """Adam's fused kernel (torch.optim.Adam(fused=True)); the update's bits differ from the
+    stock (foreach) Adam in the last place. --no-fused-adam: the stock Adam."""
+    fast_clip: bool = True
+    """Set the grads to None and clip their norm on a parameter list looked up once, bit for
+    bit what optimizer.zero_grad(set_to_none=True) and torch.nn.utils.clip_grad_norm_ do.
+    --no-fast-clip: the stock calls."""
+    layer_cache: bool = True
+    """Run the Q-networks' forward as F.linear / relu_ on their parameters looked up once,
+    bit for bit the nn.Sequential forward. --no-layer-cache: the module calls."""
+    compile_update: bool = False
+    """torch.compile the TD loss (forward and backward; needs a C++ compiler on the CPU and
+    costs tens of seconds at the start of each process); the bits may differ from eager."""
+    numpy_actor: bool = True
+    """--mode async: the actor picks its greedy actions by numpy on views of its CPU weights
+    instead of a torch forward (a near-tie may pick another action). --mode sync always uses
+    the torch forward, so that a seed repeats a run."""
+
     # ------------------------------------------------------------------------------------
     def run_name(self) -> str:
         """The run folder's name."""
@@ -274,6 +296,7 @@ class TrainConfig:
         self._validate_learner()
         self._validate_exploration()
         self._validate_stopping()
+        self._validate_speed_switches()
         return self
 
     def _bad(self, name: str, why: str) -> None:
@@ -406,6 +429,19 @@ class TrainConfig:
             self._bad("eps_k_max", f"must be > exploration_episodes={self.exploration_episodes}")
         if self.fine_tune_episodes < -1:
             self._bad("fine_tune_episodes", "must be -1 (off) or >= 0")
+
+    def _validate_speed_switches(self) -> None:
+        """The speed switches are booleans; compile_update needs torch.compile to work here."""
+        for name in ("fused_adam", "fast_clip", "layer_cache", "compile_update", "numpy_actor"):
+            if not isinstance(getattr(self, name), bool):
+                self._bad(name, f"must be true or false (--{name.replace('_', '-')} or "
+                          f"--no-{name.replace('_', '-')})")  # fmt: skip
+        if self.compile_update:
+            from mjdrive.train.agent.fast_paths import compile_unavailable
+
+            why = compile_unavailable(self.device)
+            if why:
+                self._bad("compile_update", f"cannot run here: {why}")
 
     def _validate_stopping(self) -> None:
         """Stops, checkpoints and the replay size: a run must end and its batches must fit."""

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+from mjdrive.train.agent.fast_paths import NumpyGreedy
 from mjdrive.train.agent.n_step import NStepAccumulator
 from mjdrive.train.agent.replay_buffer import ReplayBuffer
 
@@ -78,8 +79,9 @@ class Actor:
         gamma: discount of the n-step returns.
         reward_scale: rewards are multiplied by this before they enter the replay.
         device: device of ``q_net``.
-        numpy_greedy: pick greedy actions with :meth:`QNetwork.greedy_numpy` (a CPU
-            ``q_net``; the actor-learner's, which need not repeat exactly).
+        numpy_greedy: pick greedy actions by numpy on views of ``q_net``'s CPU weights
+            (:class:`~mjdrive.train.agent.fast_paths.NumpyGreedy`, the ``numpy_actor``
+            switch: the actor-learner's, which need not repeat exactly).
     """
 
     def __init__(
@@ -102,6 +104,7 @@ class Actor:
         self.reward_scale = float(reward_scale)
         self.device = torch.device(device)
         self.numpy_greedy = bool(numpy_greedy)
+        self._numpy = NumpyGreedy(q_net) if self.numpy_greedy else None
         self.n = int(envs.num_envs)
         self.n_actions = int(envs.single_action_space.n)
         self.obs_dim = int(np.prod(envs.single_observation_space.shape))
@@ -125,8 +128,8 @@ class Actor:
 
     def greedy(self, obs: np.ndarray) -> np.ndarray:
         """``argmax_a Q(obs, a)`` for a batch of observations."""
-        if self.numpy_greedy:
-            return self.q_net.greedy_numpy(obs)
+        if self._numpy is not None:
+            return self._numpy(obs)
         with torch.inference_mode():
             return self.q_net(torch.from_numpy(obs).to(self.device)).argmax(dim=1).cpu().numpy()
 

@@ -1,10 +1,18 @@
-"""The DQN learner: online and target Q-networks, Adam, the TD loss, lr schedule, target sync.
+"""The DQN update, top to bottom: the eq. 1 target, the TD loss, the gradient step, target sync.
 
-What SB3's ``dqn.py`` holds and nothing else: ``update(batch)`` takes one minibatch of numpy
-arrays (as :meth:`ReplayBuffer.sample` returns it) and does one gradient step on the eq. 1
-target (plain or Double DQN, Huber or MSE). It neither samples nor steps envs, so the
-synchronous loop and the actor-learner share it unchanged. :class:`UpdateBudget` counts how
-many updates the config's update-to-data ratio allows for the env steps collected so far.
+What SB3's ``DQN.train()`` and CleanRL's ``dqn.py`` hold, in stock torch calls:
+:func:`td_target` is eq. 1 (plain or Double DQN, the n-step discount ``gamma ** n``),
+:meth:`Learner.update` one gradient step on one minibatch (Huber or MSE loss,
+``zero_grad(set_to_none=True)``, ``backward``, ``clip_grad_norm_``, ``Adam.step``, the
+``--policy-ema`` average, the target sync every ``target_update_interval`` updates: a hard copy
+or a Polyak average by ``tau``). The update neither samples nor steps envs, so the synchronous
+loop and the actor-learner share it unchanged. :class:`UpdateBudget` counts how many updates
+the config's update-to-data ratio allows for the env steps collected so far.
+
+The speed tricks (fused Adam, a leaner clip, a cached-layer forward, torch.compile,
+flush-to-zero) replace single calls here when their switch is on; each is in
+:mod:`mjdrive.train.agent.fast_paths`, and with every switch off
+(:data:`~mjdrive.train.agent.fast_paths.REFERENCE`) the update is the stock one.
 """
 
 from __future__ import annotations
@@ -13,12 +21,75 @@ import copy
 
 import torch
 import torch.nn.functional as F
-from mjdrive.train.agent.q_network import QNetwork, sync_target, td_target
+from mjdrive.train.agent import fast_paths
+from mjdrive.train.agent.q_network import QNetwork
 from mjdrive.train.agent.schedules import linear_lr
 from mjdrive.train.config import TrainConfig
 from mjdrive.train.runs.checkpoint import CheckpointError, check_compatible, load_checkpoint
+from torch import nn
 
-__all__ = ["Learner", "UpdateBudget", "clip_grad_norm"]
+__all__ = ["Learner", "UpdateBudget", "td_target", "sync_target"]
+
+
+@torch.no_grad()
+def td_target(
+    q_net: nn.Module,
+    q_net_target: nn.Module,
+    rewards: torch.Tensor,
+    next_obs: torch.Tensor,
+    dones: torch.Tensor,
+    gamma: float,
+    double: bool,
+) -> torch.Tensor:
+    """The Bellman target ``y = r + gamma * (1 - done) * Q_target(s', a*)`` (eq. 1).
+
+    Plain DQN takes ``a* = argmax_a Q_target(s', a)`` (i.e. ``max_a Q_target``); Double DQN
+    (van Hasselt et al., 2016) selects ``a* = argmax_a Q_online(s', a)`` and evaluates it with
+    the target network. With n-step returns ``r`` is the discounted sum of ``n`` rewards and
+    ``gamma`` is ``gamma ** n`` (:class:`~mjdrive.train.agent.n_step.NStepAccumulator`).
+
+    Args:
+        q_net: online network (only used when ``double``).
+        q_net_target: target network.
+        rewards: ``(B,)`` rewards.
+        next_obs: ``(B, obs_dim)`` next states.
+        dones: ``(B,)`` 1.0 where the episode terminated (no bootstrap), else 0.0.
+        gamma: discount factor of the bootstrap.
+        double: Double DQN action selection.
+
+    Returns:
+        ``(B,)`` targets (no gradient).
+    """
+    next_q_target = q_net_target(next_obs)
+    if double:
+        next_actions = q_net(next_obs).argmax(dim=1, keepdim=True)
+        next_q = next_q_target.gather(1, next_actions).squeeze(1)
+    else:
+        next_q = next_q_target.max(dim=1).values
+    return rewards + gamma * (1.0 - dones) * next_q
+
+
+@torch.no_grad()
+def sync_target(q_net: nn.Module, q_net_target: nn.Module, tau: float = 1.0) -> None:
+    """Move the target network toward the online one.
+
+    ``tau = 1`` is a hard copy; ``0 < tau < 1`` is Polyak averaging
+    ``target <- tau * online + (1 - tau) * target``.
+    """
+    if tau >= 1.0:
+        q_net_target.load_state_dict(q_net.state_dict())
+        return
+    tgt = list(q_net_target.parameters())
+    src = list(q_net.parameters())
+    torch._foreach_mul_(tgt, 1.0 - tau)
+    torch._foreach_add_(tgt, src, alpha=tau)
+    for bt, bs in zip(q_net_target.buffers(), q_net.buffers(), strict=True):
+        bt.copy_(bs)
+
+
+#: The minibatch keys of :meth:`ReplayBuffer.sample`, in the order :meth:`Learner.td_loss`
+#: takes them.
+BATCH_KEYS = ("obs", "actions", "rewards", "next_obs", "dones")
 
 
 class Learner:
@@ -26,13 +97,17 @@ class Learner:
 
     Args:
         cfg: the run's configuration (network widths, lr and its decay, gamma, n-step, loss,
-            Double DQN, gradient clipping, target period and tau).
+            Double DQN, gradient clipping, target period and tau, the speed switches).
         obs_dim: observation length.
         n_actions: number of discrete actions.
         device: torch device of the networks.
 
     Attributes:
         updates: gradient updates done so far (restored by :meth:`load_state_dict`).
+
+    Raises:
+        ValueError: ``compile_update`` and torch.compile cannot run here (the message says
+            why and how to go on).
     """
 
     def __init__(
@@ -41,20 +116,20 @@ class Learner:
         self.cfg = cfg
         self.device = torch.device(device)
         self.obs_dim, self.n_actions = int(obs_dim), int(n_actions)
-        self.q_net = QNetwork(obs_dim, n_actions, cfg.hidden).to(self.device)
-        self.q_net_target = QNetwork(obs_dim, n_actions, cfg.hidden).to(self.device)
+        net = fast_paths.CachedQNetwork if cfg.layer_cache else QNetwork
+        self.q_net = net(obs_dim, n_actions, cfg.hidden).to(self.device)
+        self.q_net_target = net(obs_dim, n_actions, cfg.hidden).to(self.device)
         self.q_net_target.load_state_dict(self.q_net.state_dict())
         self.q_net_target.requires_grad_(False)
         self.q_net_policy: QNetwork | None = None  # the --policy-ema average
         if cfg.policy_ema > 0:
             self.q_net_policy = copy.deepcopy(self.q_net).requires_grad_(False)
-        try:
-            self.optimizer = torch.optim.Adam(self.q_net.parameters(), lr=cfg.lr, fused=True)
-        except (RuntimeError, TypeError, ValueError):  # no fused kernel for this device
-            self.optimizer = torch.optim.Adam(self.q_net.parameters(), lr=cfg.lr)
-        self._params = list(self.q_net.parameters())  # the update's grads, looked up once
-        self.td_loss = F.smooth_l1_loss if cfg.loss == "huber" else F.mse_loss  # chosen once
-        self.discount = cfg.gamma**cfg.n_step
+        self.optimizer = fast_paths.make_adam(self.q_net.parameters(), cfg.lr, cfg.fused_adam)
+        self.discount = cfg.gamma**cfg.n_step  # n-step returns bootstrap n steps later
+        self._params = list(self.q_net.parameters())
+        self._loss = self.td_loss
+        if cfg.compile_update:
+            self._loss = fast_paths.compile_update(self.td_loss, self.device)
         self.updates = 0
         self._loss_sum = torch.zeros((), device=self.device)
         self._q_sum = torch.zeros((), device=self.device)
@@ -89,6 +164,29 @@ class Learner:
         """The current learning rate."""
         return float(self.optimizer.param_groups[0]["lr"])
 
+    def td_loss(
+        self,
+        obs: torch.Tensor,
+        actions: torch.Tensor,
+        rewards: torch.Tensor,
+        next_obs: torch.Tensor,
+        dones: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The TD loss of one minibatch and the Q-values it was taken at: ``(loss, q)``."""
+        target = td_target(
+            self.q_net,
+            self.q_net_target,
+            rewards,
+            next_obs,
+            dones,
+            self.discount,
+            self.cfg.double_dqn,
+        )
+        q = self.q_net(obs).gather(1, actions.unsqueeze(1)).squeeze(1)
+        if self.cfg.loss == "huber":
+            return F.smooth_l1_loss(q, target), q
+        return F.mse_loss(q, target), q
+
     def update(
         self, batch: dict, env_steps: int | None = None, fine_tune: bool = False
     ) -> dict[str, torch.Tensor]:
@@ -108,37 +206,26 @@ class Learner:
         cfg = self.cfg
         if (cfg.lr_decay_steps or cfg.fine_tune_lr) and env_steps is not None:
             self.set_lr(env_steps, fine_tune)
-        if not (cfg.flush_denormal and self.device.type == "cpu"):
-            return self._update(batch)
-        torch.set_flush_denormal(True)  # this thread only; off again for the env's physics
-        try:
-            return self._update(batch)
-        finally:
-            torch.set_flush_denormal(False)
-
-    def _update(self, batch: dict) -> dict[str, torch.Tensor]:
-        cfg, dev = self.cfg, self.device
-        obs_t = torch.from_numpy(batch["obs"]).to(dev, non_blocking=True)
-        act_t = torch.from_numpy(batch["actions"]).to(dev, non_blocking=True)
-        rew_t = torch.from_numpy(batch["rewards"]).to(dev, non_blocking=True)
-        nobs_t = torch.from_numpy(batch["next_obs"]).to(dev, non_blocking=True)
-        done_t = torch.from_numpy(batch["dones"]).to(dev, non_blocking=True)
-        y = td_target(
-            self.q_net, self.q_net_target, rew_t, nobs_t, done_t, self.discount, cfg.double_dqn
-        )
-        q = self.q_net(obs_t).gather(1, act_t.unsqueeze(1)).squeeze(1)
-        loss = self.td_loss(q, y)
-        for p in self._params:  # zero_grad(set_to_none=True) without the optimiser's loop
-            p.grad = None
-        loss.backward()
-        if cfg.max_grad_norm > 0:
-            clip_grad_norm(self._params, cfg.max_grad_norm)
-        self.optimizer.step()
-        if self.q_net_policy is not None:
-            sync_target(self.q_net, self.q_net_policy, cfg.policy_ema)
-        self.updates += 1
-        if self.updates % cfg.target_update_interval == 0:
-            sync_target(self.q_net, self.q_net_target, cfg.tau)
+        tensors = [
+            torch.from_numpy(batch[k]).to(self.device, non_blocking=True) for k in BATCH_KEYS
+        ]
+        with fast_paths.flush_denormal(cfg.flush_denormal and self.device.type == "cpu"):
+            loss, q = self._loss(*tensors)
+            if cfg.fast_clip:
+                fast_paths.zero_grad(self._params)
+            else:
+                self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if cfg.max_grad_norm > 0 and cfg.fast_clip:
+                fast_paths.clip_grad_norm(self._params, cfg.max_grad_norm)
+            elif cfg.max_grad_norm > 0:
+                torch.nn.utils.clip_grad_norm_(self.q_net.parameters(), cfg.max_grad_norm)
+            self.optimizer.step()
+            if self.q_net_policy is not None:
+                sync_target(self.q_net, self.q_net_policy, cfg.policy_ema)
+            self.updates += 1
+            if self.updates % cfg.target_update_interval == 0:
+                sync_target(self.q_net, self.q_net_target, cfg.tau)
         stats = {"loss": loss.detach(), "q_mean": q.detach().mean()}
         self._loss_sum += stats["loss"]
         self._q_sum += stats["q_mean"]
@@ -183,7 +270,9 @@ class Learner:
         try:
             self.q_net.load_state_dict(state["q_net"])
             self.q_net_target.load_state_dict(state["q_net_target"])
-            self.optimizer.load_state_dict(state["optimizer"])
+            fast_paths.keep_implementation(
+                self.optimizer, lambda: self.optimizer.load_state_dict(state["optimizer"])
+            )
             if self.q_net_policy is not None:
                 self.q_net_policy.load_state_dict(state.get("q_net_policy", state["q_net"]))
         except (RuntimeError, KeyError, ValueError) as exc:
@@ -221,24 +310,6 @@ class Learner:
         self.q_net_target.load_state_dict(self.q_net.state_dict())
         if self.q_net_policy is not None:
             self.q_net_policy.load_state_dict(self.q_net.state_dict())
-
-
-def clip_grad_norm(params: list[torch.Tensor], max_norm: float) -> None:
-    """``torch.nn.utils.clip_grad_norm_(params, max_norm)``, bit for bit, for less CPU: the
-    same per-tensor norms, total norm and clamped scale, without the per-call grouping of
-    tensors by device, a sizeable part of a small update on one CPU core (measured in
-    docs/notebook/2026-12-17-eq9-epsilon-after-a-traversal.md, "Throughput"). On other
-    devices torch's own (foreach) version runs."""
-    grads = [p.grad for p in params if p.grad is not None]
-    if not grads:
-        return
-    if grads[0].device.type != "cpu":
-        torch.nn.utils.clip_grad_norm_(params, max_norm)
-        return
-    total = torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in grads]))
-    scale = torch.clamp(max_norm / (total + 1e-6), max=1.0)
-    for g in grads:
-        g.mul_(scale)
 
 
 class UpdateBudget:

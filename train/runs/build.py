@@ -228,7 +228,7 @@ def _make_actor(
         gamma=cfg.gamma,
         reward_scale=cfg.reward_scale,
         device=act_device,
-        numpy_greedy=actor_on_cpu,
+        numpy_greedy=actor_on_cpu and cfg.numpy_actor,
     )
 
 
