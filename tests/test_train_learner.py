@@ -1,7 +1,6 @@
 """Replay buffer, target sync, the DQN / Double DQN Bellman targets on hand-made numbers, and the
 ``Learner`` (one gradient step, target period, lr schedule, state) and ``UpdateBudget``."""
 
-
 import numpy as np
 import pytest
 import torch
