@@ -106,11 +106,7 @@ def build_run(
     if cfg.torch_threads > 0 and (device.type == "cpu" or actor_on_cpu):
         torch.set_num_threads(cfg.torch_threads)
 
-    random.seed(cfg.seed)
-    np.random.seed(cfg.seed % 2**32)
-    torch.manual_seed(cfg.seed)
-    explore_rng = np.random.default_rng(cfg.seed)
-
+    explore_rng = _seed(cfg.seed)
     envs = make_train_envs(cfg, env_fn)
     obs_dim = int(np.prod(envs.single_observation_space.shape))
     n_actions = int(envs.single_action_space.n)
@@ -152,6 +148,14 @@ def build_run(
         n_actions=n_actions,
         resumed=resume,
     )
+
+
+def _seed(seed: int) -> np.random.Generator:
+    """Seed python, numpy and torch; the generator of the exploration draws."""
+    random.seed(seed)
+    np.random.seed(seed % 2**32)
+    torch.manual_seed(seed)
+    return np.random.default_rng(seed)
 
 
 def _check_run_folder(run_dir: Path, ckpt_path: Path, *, resume: bool) -> None:
