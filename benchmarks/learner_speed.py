@@ -219,7 +219,7 @@ def measure(args: argparse.Namespace) -> dict:
 
         links = prepare(base, python)
     compile_ok = not args.no_compile and _compile_ok(python)
-    specs = variants(base, compile_ok)
+    specs = variants(base, compile_ok, args.warmup)
     counts = {"learner": args.updates, "gemm": args.updates, "matmul": 20 * args.updates}
     workers: dict[str, Worker] = {}
     try:
@@ -326,6 +326,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--base", metavar="DIR", help="another checkout whose learner to measure")
     p.add_argument("--repeats", type=int, default=7, help="interleaved rounds (pairs)")
     p.add_argument("--updates", type=int, default=300, help="updates per measurement")
+    p.add_argument("--warmup", type=int, default=200, help="untimed updates per worker first")
     p.add_argument("--no-compile", action="store_true", help="skip the compile_update rows")
     p.add_argument("--python", help="interpreter of the workers (default: this one)")
     p.add_argument("--json", metavar="PATH", help="write every figure to PATH")

@@ -1,10 +1,12 @@
-"""Learning parity of the actor-learner: greedy distance against env steps, async vs sync.
+"""Learning parity: greedy distance against env steps, two variants of the trainer, seed by seed.
 
-Reads two study folders trained with the same settings but ``--mode`` (docs/TRAINING.md
-"Learning parity" has the commands), and prints, per mode and seed, the greedy fixed-start
-distance of the evaluations in each env-step bin, the per-seed mean over the whole run, and
-the gap between the modes against the spread between seeds. ``--figure PATH`` draws the
-curves; ``--json PATH`` writes every number.
+Reads two study folders trained with the same settings but one: ``--mode`` (async vs sync,
+docs/TRAINING.md "Learning parity" has the commands) or a speed switch that changes the bits
+of the update (the stock update vs the defaults, "Speed switches": ``--labels reference
+defaults``). Prints, per variant and seed, the greedy fixed-start distance of the evaluations
+in each env-step bin, the per-seed mean over the whole run, and the gap between the variants
+against the spread between seeds. ``--figure PATH`` draws the curves; ``--json PATH`` writes
+every number.
 
     python benchmarks/learning_parity.py results/parity/sync results/parity/async \\
         --bins 100000 200000 300000 400000 --figure docs/figs/learning_parity.png
@@ -70,13 +72,14 @@ def summary(runs: dict, edges: list[int]) -> dict:
 
 
 def figure(data: dict[str, dict], path: Path) -> None:
+    """The greedy distance of every evaluation against env steps, a line per run."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4))
-    colors = {"sync": "tab:blue", "async": "tab:orange"}
+    colors = dict(zip(data, ("tab:blue", "tab:orange"), strict=False))
     for mode, runs in data.items():
         for k, (name, cols) in enumerate(runs.items()):
             ax.plot(
@@ -99,30 +102,35 @@ def figure(data: dict[str, dict], path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("sync", type=Path, help="study folder trained with --mode sync")
-    p.add_argument("async_", metavar="async", type=Path, help="the same with --mode async")
+    p.add_argument("a", type=Path, help="study folder of variant A (e.g. --mode sync)")
+    p.add_argument("b", type=Path, help="the same with variant B (e.g. --mode async)")
+    p.add_argument("--labels", nargs=2, default=["sync", "async"], metavar=("A", "B"),
+                   help="names of the two variants (default: sync async)")  # fmt: skip
     p.add_argument("--bins", type=int, nargs="+", default=[100_000, 200_000, 300_000, 400_000])
     p.add_argument("--figure", type=Path, default=None)
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
     edges = sorted(args.bins)
-    data = {"sync": load(args.sync), "async": load(args.async_)}
+    la, lb = args.labels
+    if la == lb:
+        p.error(f"--labels must be two different names, got {la!r} twice")
+    data = {la: load(args.a), lb: load(args.b)}
     res = {mode: summary(runs, edges) for mode, runs in data.items()}
     head = " ".join(f"{'<=' + format(e // 1000, 'd') + 'k':>8s}" for e in edges)
     print("greedy distance (m), mean of the evaluations in each env-step bin\n")
-    print(f"{'mode':6s} {'run':12s} {head} {'bin mean':>9s} {'max':>7s} {'laps':>5s}")
+    print(f"{'variant':9s} {'run':12s} {head} {'bin mean':>9s} {'max':>7s} {'laps':>5s}")
     for mode, r in res.items():
         for name, s in r["runs"].items():
             cells = " ".join(f"{b:8.0f}" if b is not None else f"{'-':>8s}" for b in s["bins"])
             print(
-                f"{mode:6s} {name:12s} {cells} {s['mean']:9.0f} {s['max']:7.0f} {s['completed']:5d}"
+                f"{mode:9s} {name:12s} {cells} {s['mean']:9.0f} {s['max']:7.0f} {s['completed']:5d}"
             )
-    gap = res["async"]["mean_of_seeds"] - res["sync"]["mean_of_seeds"]
-    spread = max(res["sync"]["std_of_seeds"], res["async"]["std_of_seeds"])
+    gap = res[lb]["mean_of_seeds"] - res[la]["mean_of_seeds"]
+    spread = max(res[la]["std_of_seeds"], res[lb]["std_of_seeds"])
     print(
-        f"\nbin mean over seeds: sync {res['sync']['mean_of_seeds']:.0f} +/- "
-        f"{res['sync']['std_of_seeds']:.0f} m, async {res['async']['mean_of_seeds']:.0f} +/- "
-        f"{res['async']['std_of_seeds']:.0f} m (std between seeds); async - sync = {gap:+.0f} m"
+        f"\nbin mean over seeds: {la} {res[la]['mean_of_seeds']:.0f} +/- "
+        f"{res[la]['std_of_seeds']:.0f} m, {lb} {res[lb]['mean_of_seeds']:.0f} +/- "
+        f"{res[lb]['std_of_seeds']:.0f} m (std between seeds); {lb} - {la} = {gap:+.0f} m"
         f" = {gap / spread if spread else float('nan'):+.2f} x the larger seed std"
     )
     res["gap_m"], res["gap_over_seed_std"] = gap, (gap / spread if spread else None)
