@@ -191,19 +191,22 @@ class Worker:
             self.proc.kill()
 
 
-def variants(base: Path | None, compile_ok: bool) -> dict[str, tuple[Path, str, dict]]:
+def variants(
+    base: Path | None, compile_ok: bool, warmup: int = 200
+) -> dict[str, tuple[Path, str, dict]]:
     """``name -> (checkout, kind, spec)`` of every variant measured."""
+    w = {"warmup": warmup}
     out: dict[str, tuple[Path, str, dict]] = {
-        "reference": (ROOT, "learner", {"overrides": REFERENCE})
+        "reference": (ROOT, "learner", {**w, "overrides": REFERENCE})
     }
     for s in UPDATE_SWITCHES:
         if s != "compile_update" or compile_ok:
-            out[f"+{s}"] = (ROOT, "learner", {"overrides": {**REFERENCE, s: True}})
-    out["defaults"] = (ROOT, "learner", {})
+            out[f"+{s}"] = (ROOT, "learner", {**w, "overrides": {**REFERENCE, s: True}})
+    out["defaults"] = (ROOT, "learner", w)
     if compile_ok:
-        out["defaults+compile"] = (ROOT, "learner", {"overrides": {"compile_update": True}})
+        out["defaults+compile"] = (ROOT, "learner", {**w, "overrides": {"compile_update": True}})
     if base is not None:
-        out["base"] = (base, "learner", {})
+        out["base"] = (base, "learner", w)
     out["gemm"] = (ROOT, "gemm", {})
     out["matmul"] = (ROOT, "matmul", {})
     return out
@@ -326,6 +329,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--base", metavar="DIR", help="another checkout whose learner to measure")
     p.add_argument("--repeats", type=int, default=7, help="interleaved rounds (pairs)")
     p.add_argument("--updates", type=int, default=300, help="updates per measurement")
+    p.add_argument("--warmup", type=int, default=200, help="untimed updates per worker first")
     p.add_argument("--warmup", type=int, default=200, help="untimed updates per worker first")
     p.add_argument("--no-compile", action="store_true", help="skip the compile_update rows")
     p.add_argument("--python", help="interpreter of the workers (default: this one)")
