@@ -144,8 +144,8 @@ def test_the_import_linter_contracts_hold():
 #: the expression as ``ast.unparse`` writes it -> the files (relative to the root) that may use it.
 EXTERNAL_PRIVATES = {
     # torch's foreach kernels (no public name): the Polyak target update in one call per list
-    "torch._foreach_mul_": {"train/agent/q_network.py"},
-    "torch._foreach_add_": {"train/agent/q_network.py"},
+    "torch._foreach_mul_": {"train/agent/learner.py"},
+    "torch._foreach_add_": {"train/agent/learner.py"},
     # argparse keeps a parser's options only in _actions; for "did you mean" hints
     "parser._actions": {"train/study/cli.py"},
 }
