@@ -15,6 +15,9 @@ parent asks the workers for one measurement at a time, interleaved (``benchmarks
   ``defaults+compile``;
 * ``base``: the learner of another checkout (``--base DIR``, e.g. beae99c; its own defaults),
   loaded as ``benchmarks/compare_commits.py`` loads a checkout;
+* ``pieces``: the defaults' update phase by phase (the batch to tensors, the eq. 1 target,
+  the online forward and loss, ``zero_grad`` and ``backward``, the clip, Adam's step), CPU
+  time per phase;
 * ``gemm``: the matrix products of one update alone (the same shapes, preallocated outputs),
   and ``matmul``: a ``128 x 256 @ 256 x 256`` product, whose GFLOP/s is the core's rate.
 
@@ -84,7 +87,8 @@ if root not in where.parents:
 cfg = config.TrainConfig(device="cpu", torch_threads=1, **spec.get("overrides", {}))
 B, hidden, obs_dim, n_act = cfg.batch_size, list(cfg.hidden), 10, 7
 
-if kind == "learner":
+PHASES = {}
+if kind in ("learner", "pieces"):
     Learner = imp("mjdrive.train.agent.learner", "mjdrive.train.learner").Learner
     Replay = imp("mjdrive.train.agent.replay_buffer", "mjdrive.train.replay_buffer").ReplayBuffer
     size = 100_000
@@ -101,6 +105,33 @@ if kind == "learner":
     def run(n):
         for i in range(n):
             learner.update(batches[i % 64])
+if kind == "pieces":  # this checkout's update (its config), phase by phase (CPU clock)
+    lmod = imp("mjdrive.train.agent.learner")
+    fp = imp("mjdrive.train.agent.fast_paths")
+    clock = time.thread_time_ns
+    PHASES.update(dict.fromkeys(("tensors", "target", "q_and_loss", "zero_grad+backward",
+                                 "clip", "adam_step"), 0))
+    def run(n):
+        L = learner
+        for i in range(n):
+            t0 = clock()
+            x = [torch.from_numpy(batches[i % 64][k]) for k in lmod.BATCH_KEYS]
+            t1 = clock()
+            y = lmod.td_target(L.q_net, L.q_net_target, x[2], x[3], x[4], L.discount,
+                               cfg.double_dqn)
+            t2 = clock()
+            q = L.q_net(x[0]).gather(1, x[1].unsqueeze(1)).squeeze(1)
+            loss = torch.nn.functional.mse_loss(q, y)
+            t3 = clock()
+            fp.zero_grad(L._params)
+            loss.backward()
+            t4 = clock()
+            fp.clip_grad_norm(L._params, cfg.max_grad_norm)
+            t5 = clock()
+            L.optimizer.step()
+            t6 = clock()
+            for k, a, b in zip(PHASES, (t0, t1, t2, t3, t4, t5), (t1, t2, t3, t4, t5, t6)):
+                PHASES[k] += b - a
 elif kind == "gemm":  # the update's matrix products, shape for shape, nothing else
     torch.manual_seed(0)
     dims = [obs_dim, *hidden, n_act]
@@ -137,10 +168,11 @@ for line in sys.stdin:
     if not line.strip():
         continue
     n = int(line)
+    PHASES.update(dict.fromkeys(PHASES, 0))
     c, t = time.process_time(), time.perf_counter()
     run(n)
-    print(json.dumps({"cpu": time.process_time() - c, "wall": time.perf_counter() - t, "n": n}),
-          flush=True)
+    print(json.dumps({"cpu": time.process_time() - c, "wall": time.perf_counter() - t, "n": n,
+                      "phases_us": {k: v / 1e3 / n for k, v in PHASES.items()}}), flush=True)
 """
 
 
@@ -207,6 +239,7 @@ def variants(
         out["defaults+compile"] = (ROOT, "learner", {**w, "overrides": {"compile_update": True}})
     if base is not None:
         out["base"] = (base, "learner", w)
+    out["pieces"] = (ROOT, "pieces", w)
     out["gemm"] = (ROOT, "gemm", {})
     out["matmul"] = (ROOT, "matmul", {})
     return out
@@ -223,7 +256,8 @@ def measure(args: argparse.Namespace) -> dict:
         links = prepare(base, python)
     compile_ok = not args.no_compile and _compile_ok(python)
     specs = variants(base, compile_ok, args.warmup)
-    counts = {"learner": args.updates, "gemm": args.updates, "matmul": 20 * args.updates}
+    counts = {"learner": args.updates, "pieces": args.updates, "gemm": args.updates,
+              "matmul": 20 * args.updates}  # fmt: skip
     workers: dict[str, Worker] = {}
     try:
         for name, (root, kind, spec) in specs.items():
@@ -235,6 +269,8 @@ def measure(args: argparse.Namespace) -> dict:
         for w in workers.values():
             w.close()
     rates = {name: [m["n"] / m["cpu"] for m in ms] for name, ms in samples.items()}
+    phases = {k: pairs.summary([m["phases_us"][k] for m in samples["pieces"]])
+              for k in samples["pieces"][0]["phases_us"]}  # fmt: skip
     ready = {name: w.ready for name, w in workers.items()}
     r = ready["reference"]
     flops = update_flops(r["batch"], [10, *r["hidden"], 7], r["double_dqn"])
@@ -254,6 +290,8 @@ def measure(args: argparse.Namespace) -> dict:
         "setup_s": {name: rd["setup_s"] for name, rd in ready.items()},
         "compile_update": compile_ok,
         "updates_per_s": {n: pairs.summary(v) for n, v in rates.items() if n != "matmul"},
+        "phases_us": phases,
+        "gemm_us": pairs.summary([1e6 / x for x in rates["gemm"]]),
         "over_reference": {},
         "fraction_of_roofline": {},
     }  # fmt: skip
@@ -261,7 +299,7 @@ def measure(args: argparse.Namespace) -> dict:
         out["base"] = {**git_describe(base), "links_made": links}
         out["over_base"] = {}
     for name, v in rates.items():
-        if name in ("matmul", "gemm"):
+        if name in ("matmul", "gemm", "pieces"):
             continue
         out["over_reference"][name] = pairs.ratio(v, rates["reference"])
         if base is not None:
@@ -315,6 +353,13 @@ def report_lines(out: dict) -> list[str]:
             f"  {name:<18} {u['median']:9.0f}   {pairs.format_ratio(ref) if ref else '':<44} "
             f"{pairs.format_ratio(base) if base else ''}"
         )
+    ph = out["phases_us"]
+    lines += ["", "  the defaults' update phase by phase (pieces; CPU us per update, medians; the "
+              "lr schedule, flush-to-zero, target sync and statistics left out):"]  # fmt: skip
+    for k, v in ph.items():
+        lines.append(f"  {k:<20} {v['median']:7.1f}")
+    lines.append(f"  {'sum':<20} {sum(v['median'] for v in ph.values()):7.1f}   (the update's "
+                 f"matrix products alone, gemm: {out['gemm_us']['median']:.1f})")  # fmt: skip
     lines += ["", "  fraction of roofline (roofline time per update / the variant's):"]
     for name, r in out["fraction_of_roofline"].items():
         lines.append(f"  {name:<18} {pairs.format_ratio(r)}")
@@ -329,7 +374,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--base", metavar="DIR", help="another checkout whose learner to measure")
     p.add_argument("--repeats", type=int, default=7, help="interleaved rounds (pairs)")
     p.add_argument("--updates", type=int, default=300, help="updates per measurement")
-    p.add_argument("--warmup", type=int, default=200, help="untimed updates per worker first")
     p.add_argument("--warmup", type=int, default=200, help="untimed updates per worker first")
     p.add_argument("--no-compile", action="store_true", help="skip the compile_update rows")
     p.add_argument("--python", help="interpreter of the workers (default: this one)")
