@@ -66,7 +66,8 @@ def test_learner_speed_runs_every_variant(tmp_path):
         ["--repeats", "1", "--updates", "3", "--warmup", "2", "--no-compile", "--json", str(out)]
     )
     res = json.loads(out.read_text())
-    want = {"reference", "defaults", "gemm"} | {f"+{s}" for s in learner_speed.UPDATE_SWITCHES}
+    want = {"reference", "defaults", "pieces", "gemm"}
+    want |= {f"+{s}" for s in learner_speed.UPDATE_SWITCHES}
     assert set(res["updates_per_s"]) == want - {"+compile_update"}
     assert res["over_reference"]["reference"]["median"] == 1.0
     assert 0 < res["fraction_of_roofline"]["defaults"]["median"] < 1.5
