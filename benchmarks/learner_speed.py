@@ -27,8 +27,9 @@ FLOPs per update (the update's matrix products, counted from the shapes; the ele
 work, Adam's included, is under 1 % of them) / the ``matmul`` rate is the shortest an update
 could take; ``fraction of roofline`` = that / the update's time. Every ratio is the median of
 its paired ratios with its spread; the machine, its load and the versions are printed first.
-The numpy actor and the pinned learner act on the actor side: ``benchmarks/inference_speed.py``
-and ``benchmarks/train_speed.py --no-pin-learner`` measure them.
+The numpy actor and the pinned learner act on the actor side of ``--mode async``:
+``benchmarks/train_speed.py --modes async`` with ``--no-numpy-actor`` or ``--no-pin-learner``
+against without measures them.
 """
 
 from __future__ import annotations

@@ -108,6 +108,7 @@ def _cfg(track: str, hp: dict, **kw):
         num_envs=hp["num_envs"],
         env_threads=hp.get("env_threads", 0),
         pin_learner=hp.get("pin_learner", True),
+        numpy_actor=hp.get("numpy_actor", True),
         **kw,
     )
 
@@ -404,6 +405,11 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="ours: leave the learner process's core to the scheduler (--no-pin-learner)",
     )
+    p.add_argument(
+        "--no-numpy-actor",
+        action="store_true",
+        help="ours, async: the actor's greedy actions by torch, not numpy (--no-numpy-actor)",
+    )
     p.add_argument("--cores", type=int, default=2, help="cores of the limit (default 2)")
     p.add_argument(
         "--modes",
@@ -448,6 +454,7 @@ def main(argv: list[str] | None = None) -> int:
         threads=args.threads,
         env_threads=args.env_threads,
         pin_learner=not args.no_pin_learner,
+        numpy_actor=not args.no_numpy_actor,
     )
     torch.set_num_threads(args.threads)
     out: dict = {

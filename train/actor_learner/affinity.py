@@ -4,9 +4,9 @@ With ``--mode async`` and a learner process on a machine of C >= 2 cores (Linux)
 is pinned to the last core this process may use and the actor, with its env threads, to the
 other C - 1 (``--pin-learner``, on by default). Left to the scheduler, the learner, the actor
 and its env threads moved between the cores, and each update and env step paid for the caches
-they found cold: on the 2-core VM, pinned runs were faster than unpinned ones in each of 7
-alternating rounds of ``benchmarks/train_speed.py`` (docs/TRAINING.md, "Throughput").
-Background evaluations stay free to run on any core.
+they found cold (``benchmarks/train_speed.py --no-pin-learner`` measures the switch; the
+figures are in docs/TRAINING.md, "Throughput"). Background evaluations stay free to run on
+any core. A speed switch like those of :mod:`mjdrive.train.agent.fast_paths`.
 """
 
 from __future__ import annotations
