@@ -187,6 +187,11 @@ CLI_FLAGS = {
     "--best-by": ("str", "fixed"),
     "--video-every": ("int", 0),
     "--video-frame-skip": ("int", 2),
+    "--fused-adam": ("bool", True),
+    "--fast-clip": ("bool", True),
+    "--layer-cache": ("bool", True),
+    "--compile-update": ("bool", False),
+    "--numpy-actor": ("bool", True),
 }
 
 

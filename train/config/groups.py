@@ -39,6 +39,7 @@ __all__ = [
     "FineTuneConfig",
     "StopConfig",
     "EvalConfig",
+    "SpeedConfig",
 ]
 
 START_CHOICES = ("fixed", "dynamic")
@@ -615,3 +616,55 @@ class EvalConfig(ConfigGroup):
         self._check_declared(EvalConfig)
         if self.best_by == "starts" and not (self.eval_starts > 0 and self.eval_every > 0):
             self._bad("best_by", "'starts' needs --eval-starts N > 0 and --eval-every > 0")
+
+
+@dataclass
+class SpeedConfig(ConfigGroup):
+    """The speed switches of the update and the actor (train/agent/fast_paths.py;
+    docs/TRAINING.md, "The update and its speed switches"). Each replaces one stock torch call
+    of the reference update; all off (with --no-flush-denormal and --no-pin-learner) is the
+    stock update. The defaults are what the trainer did before the switches existed."""
+
+    title: ClassVar[str] = "speed switches"
+
+    fused_adam: bool = opt(
+        True,
+        "Adam's fused kernel (torch.optim.Adam(fused=True)); the update's bits differ from the "
+        "stock (foreach) Adam in the last place. --no-fused-adam: the stock Adam.",
+    )
+    fast_clip: bool = opt(
+        True,
+        "Set the grads to None and clip their norm on a parameter list looked up once, bit for "
+        "bit what optimizer.zero_grad(set_to_none=True) and torch.nn.utils.clip_grad_norm_ do. "
+        "--no-fast-clip: the stock calls.",
+    )
+    layer_cache: bool = opt(
+        True,
+        "Run the Q-networks' forward as F.linear / relu_ on their parameters looked up once, "
+        "bit for bit the nn.Sequential forward. --no-layer-cache: the module calls.",
+    )
+    compile_update: bool = opt(
+        False,
+        "torch.compile the TD loss (forward and backward; needs a C++ compiler on the CPU and "
+        "costs tens of seconds at the start of each process); the bits may differ from eager.",
+    )
+    numpy_actor: bool = opt(
+        True,
+        "--mode async: the actor picks its greedy actions by numpy on views of its CPU weights "
+        "instead of a torch forward (a near-tie may pick another action). --mode sync always "
+        "uses the torch forward, so that a seed repeats a run.",
+    )
+
+    def validate(self) -> None:
+        """Booleans; compile_update needs torch.compile to work here."""
+        for name in ("fused_adam", "fast_clip", "layer_cache", "compile_update", "numpy_actor"):
+            if not isinstance(getattr(self, name), bool):
+                flag = name.replace("_", "-")
+                self._bad(name, f"must be true or false (--{flag} or --no-{flag})")
+        self._check_declared(SpeedConfig)
+        if self.compile_update:
+            from mjdrive.train.agent.fast_paths import compile_unavailable
+
+            why = compile_unavailable(getattr(self, "device", "cpu"))
+            if why:
+                self._bad("compile_update", f"cannot run here: {why}")

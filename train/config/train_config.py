@@ -24,6 +24,7 @@ from mjdrive.train.config.groups import (
     NetworkConfig,
     ReplayConfig,
     RunConfig,
+    SpeedConfig,
     StopConfig,
     TargetConfig,
     coerce,
@@ -44,6 +45,7 @@ GROUPS: tuple[type[ConfigGroup], ...] = (
     FineTuneConfig,
     StopConfig,
     EvalConfig,
+    SpeedConfig,
 )
 
 
@@ -51,6 +53,7 @@ GROUPS: tuple[type[ConfigGroup], ...] = (
 # GROUPS reversed (tests/test_train_config.py checks that they agree).
 @dataclass
 class TrainConfig(
+    SpeedConfig,
     EvalConfig,
     StopConfig,
     FineTuneConfig,
