@@ -215,42 +215,22 @@ def git_describe(root: Path) -> dict:
             "subject": git("log", "-1", "--format=%s")}  # fmt: skip
 
 
-class Worker:
-    """One checkout's worker process: ``measure(name)`` is one run of a variant."""
+def start_worker(root: Path, args: argparse.Namespace, python: str):
+    """One checkout's worker process (a :class:`benchmarks.pairs.LineWorker`):
+    ``measure(name)`` is one run of a variant. Imported here, not at the top: the worker runs
+    this file inside the other checkout, whose ``benchmarks`` may not have ``pairs``."""
+    from benchmarks.pairs import LineWorker
 
-    def __init__(self, root: Path, args: argparse.Namespace, python: str):
-        cmd = [python, os.path.abspath(__file__), "--worker", str(root), "--steps",
-               str(args.steps), "--vector-envs", str(args.vector_envs),
-               "--track", *args.track]  # fmt: skip
-        if args.train:
-            cmd += ["--train", "--train-steps", str(args.train_steps), "--updates",
-                    str(args.updates)]  # fmt: skip
-        self.proc = subprocess.Popen(cmd, cwd=root, env=environment(root), text=True,
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE)  # fmt: skip
-        self.ready = self._read()
-        if not self.ready.get("ready"):
-            raise RuntimeError(f"the worker of {root} did not start: {self.ready}")
-
-    def _read(self) -> dict:
-        assert self.proc.stdout is not None
-        line = self.proc.stdout.readline()
-        if not line:
-            raise RuntimeError(f"worker exited with {self.proc.wait()}")
-        return json.loads(line)
-
-    def measure(self, name: str) -> dict:
-        assert self.proc.stdin is not None
-        self.proc.stdin.write(name + "\n")
-        self.proc.stdin.flush()
-        return self._read()
-
-    def close(self) -> None:
-        if self.proc.stdin:
-            self.proc.stdin.close()
-        try:
-            self.proc.wait(30)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
+    cmd = [python, os.path.abspath(__file__), "--worker", str(root), "--steps",
+           str(args.steps), "--vector-envs", str(args.vector_envs),
+           "--track", *args.track]  # fmt: skip
+    if args.train:
+        cmd += ["--train", "--train-steps", str(args.train_steps), "--updates",
+                str(args.updates)]  # fmt: skip
+    worker = LineWorker(cmd, root, environment(root))
+    if not worker.ready.get("ready"):
+        raise RuntimeError(f"the worker of {root} did not start: {worker.ready}")
+    return worker
 
 
 def rate(m: dict, variant: str) -> float:
@@ -280,10 +260,10 @@ def compare(args: argparse.Namespace) -> dict:
     roots = {"a": Path(args.a_dir).resolve(), "b": Path(args.b_dir).resolve()}
     facts = pairs.machine_facts()
     links = {k: prepare(r, python) for k, r in roots.items()}
-    workers: dict[str, Worker] = {}
+    workers: dict[str, pairs.LineWorker] = {}
     try:
         for k, r in roots.items():
-            workers[k] = Worker(r, args, python)
+            workers[k] = start_worker(r, args, python)
         variants = workers["a"].ready["variants"]
         measures = {f"{side}|{v}": (lambda side=side, v=v: workers[side].measure(v))
                     for v in variants for side in ("a", "b")}  # fmt: skip

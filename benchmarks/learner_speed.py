@@ -189,39 +189,14 @@ def update_flops(batch: int, widths: list[int], double_dqn: bool) -> dict:
             "update": forwards * forward + backward}  # fmt: skip
 
 
-class Worker:
-    """One variant's worker process; :meth:`measure` times ``n`` repetitions."""
+class Worker(pairs.LineWorker):
+    """One variant's worker process; ``measure(n)`` times ``n`` repetitions."""
 
     def __init__(self, root: Path, kind: str, spec: dict, python: str):
         from benchmarks.compare_commits import environment
 
-        self.proc = subprocess.Popen(
-            [python, "-c", WORKER, str(root), kind, json.dumps(spec)],
-            cwd=root, env=environment(root), text=True,
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-        )  # fmt: skip
-        self.ready = self._read()
-
-    def _read(self) -> dict:
-        assert self.proc.stdout is not None
-        line = self.proc.stdout.readline()
-        if not line:
-            raise RuntimeError(f"worker exited with {self.proc.wait()}")
-        return json.loads(line)
-
-    def measure(self, n: int) -> dict:
-        assert self.proc.stdin is not None
-        self.proc.stdin.write(f"{n}\n")
-        self.proc.stdin.flush()
-        return self._read()
-
-    def close(self) -> None:
-        if self.proc.stdin:
-            self.proc.stdin.close()
-        try:
-            self.proc.wait(30)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
+        cmd = [python, "-c", WORKER, str(root), kind, json.dumps(spec)]
+        super().__init__(cmd, root, environment(root))
 
 
 def variants(

@@ -20,9 +20,11 @@ nothing heavy is imported).
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import statistics
+import subprocess
 from collections.abc import Callable, Mapping, Sequence
 from importlib.metadata import PackageNotFoundError, version
 from typing import TypeVar
@@ -147,3 +149,40 @@ def format_machine(facts: Mapping) -> str:
         f"python {facts['python']} | mujoco {facts['mujoco']} | torch {facts['torch']} | "
         f"numpy {facts['numpy']}"
     )
+
+
+class LineWorker:
+    """A worker process that answers one JSON line per request line (the benchmarks' workers:
+    each measures in its own process, so that two checkouts or variants never share one).
+
+    The process's first line is its ``ready`` report; :meth:`measure` sends one line and
+    returns the answer.
+    """
+
+    def __init__(self, cmd: Sequence[str], cwd, env: Mapping[str, str]):
+        self.proc = subprocess.Popen(
+            list(cmd), cwd=cwd, env=dict(env), text=True,
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+        )  # fmt: skip
+        self.ready = self._read()
+
+    def _read(self) -> dict:
+        assert self.proc.stdout is not None
+        line = self.proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"worker exited with {self.proc.wait()}")
+        return json.loads(line)
+
+    def measure(self, request: object) -> dict:
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(f"{request}\n")
+        self.proc.stdin.flush()
+        return self._read()
+
+    def close(self) -> None:
+        if self.proc.stdin:
+            self.proc.stdin.close()
+        try:
+            self.proc.wait(30)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()

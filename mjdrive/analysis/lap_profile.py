@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mjdrive.analysis.crash_map import FEATURES, bin_edges, feature_labels
+from mjdrive.analysis.crash_bins import FEATURES, bin_edges, feature_labels
 from mjdrive.car import ACTION_NAMES
 from mjdrive.centerline import Track, load_track
 from mjdrive.evaluation import ScriptedPolicy, load_policy, make_env
