@@ -1,5 +1,5 @@
 """griffe extension for the API pages (mkdocs.yml): a config field declared as
-``lr: float = opt(3e-4, "Adam learning rate ...")`` (mjdrive.train.config.groups) is shown
+``lr: float = opt(3e-4, "Adam learning rate ...")`` (mjdrive.train.config.learner_groups) is shown
 as ``lr: float = 0.0003`` with the help text as its docstring.
 
 The help text lives in the field's metadata, where the CLI reads it at run time; this reads

@@ -21,7 +21,8 @@ from mjdrive.train.config import (
     options_table,
     parse_args,
 )
-from mjdrive.train.config.groups import EnvConfig, ReplayConfig, StopConfig
+from mjdrive.train.config.learner_groups import ReplayConfig
+from mjdrive.train.config.run_groups import EnvConfig, StopConfig
 from mjdrive.train.policies.torch_policy import load_policy
 from mjdrive.train.runs.checkpoint import CheckpointError, load_checkpoint
 

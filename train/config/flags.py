@@ -2,7 +2,7 @@
 :class:`~mjdrive.train.config.TrainConfig`.
 
 Every field becomes ``--field-name`` (underscores to dashes) with the help text of its
-:func:`~mjdrive.train.config.groups.opt` declaration, under the heading of its group;
+:func:`~mjdrive.train.config.fields.opt` declaration, under the heading of its group;
 booleans take ``--flag`` / ``--no-flag``, tuples take several values, dicts take a JSON
 object, the others the type of their default. Nothing is read from source files: the text is
 in the fields' metadata.
@@ -16,7 +16,8 @@ import json
 import os
 from typing import Any
 
-from mjdrive.train.config.groups import MJDRIVE_TASK_FIELDS, field_default
+from mjdrive.train.config.fields import field_default
+from mjdrive.train.config.run_groups import MJDRIVE_TASK_FIELDS
 from mjdrive.train.config.train_config import (
     BEFORE_FIELD,
     GROUPS,

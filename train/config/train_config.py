@@ -1,5 +1,6 @@
-"""``TrainConfig``: the groups of :mod:`.groups` combined into one flat dataclass, and how a
-saved config (a run's ``config.json``, a ``--config`` file) becomes one.
+"""``TrainConfig``: the groups of :mod:`.run_groups` and :mod:`.learner_groups` combined into
+one flat dataclass, and how a saved config (a run's ``config.json``, a ``--config`` file)
+becomes one.
 
 Every field stays an attribute of the config itself (``cfg.lr``, ``cfg.track``) and a key of
 the flat ``config.json``; the groups only decide where a field is declared, documented and
@@ -14,21 +15,21 @@ import os
 from dataclasses import dataclass
 from typing import Any
 
-from mjdrive.train.config.groups import (
-    ConfigGroup,
-    EnvConfig,
-    EvalConfig,
+from mjdrive.train.config.fields import ConfigGroup, coerce, field_default
+from mjdrive.train.config.learner_groups import (
     ExplorationConfig,
     FineTuneConfig,
-    LoopConfig,
     NetworkConfig,
     ReplayConfig,
-    RunConfig,
     SpeedConfig,
-    StopConfig,
     TargetConfig,
-    coerce,
-    field_default,
+)
+from mjdrive.train.config.run_groups import (
+    EnvConfig,
+    EvalConfig,
+    LoopConfig,
+    RunConfig,
+    StopConfig,
 )
 
 __all__ = ["TrainConfig", "GROUPS", "BEFORE_FIELD", "check_fields", "read_config_file"]
