@@ -10,7 +10,7 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from mjdrive.analysis import plots
+from mjdrive.analysis import plots, training_curves
 from mjdrive.centerline import Track
 
 METRICS = [
@@ -80,8 +80,11 @@ def test_runs_are_labelled_by_start_protocol(tmp_path):
     b = plots.load_run(_write_run(tmp_path / "b", "dynamic"))
     c = plots.load_run(_write_run(tmp_path / "c", "dynamic"))
     c.config["seed"] = 1
-    assert plots._labels([a, b]) == ["fixed start", "dynamic start"]
-    assert plots._labels([b, c]) == ["dynamic start (seed 0)", "dynamic start (seed 1)"]
+    assert training_curves.run_labels([a, b]) == ["fixed start", "dynamic start"]
+    assert training_curves.run_labels([b, c]) == [
+        "dynamic start (seed 0)",
+        "dynamic start (seed 1)",
+    ]
 
 
 def test_csv_columns_are_read_as_numbers(tmp_path):
@@ -95,9 +98,9 @@ def test_csv_columns_are_read_as_numbers(tmp_path):
 
 def test_completion_time_without_a_traversal_says_so(tmp_path):
     run = plots.load_run(_write_run(tmp_path / "r", "fixed"))
-    path = plots.plot_completion_time([run], tmp_path / "ct.png")
+    path = training_curves.plot_completion_time([run], tmp_path / "ct.png")
     _png_ok(path)
-    fig_text = _figure_texts(plots.plot_completion_time, [run], tmp_path / "ct2.png")
+    fig_text = _figure_texts(training_curves.plot_completion_time, [run], tmp_path / "ct2.png")
     assert any("no full traversal yet" in t for t in fig_text)
 
 
