@@ -147,7 +147,7 @@ EXTERNAL_PRIVATES = {
     "torch._foreach_mul_": {"train/agent/learner.py"},
     "torch._foreach_add_": {"train/agent/learner.py"},
     # argparse keeps a parser's options only in _actions; for "did you mean" hints
-    "parser._actions": {"train/study/cli.py"},
+    "parser._actions": {"train/study/options.py"},
 }
 
 

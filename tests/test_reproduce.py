@@ -14,7 +14,7 @@ from conftest import require_module
 from helpers import PLATEAU, TINY_QUICK, TRAVERSE, make_run, write_csv
 from mjdrive.train.config import TrainConfig
 from mjdrive.train.runs.checkpoint import save_checkpoint
-from mjdrive.train.study import cli, launch, protocol_aggregates, report, summary
+from mjdrive.train.study import cli, launch, options, protocol_aggregates, report, summary
 from mjdrive.train.study import generalization_step as gen
 
 import mjdrive
@@ -283,7 +283,7 @@ def _run_file(job) -> dict:
 
 
 def test_plan_jobs_fresh_resume_skip(tmp_path):
-    args, study = cli.resolve(
+    args, study = options.resolve(
         [
             "--out",
             str(tmp_path),
@@ -358,10 +358,10 @@ def test_plan_jobs_fresh_resume_skip(tmp_path):
 def test_a_trainer_option_reaches_every_run_and_a_bad_value_gets_the_trainers_error(
     tmp_path, capsys
 ):
-    _, study = cli.resolve(["--out", str(tmp_path), "--seeds", "1", "--loss", "huber"])
+    _, study = options.resolve(["--out", str(tmp_path), "--seeds", "1", "--loss", "huber"])
     assert {_run_file(j)["loss"] for j in launch.plan_jobs(study, tmp_path)} == {"huber"}
     with pytest.raises(SystemExit) as exc:
-        cli.resolve(["--loss", "l1"])
+        options.resolve(["--loss", "l1"])
     with pytest.raises(ValueError) as trainer:
         TrainConfig(loss="l1").validate()
     assert exc.value.code == 2 and str(trainer.value) in capsys.readouterr().err
@@ -380,7 +380,7 @@ def test_a_trainer_option_reaches_every_run_and_a_bad_value_gets_the_trainers_er
 )
 def test_a_bad_trainer_value_gets_the_trainers_own_error(flag, value, capsys):
     with pytest.raises(SystemExit) as exc:
-        cli.resolve([flag, value])
+        options.resolve([flag, value])
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert dqn_error([flag, value], capsys) in err
@@ -409,12 +409,12 @@ def dqn_error(argv, capsys) -> str:
 )
 def test_a_wrong_option_name_is_named_with_the_fix(argv, text, capsys):
     with pytest.raises(SystemExit) as exc:
-        cli.resolve(argv)
+        options.resolve(argv)
     assert exc.value.code == 2 and text in capsys.readouterr().err
 
 
 def test_first_seed_shifts_the_seed_range(tmp_path):
-    _, study = cli.resolve(
+    _, study = options.resolve(
         [
             "--out",
             str(tmp_path),
@@ -434,7 +434,7 @@ def test_first_seed_shifts_the_seed_range(tmp_path):
 
 
 def test_several_tracks_get_a_folder_each(tmp_path):
-    _, study = cli.resolve(
+    _, study = options.resolve(
         [
             "--out",
             str(tmp_path),
@@ -630,11 +630,11 @@ def test_aggregate_only_takes_the_folders_recorded_study(out):
             }
         )
     )
-    args, study = cli.resolve(["--out", str(out), "--aggregate-only"])
+    args, study = options.resolve(["--out", str(out), "--aggregate-only"])
     assert (study.preset, study.generalization_starts, study.generalization_seconds) == (
         "quick",
         2,
         12.0,
     )
-    _, explicit = cli.resolve(["--out", str(out), "--aggregate-only", "--preset", "paper"])
+    _, explicit = options.resolve(["--out", str(out), "--aggregate-only", "--preset", "paper"])
     assert explicit.preset == "paper"

@@ -4,46 +4,46 @@ import json
 import os
 
 import pytest
-from mjdrive.train.study import cli
+from mjdrive.train.study import cli, options
 from mjdrive.train.study.presets import preset
 
 
 def test_reference_preset_defaults_to_one_job(tmp_path):
-    args, study = cli.resolve(["--preset", "reference", "--out", str(tmp_path)])
+    args, study = options.resolve(["--preset", "reference", "--out", str(tmp_path)])
     assert study.preset == "reference"
     assert args.jobs == 1 and args.jobs_default
-    note = cli.jobs_note(args, study)
+    note = options.jobs_note(args, study)
     assert "--jobs 1" in note and "reference preset's default" in note
 
 
 @pytest.mark.parametrize("jobs", ["1", "2", "3"])
 def test_jobs_given_overrides_the_preset(tmp_path, jobs):
-    args, study = cli.resolve(["--preset", "reference", "--out", str(tmp_path), "--jobs", jobs])
+    args, study = options.resolve(["--preset", "reference", "--out", str(tmp_path), "--jobs", jobs])
     assert args.jobs == int(jobs) and not args.jobs_default
-    assert "(given)" in cli.jobs_note(args, study)
+    assert "(given)" in options.jobs_note(args, study)
 
 
 @pytest.mark.parametrize("argv", [[], ["--preset", "paper"], ["--preset", "quick"]])
 def test_other_presets_default_to_every_core(tmp_path, argv):
-    args, study = cli.resolve([*argv, "--out", str(tmp_path)])
+    args, study = options.resolve([*argv, "--out", str(tmp_path)])
     assert study.preset in ("paper", "quick")
     assert args.jobs == (os.cpu_count() or 1) and args.jobs_default
-    assert "os.cpu_count()" in cli.jobs_note(args, study)
+    assert "os.cpu_count()" in options.jobs_note(args, study)
 
 
 def test_aggregate_only_of_a_recorded_reference_study_defaults_to_one_job(tmp_path):
     study = preset("reference").to_dict()
     record = {"invocations": [{"command": "mjdrive-reproduce --preset reference", "study": study}]}
     (tmp_path / "reproduce.json").write_text(json.dumps(record))
-    args, resolved = cli.resolve(["--out", str(tmp_path), "--aggregate-only"])
+    args, resolved = options.resolve(["--out", str(tmp_path), "--aggregate-only"])
     assert resolved.preset == "reference" and args.jobs == 1
-    args, _ = cli.resolve(["--out", str(tmp_path), "--aggregate-only", "--jobs", "2"])
+    args, _ = options.resolve(["--out", str(tmp_path), "--aggregate-only", "--jobs", "2"])
     assert args.jobs == 2
 
 
 def test_jobs_below_one_is_refused(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
-        cli.resolve(["--preset", "reference", "--out", str(tmp_path), "--jobs", "0"])
+        options.resolve(["--preset", "reference", "--out", str(tmp_path), "--jobs", "0"])
     assert exc.value.code == 2
     assert "--jobs must be >= 1" in capsys.readouterr().err
 

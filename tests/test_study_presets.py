@@ -7,7 +7,7 @@ import json
 import pytest
 from mjdrive.train import dqn
 from mjdrive.train.config import TrainConfig, parse_args, read_config_file
-from mjdrive.train.study.cli import default_jobs
+from mjdrive.train.study.options import default_jobs
 from mjdrive.train.study.presets import PRESETS, StudyConfig, make_study, preset
 
 #: The learner of docs/RESULTS.md's "Three seeds per protocol with the MSE loss".
