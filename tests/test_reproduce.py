@@ -14,7 +14,7 @@ from conftest import require_module
 from helpers import PLATEAU, TINY_QUICK, TRAVERSE, make_run, write_csv
 from mjdrive.train.config import TrainConfig
 from mjdrive.train.runs.checkpoint import save_checkpoint
-from mjdrive.train.study import cli, launch, options, protocol_aggregates, report, summary
+from mjdrive.train.study import cli, launch, options, protocol_aggregates, report_tables, summary
 from mjdrive.train.study import generalization_step as gen
 
 import mjdrive
@@ -430,7 +430,10 @@ def test_first_seed_shifts_the_seed_range(tmp_path):
     jobs = launch.plan_jobs(study, tmp_path)
     assert [j.name for j in jobs] == ["fixed-s3", "fixed-s4", "dynamic-s3", "dynamic-s4"]
     assert all(_run_file(j)["seed"] == j.seed for j in jobs)
-    assert report.seeds_text(3, 2) == "2 (3-4)" and report.seeds_text(3, 1) == "1 (seed 3)"
+    assert (
+        report_tables.seeds_text(3, 2) == "2 (3-4)"
+        and report_tables.seeds_text(3, 1) == "1 (seed 3)"
+    )
 
 
 def test_several_tracks_get_a_folder_each(tmp_path):
