@@ -1,9 +1,9 @@
-"""Issue #33 item 4: no function over 80 lines and no module over 400 lines in the analysis
-tools, the policies and the study, unless its docstring gives the reason ("Why one
-function" / "Why one module").
+"""Issue #33 item 4: no module over 400 lines in the analysis tools, the policies, the study
+and the training config, and no function over 80 lines there unless its docstring gives the
+reason ("Why one function"). A module has no such way out: split it.
 
-``python tests/test_code_size.py`` prints every function and module over the limits, with
-or without a reason.
+``python tests/test_code_size.py`` prints every function (with or without a reason) and every
+module over the limits.
 """
 
 from __future__ import annotations
@@ -45,15 +45,13 @@ def long_functions() -> list[tuple[str, int, bool]]:
     return found
 
 
-def long_modules() -> list[tuple[str, int, bool]]:
-    """``(path, lines, has its reason)`` of every module over the limit."""
+def long_modules() -> list[tuple[str, int]]:
+    """``(path, lines)`` of every module over the limit."""
     found = []
     for path in _modules():
-        text = path.read_text(encoding="utf-8")
-        lines = text.count("\n")
+        lines = path.read_text(encoding="utf-8").count("\n")
         if lines > MAX_MODULE_LINES:
-            doc = ast.get_docstring(ast.parse(text)) or ""
-            found.append((str(path.relative_to(ROOT)), lines, "Why one module" in doc))
+            found.append((str(path.relative_to(ROOT)), lines))
     return found
 
 
@@ -65,11 +63,11 @@ def test_no_long_function_without_its_reason():
     )
 
 
-def test_no_long_module_without_its_reason():
-    missing = [f"{w} ({n} lines)" for w, n, why in long_modules() if not why]
-    assert not missing, (
-        f"modules over {MAX_MODULE_LINES} lines: split them, or say in the module docstring "
-        f"'Why one module: ...': {missing}"
+def test_no_long_module():
+    long = [f"{w} ({n} lines)" for w, n in long_modules()]
+    assert not long, (
+        f"modules over {MAX_MODULE_LINES} lines: split them into cohesive modules (a reason in "
+        f"the docstring does not exempt a module): {long}"
     )
 
 
@@ -85,8 +83,22 @@ def test_the_check_sees_a_long_function(tmp_path, monkeypatch):
     assert long_functions() == [("pkg/m.py:long", 81, False), ("pkg/m.py:reasoned", 82, True)]
 
 
+def test_the_check_sees_a_long_module_even_with_a_reason(tmp_path, monkeypatch):
+    """A module of 401 lines is over the limit, "Why one module" in its docstring or not; one
+    of 400 lines is not."""
+    (tmp_path / "pkg").mkdir()
+    reason = '"""Why one module: a test."""\n'
+    (tmp_path / "pkg" / "a.py").write_text(reason + "x = 0\n" * 400)
+    (tmp_path / "pkg" / "b.py").write_text("x = 0\n" * 400)
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    monkeypatch.setattr(sys.modules[__name__], "FOLDERS", ("pkg",))
+    assert long_modules() == [("pkg/a.py", 401)]
+
+
 if __name__ == "__main__":
-    for title, rows in (("functions", long_functions()), ("modules", long_modules())):
-        print(f"{title} over the limit:")
-        for where, n, why in sorted(rows, key=lambda r: -r[1]):
-            print(f"  {n:4d}  {where}{'  (reason given)' if why else ''}")
+    print("functions over the limit:")
+    for where, n, why in sorted(long_functions(), key=lambda r: -r[1]):
+        print(f"  {n:4d}  {where}{'  (reason given)' if why else ''}")
+    print("modules over the limit:")
+    for where, n in sorted(long_modules(), key=lambda r: -r[1]):
+        print(f"  {n:4d}  {where}")
