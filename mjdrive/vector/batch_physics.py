@@ -88,7 +88,7 @@ class BatchPhysics:
             self._thread_models = [copy.copy(model) for _ in range(num_threads)]
         models = self._car_models or [self._thread_models[0]] * n
         self._datas = [mujoco.MjData(m) for m in models]
-        self._pools = [None] * n
+        self._pools: list[WallPool | None] = [None] * n
         if wall_grid is not None:
             self._pools = [
                 WallPool(wall_grid, m, d, self._qpos_adr)
@@ -201,8 +201,9 @@ class BatchPhysics:
         ``reset_context`` enters (its PhysicsError is ignored there too)."""
         m, d = self._model(i), self._datas[i]
         mujoco.mj_resetData(m, d)
-        if self._pools[i] is not None:
-            self._pools[i].follow(d.qpos)
+        pool = self._pools[i]
+        if pool is not None:
+            pool.follow(d.qpos)
         self._forward(m, d)
 
     def randomize(self, i: int, random, friction_range=None, motor_gain_range=None) -> None:
@@ -226,8 +227,9 @@ class BatchPhysics:
         d.ctrl[:] = 0.0
         self.diverged[i] = False
         self.hit_wall[i] = False
-        if self._pools[i] is not None:
-            self._pools[i].move(float(x), float(y))
+        pool = self._pools[i]
+        if pool is not None:
+            pool.move(float(x), float(y))
 
     def end_reset(self, i: int) -> None:
         """The forward pass dm_control's ``reset_context`` ends with; gathers car ``i``.
@@ -236,8 +238,9 @@ class BatchPhysics:
             PhysicsError: the start state is invalid (as ``dm_control`` raises it).
         """
         m, d = self._model(i), self._datas[i]
-        if self._pools[i] is not None:
-            self._pools[i].follow(d.qpos)
+        pool = self._pools[i]
+        if pool is not None:
+            pool.follow(d.qpos)
         if self._forward(m, d):
             raise PhysicsError(f"car {i}: the physics state at the episode start is invalid")
         self.qpos[i], self.qvel[i], self._sens[i], self.time[i] = (
