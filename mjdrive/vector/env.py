@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numbers
-import os
 from typing import Any
 
 import gymnasium
@@ -14,7 +13,6 @@ from gymnasium.vector import AutoresetMode
 
 from mjdrive import suite
 from mjdrive.car import (
-    ACTION_NAMES,
     ACTION_TABLE,
     CONTINUOUS_HIGH,
     CONTINUOUS_LOW,
@@ -25,6 +23,7 @@ from mjdrive.car import (
     wheel_targets_batch,
 )
 from mjdrive.rules import DIAGNOSTICS, Rules
+from mjdrive.vector import arguments
 from mjdrive.vector.batch_physics import BatchPhysics
 
 
@@ -98,13 +97,14 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         height: int = 240,
         continuous: bool = False,
     ):
-        n = _check_count("num_envs", num_envs, "the number of cars")
+        n = arguments.check_count("num_envs", num_envs, "the number of cars")
         if continuous and isinstance(task, str) and not task.startswith("continuous_"):
             task = f"continuous_{task}"
         if num_threads is None:
-            threads = min(_cpu_count(), n)
+            threads = min(arguments.cpu_count(), n)
         else:
-            threads = min(_check_count("num_threads", num_threads, "threads stepping cars"), n)
+            threads = arguments.check_count("num_threads", num_threads, "threads stepping cars")
+            threads = min(threads, n)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         kwargs = dict(task_kwargs or {})
@@ -191,7 +191,7 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
                     f"steer) pair per car, got shape {batch.shape}"
                 )
             return continuous_command(batch)
-        return ACTION_TABLE[_discrete_actions(actions, self.num_envs)]
+        return ACTION_TABLE[arguments.discrete_actions(actions, self.num_envs)]
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
@@ -207,17 +207,10 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
             are their current observations and their ``info`` masks are False.
         """
         n = self.num_envs
-        seeds = _seeds(seed, n)
+        seeds = arguments.seeds(seed, n)
         mask = self._all
         if options and "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"])
-            if mask.shape != (n,) or mask.dtype != np.bool_ or not mask.any():
-                raise ValueError(
-                    f"options['reset_mask'] must be a bool array of shape ({n},) with at least "
-                    f"one True, got {mask!r}"
-                )
-            if not self._started and not mask.all():
-                raise ValueError("the first reset() must reset every car (no reset_mask)")
+            mask = arguments.reset_mask(options, n, self._started)
         rows = np.flatnonzero(mask)
         self.physics.paused[rows] = False
         for i in rows:
@@ -314,15 +307,11 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         """
         if self.render_mode != "rgb_array":
             raise RuntimeError("render() needs render_mode='rgb_array' at construction")
-        i = self.render_env_index
-        if isinstance(i, bool) or not isinstance(i, numbers.Integral) or not 0 <= i < self.num_envs:
-            raise ValueError(
-                f"render_env_index must be an int in 0..{self.num_envs - 1}, got {i!r}"
-            )
+        i = arguments.car_index(self.render_env_index, self.num_envs)
         from mjdrive.render import render_frame
 
         return render_frame(
-            self.physics.model_and_data(int(i)), camera=self.camera, width=self.width,
+            self.physics.model_and_data(i), camera=self.camera, width=self.width,
             height=self.height,
         )  # fmt: skip
 
@@ -393,54 +382,3 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
         for key in DIAGNOSTICS:
             info[key], info["_" + key] = diag[key], mask
         return info
-
-
-def _check_count(name: str, value, what: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{name} must be an int >= 1 ({what}), got {value!r}")
-    if value < 1:
-        raise ValueError(f"{name} must be >= 1 ({what}), got {value}")
-    return int(value)
-
-
-def _cpu_count() -> int:
-    try:
-        return len(os.sched_getaffinity(0)) or 1
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
-
-
-def _seeds(seed, n: int) -> list:
-    if seed is None:
-        return [None] * n
-    if isinstance(seed, numbers.Integral) and not isinstance(seed, bool):
-        return [int(seed) + i for i in range(n)]
-    if isinstance(seed, (list, tuple, np.ndarray)):
-        if len(seed) != n:
-            raise ValueError(f"a list of seeds needs one per car ({n}), got {len(seed)}")
-        return [None if s is None else int(s) for s in seed]
-    raise TypeError(f"seed must be None, an int or a list of {n} ints, got {seed!r}")
-
-
-def _discrete_actions(actions, n: int) -> np.ndarray:
-    """``actions`` as ``(n,)`` ints in ``0..6``, or a ValueError saying what is wrong."""
-    arr = np.asarray(actions)
-    if arr.shape != (n,):
-        raise ValueError(
-            f"actions must be one integer in 0..{N_ACTIONS - 1} per car, shape ({n},), got "
-            f"shape {arr.shape}"
-        )
-    kind = arr.dtype.kind
-    if kind in "iu":
-        ints = arr
-    elif kind == "f" and (np.mod(arr, 1) == 0).all():  # 2.0 is fine, 2.5 and NaN are not
-        ints = arr.astype(np.int64)
-    else:
-        raise ValueError(f"actions must be integers in 0..{N_ACTIONS - 1}, got {arr!r}")
-    if ints.min() < 0 or ints.max() >= N_ACTIONS:
-        i = int(np.argmax((ints < 0) | (ints >= N_ACTIONS)))
-        raise ValueError(
-            f"action {ints[i]} of car {i} is out of range: the {N_ACTIONS} actions are "
-            f"0..{N_ACTIONS - 1} ({', '.join(ACTION_NAMES)})"
-        )
-    return ints
