@@ -17,6 +17,7 @@ from dm_control.rl import control
 
 from mjdrive import scene
 from mjdrive.car import N_RAYS, wheel_targets
+from mjdrive.suite import wall_model
 from mjdrive.suite import walls as wall_pool
 
 _SENSOR_BIT = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
@@ -124,9 +125,9 @@ class Physics(dm_mujoco.Physics):
         """
         if pooled and wall_pool.ENABLED:
             key = tuple(sorted(assets.items()))
-            model, grid = wall_pool.build(xml, key, float(d_max), float(width), wall_pool.CELL)
+            model, grid = wall_model.build(xml, key, float(d_max), float(width), wall_pool.CELL)
             if model is not None:
-                physics = cls.from_model(dm_mujoco.wrapper.MjModel(wall_pool.new_model(model)))
+                physics = cls.from_model(dm_mujoco.wrapper.MjModel(wall_model.new_model(model)))
                 physics.attach_walls(grid)
                 return physics
         return cls.from_xml_string(xml, assets)

@@ -5,10 +5,10 @@ paper track) in its world body, and MuJoCo pays for each of them on every sub-st
 (``mj_kinematics`` places every geom, the rangefinders test every geom, the collision's
 midphase walks them). The car only ever meets the walls near it: a ray reads at most
 ``d_max`` (a farther hit or a miss reads ``d_max``, :meth:`mjdrive.rules.Rules.state`), and
-a contact needs a wall within the car's own size. So the physics model built here
-(:func:`build`) holds two small pools of box slots instead, and :class:`WallPool` rewrites
-the slots' ``geom_pos`` / ``geom_quat`` / ``geom_size`` (and their bounding volumes) from
-the full wall list as the car moves:
+a contact needs a wall within the car's own size. So the physics model built by
+:func:`mjdrive.suite.wall_model.build` holds two small pools of box slots instead, and
+:class:`WallPool` rewrites the slots' ``geom_pos`` / ``geom_quat`` / ``geom_size`` (and
+their bounding volumes) from the full wall list as the car moves:
 
 * *contact slots*, in the world body and colliding as the walls do: every wall within the
   car's reach (its farthest geom's bounding sphere) of the car's grid cell;
@@ -26,32 +26,19 @@ model's (``tests/test_walls.py`` checks it against the full model, step by step,
 and crashes; the goldens pass unchanged). Free slots are parked 1 km below the floor, out
 of every ray's and contact's reach.
 
-MuJoCo's collision midphase walks a body's bounding-volume tree, which the compiler builds
-once from the geoms' poses; the world body's tree would go stale as the contact slots move,
-so the pooled model turns the midphase off (``mjDSBL_MIDPHASE``). With a handful of contact
-slots the all-pairs test it falls back to is cheaper, and MuJoCo sorts a midphase's contacts
-into the all-pairs order; the slots hold their walls in the full model's order, so the
-contacts come out in the full model's order too. The pooled model also turns sleep on
-(``mjENBL_SLEEP``; the car, being actuated, never sleeps): ``mj_kinematics`` then leaves the
-geoms of static bodies alone, and the pool writes its slots' ``geom_xpos`` / ``geom_xmat``
-itself (MuJoCo sets them from the model at ``mj_resetData``, which the model's rewritten
-``geom_pos`` / ``geom_quat`` keep right).
-
 The full model (every wall) is kept for drawing: :meth:`FullWalls.render_data` copies a
 car's state into it (``Physics.render_model_data``, ``Physics.render``, the vector env's
 frames), so frames show every wall.
 
-Why one module of ~480 lines: the wall table, the grid, the pool and the model builder
-share one slot layout (the slots' names, order and parked row); split, each part would
-read the others' private names.
+The slot layout (the slots' names, :data:`CONTACT_PREFIX` / :data:`RAY_PREFIX`, and the
+parked row) is shared with :mod:`mjdrive.suite.wall_model`, which builds the pooled model
+(:func:`mjdrive.suite.wall_model.build`); this module holds what runs with it: the wall
+table, the grid and the pool.
 """
 
 from __future__ import annotations
 
-import copy
-import functools
 import math
-import xml.etree.ElementTree as ET
 
 import mujoco
 import numpy as np
@@ -63,16 +50,11 @@ ENABLED = True
 CELL = 4.0
 #: Where free slots wait (m): far below the floor, beyond every ray and contact.
 PARK_Z = -1000.0
-_MIDPHASE_BIT = int(mujoco.mjtDisableBit.mjDSBL_MIDPHASE)
-_SLEEP_BIT = int(mujoco.mjtEnableBit.mjENBL_SLEEP)
-_NEVER_SLEEPS = (
-    int(mujoco.mjtSleepPolicy.mjSLEEP_NEVER),
-    int(mujoco.mjtSleepPolicy.mjSLEEP_AUTO_NEVER),
-)
-_CONTACT_PREFIX = "wall_contact_"
-_RAY_PREFIX = "wall_ray_"
+#: Name prefixes of the contact slots and of the ray slots of a pooled model.
+CONTACT_PREFIX = "wall_contact_"
+RAY_PREFIX = "wall_ray_"
 #: Fields that must be the same for every wall for a slot to stand in for any of them.
-_SHARED_FIELDS = (
+SHARED_FIELDS = (
     "geom_type", "geom_contype", "geom_conaffinity", "geom_condim", "geom_priority",
     "geom_friction", "geom_solmix", "geom_solref", "geom_solimp", "geom_margin", "geom_gap",
     "geom_matid", "geom_rgba", "geom_group",
@@ -177,7 +159,7 @@ _OTHER_VISUALS = (
 
 def _non_slot_geoms(model: mujoco.MjModel) -> np.ndarray:
     """Ids of a pooled model's geoms that are not slots (in the full model's order)."""
-    (c0, c1), (r0, r1) = _slot_range(model, _CONTACT_PREFIX), _slot_range(model, _RAY_PREFIX)
+    (c0, c1), (r0, r1) = slot_range(model, CONTACT_PREFIX), slot_range(model, RAY_PREFIX)
     ids = np.arange(model.ngeom)
     return ids[((ids < c0) | (ids >= c1)) & ((ids < r0) | (ids >= r1))]
 
@@ -298,18 +280,19 @@ class WallPool:
 
     Args:
         grid: The track's :class:`WallGrid`.
-        model: A pooled model from :func:`build` (this pool writes its slots).
+        model: A pooled model from :func:`mjdrive.suite.wall_model.build` (this pool writes
+            its slots).
         data: The model's data (this pool writes the slots' poses, which MuJoCo computes
             only at ``mj_resetData``: the pooled model lets static bodies be, see
-            :func:`build`).
+            :func:`mjdrive.suite.wall_model.build`).
         qpos_adr: ``qpos`` address of the car's free joint.
     """
 
     def __init__(self, grid: WallGrid, model: mujoco.MjModel, data: mujoco.MjData, qpos_adr: int):
         self.grid, self.model, self.data = grid, model, data
         self._adr = int(qpos_adr)
-        c0, c1 = _slot_range(model, _CONTACT_PREFIX)
-        r0, r1 = _slot_range(model, _RAY_PREFIX)
+        c0, c1 = slot_range(model, CONTACT_PREFIX)
+        r0, r1 = slot_range(model, RAY_PREFIX)
         if c1 - c0 != grid.n_contact or r1 - r0 != grid.n_ray:
             raise ValueError("the model's wall slots do not match the grid's slot counts")
         w, d = grid.walls, data
@@ -355,7 +338,8 @@ class WallPool:
         self.rewrites += 1
 
 
-def _slot_range(model: mujoco.MjModel, prefix: str) -> tuple[int, int]:
+def slot_range(model: mujoco.MjModel, prefix: str) -> tuple[int, int]:
+    """``(first, one past the last)`` id of the geoms named ``prefix*`` (contiguous)."""
     ids = [
         i
         for i in range(model.ngeom)
@@ -383,7 +367,7 @@ def poolable(model: mujoco.MjModel, ids: np.ndarray) -> bool:
     differ only in pose and size."""
     if len(ids) == 0 or (model.geom_bodyid[ids] != 0).any():
         return False
-    for name in _SHARED_FIELDS:
+    for name in SHARED_FIELDS:
         values = getattr(model, name)[ids]
         if not (values == values[:1]).all():
             return False
@@ -391,100 +375,3 @@ def poolable(model: mujoco.MjModel, ids: np.ndarray) -> bool:
         return False
     # Upright boxes (turned about z only): the pool measures their footprints in the plane.
     return bool(np.all(np.abs(model.geom_quat[ids, 1:3]) < 1e-12))
-
-
-@functools.lru_cache(maxsize=16)
-def build(xml: str, assets_key: tuple, d_max: float, width: float, cell: float = CELL):
-    """The pooled model of the track MJCF ``xml`` (cached): ``(model, grid)``, or
-    ``(None, None)`` when its walls cannot be pooled (the caller then uses the full model).
-
-    Args:
-        xml: The track's MJCF (as :func:`mjdrive.scene.get_model_and_assets` returns it).
-        assets_key: Its assets as a tuple of ``(name, bytes)`` pairs (hashable).
-        d_max: The rangefinders' cutoff (m): walls farther than this are never read.
-        width: The corridor's width (m): the slot counts are the most that any cell within
-            half of it (and a metre) of a wall needs.
-        cell: Grid cell edge (m).
-
-    The returned model is shared: copy it (``copy.copy``) before stepping it.
-    """
-    assets = dict(assets_key)
-    full = mujoco.MjModel.from_xml_string(xml, assets)
-    ids = wall_ids(full)
-    if not poolable(full, ids):
-        return None, None
-    full_data = mujoco.MjData(full)
-    mujoco.mj_forward(full, full_data)
-    walls = FullWalls(full, full_data, ids)
-    car = full.body("car").id
-    car_geoms = np.flatnonzero(full.body_rootid[full.geom_bodyid] == car)
-    origin = full_data.xpos[car]
-    contact_reach = float(
-        np.max(np.linalg.norm(full_data.geom_xpos[car_geoms] - origin, axis=1)
-               + full.geom_rbound[car_geoms] + full.geom_margin[car_geoms])
-        + full.geom_margin[ids[0]]
-    )  # fmt: skip
-    sites = [i for i in range(full.nsite) if full.site_bodyid[i] == car]
-    ray_reach = float(d_max) + float(
-        max(np.linalg.norm(full_data.site_xpos[sites] - origin, axis=1), default=0.0)
-    )
-    # Where the car can be: within half the width of a wall (points every metre along each).
-    grid = WallGrid(walls, contact_reach, ray_reach, walls.centre_lines(1.0), width / 2 + 1.0, cell)
-    model = _pooled_model(xml, assets, full, ids, grid)
-    if model is None:
-        return None, None
-    slots = _slot_ids(model, _CONTACT_PREFIX)
-    for name in _SHARED_FIELDS:  # a contact slot must collide and look as a wall does
-        if not (getattr(model, name)[slots] == getattr(full, name)[ids[:1]]).all():
-            return None, None
-    return model, grid
-
-
-def _pooled_model(xml, assets, full, ids, grid) -> mujoco.MjModel | None:
-    """The MJCF with the walls replaced by the slots, compiled (``None`` if the car's tree
-    may sleep)."""
-    root = ET.fromstring(xml)
-    world = root.find("worldbody")
-    if world is None:
-        raise ValueError("the track MJCF has no <worldbody>")
-    template = None
-    for geom in list(world.findall("geom")):
-        if (geom.get("name") or "").startswith("wall_"):
-            template = template if template is not None else dict(geom.attrib)
-            world.remove(geom)
-    assert template is not None
-    for key in ("name", "pos", "size", "euler", "quat", "axisangle", "xyaxes", "zaxis"):
-        template.pop(key, None)
-    # A yawed initial pose: a slot must never be compiled as "same frame as its body",
-    # or MuJoCo would ignore the geom_quat written into it.
-    pose = {"pos": f"0 0 {PARK_Z}", "size": "0.01 0.01 0.01", "euler": "0 0 30"}
-    for k in range(grid.n_contact):
-        world.append(ET.Element("geom", {**template, "name": f"{_CONTACT_PREFIX}{k}", **pose}))
-    body = ET.SubElement(world, "body", {"name": "wall_rays"})
-    quiet = {"contype": "0", "conaffinity": "0", "mass": "0"}
-    for k in range(grid.n_ray):
-        body.append(ET.Element("geom", {**template, "name": f"{_RAY_PREFIX}{k}", **pose, **quiet}))
-    model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"), assets)
-    model.opt.disableflags |= _MIDPHASE_BIT
-    # Sleep on: mj_kinematics then skips the geoms of static bodies (the floor and the
-    # slots, whose poses WallPool writes); the car's tree never sleeps (it is actuated:
-    # MuJoCo's automatic policy), so its dynamics are the full model's.
-    model.opt.enableflags |= _SLEEP_BIT
-    car_tree = model.body_treeid[model.body("car").id]
-    if model.tree_sleep_policy[car_tree] not in _NEVER_SLEEPS:
-        return None  # a car that may sleep would stop; the caller uses the full model
-    model.geom_sameframe[model.geom_bodyid == model.body("wall_rays").id] = 0
-    model.geom_sameframe[_slot_ids(model, _CONTACT_PREFIX)] = 0
-    # The visual scale of the full map, not of the few slots.
-    model.stat.extent, model.stat.center[:] = full.stat.extent, full.stat.center
-    return model
-
-
-def _slot_ids(model, prefix):
-    a, b = _slot_range(model, prefix)
-    return np.arange(a, b)
-
-
-def new_model(shared: mujoco.MjModel) -> mujoco.MjModel:
-    """A copy of a pooled model that one car may write."""
-    return copy.copy(shared)
