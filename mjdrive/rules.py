@@ -225,6 +225,12 @@ class Rules:
 
         A diverged car makes no progress and pays only r_time (its episode ends): it is
         computed as if valid, then patched back before anything is stored.
+
+        Why one function: it is the hot path of every control step (the single env runs it
+        once per step per car, the vector env once for all cars), and it is one pass over the
+        cars' state: the state's views are read first and stored back once at the end, and
+        each term needs the ones before it (progress, checkpoints, stall, collision). Split,
+        the parts would hand a dozen arrays to each other and add calls to every step.
         """
         r, one = self.rewards, isinstance(rows, (int, np.integer))
         f, flags = self._f[:, rows], self._flags[:, rows]

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-FOLDERS = ("mjdrive/analysis", "train/policies", "train/study", "train/config")
+FOLDERS = ("mjdrive", "train")
 MAX_FUNCTION_LINES = 80
 MAX_MODULE_LINES = 400
 

@@ -296,15 +296,15 @@ class TrackTask(base.Task):
                 f"lateral_jitter={lateral_jitter} m would put the car into a wall of the "
                 f"{track.width} m corridor; use at most {track.width / 2 - 0.8:.2f} m"
             )
-        rewards = dict(
+        rewards = _reward_terms(
             goal_reward=goal_reward,
             collision_penalty=collision_penalty,
             checkpoint_reward=checkpoint_reward,
             recross_penalty=recross_penalty,
             backward_penalty=backward_penalty,
             time_penalty=time_penalty,
+            stall_penalty=stall_penalty,
         )
-        rewards = {name: checks.real(name, value) for name, value in rewards.items()}
         self.track = track
         self.dynamic_start = bool(dynamic_start)
         self.continuous = bool(continuous)
@@ -314,12 +314,8 @@ class TrackTask(base.Task):
         self.yaw_jitter = float(yaw_jitter)
         self.d_max = float(d_max)
         self.v_max = float(v_max)
-        self.rewards = dict(rewards)
+        self.rewards = rewards
         self.stall_time = stall_time
-        stall_penalty = checks.optional_real("stall_penalty", stall_penalty)
-        self.rewards["stall_penalty"] = (
-            self.rewards["collision_penalty"] if stall_penalty is None else stall_penalty
-        )
         self.control_timestep = _DEFAULT_CONTROL_TIMESTEP  # set by the task factory
         self.rules = Rules(self, [self.random])  # the task's rules, for this one car
         self.diagnostics: dict = {}
@@ -391,3 +387,14 @@ class TrackTask(base.Task):
                 (2,), np.float32, CONTINUOUS_LOW, CONTINUOUS_HIGH, name="speed_steer"
             )
         return specs.DiscreteArray(len(ACTION_TABLE), dtype=np.int64, name="action")
+
+
+def _reward_terms(stall_penalty: float | None, **terms: float) -> dict[str, float]:
+    """The reward magnitudes checked (each a real number), ``stall_penalty`` defaulting to
+    the ``collision_penalty``."""
+    rewards = {name: checks.real(name, value) for name, value in terms.items()}
+    stall_penalty = checks.optional_real("stall_penalty", stall_penalty)
+    rewards["stall_penalty"] = (
+        rewards["collision_penalty"] if stall_penalty is None else stall_penalty
+    )
+    return rewards
