@@ -60,7 +60,7 @@ def reset_mask(options: dict, n: int, started: bool) -> np.ndarray:
 
 def car_index(i, n: int) -> int:
     """``render_env_index`` checked: an int in ``0..n-1``."""
-    if isinstance(i, bool) or not isinstance(i, numbers.Integral) or not 0 <= i < n:
+    if isinstance(i, bool) or not isinstance(i, numbers.Integral) or not 0 <= int(i) < n:
         raise ValueError(f"render_env_index must be an int in 0..{n - 1}, got {i!r}")
     return int(i)
 
