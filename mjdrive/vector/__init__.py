@@ -7,8 +7,9 @@
 or ``mjdrive.vector.TrackVectorEnv(8, "dynamic_start", num_threads=2)``. Bit-identical to N
 single envs, autoreset mode SAME_STEP; see :class:`TrackVectorEnv` and docs/VECTOR.md.
 
-Modules: ``env`` (the Gymnasium API), ``task`` (the task logic in numpy over the cars),
-``physics`` (N ``MjData``, the per-car physics step), ``pool`` (the thread pool).
+Modules: ``env`` (the Gymnasium API; the task is :class:`mjdrive.rules.Rules` over the cars),
+``arguments`` (its argument checks), ``batch_physics`` (N ``MjData``, each car's control step,
+its wall pool), ``pool`` (the thread pool).
 """
 
 from mjdrive.vector.env import TrackVectorEnv
