@@ -142,6 +142,7 @@ def score(
     version = latest_version() if version is None else int(version)
     ids = env_ids(version, continuous)
     drives = []
+    bounds: dict[float, float] = {0.0: drive_bound_seconds(track_obj, 0.0)}
     for stream, spec in STREAMS.items():
         env = gymnasium.make(
             ids[stream],
@@ -155,10 +156,13 @@ def score(
         finally:
             env.close()
         for r in results:
-            bound = drive_bound_seconds(track_obj, r["start_arc_length"])
+            start = float(r["start_arc_length"])
+            if start not in bounds:  # every fixed-start drive shares one bound
+                bounds[start] = drive_bound_seconds(track_obj, start)
+            bound = bounds[start]
             eff = bound / r["sim_time"] if r["completed"] else 0.0
             drives.append({"stream": stream, **_plain(r), "bound_s": bound, "score": eff})
-    return _summary(drives, track_obj, ids, version, int(episodes), int(seed), label)
+    return _summary(drives, track_obj, bounds[0.0], ids, version, int(episodes), int(seed), label)
 
 
 def _plain(result: dict) -> dict:
@@ -171,7 +175,7 @@ def _plain(result: dict) -> dict:
     }
 
 
-def _summary(drives, track, ids, version, episodes, seed, label) -> dict:
+def _summary(drives, track, lap_bound_s, ids, version, episodes, seed, label) -> dict:
     done = np.array([d["completed"] for d in drives], dtype=bool)
     laps = np.array(
         [d["sim_time"] / 60 for d in drives if d["stream"] == "jittered_fixed" and d["completed"]]
@@ -190,7 +194,7 @@ def _summary(drives, track, ids, version, episodes, seed, label) -> dict:
         "lap_min_median": float(np.median(laps)) if laps.size else math.nan,
         "lap_min_iqr": [float(q) for q in np.percentile(laps, [25, 75])] if laps.size else None,
         "failed_distance_median": float(np.median(failed)) if failed.size else math.nan,
-        "bound_lap_min": drive_bound_seconds(track, 0.0) / 60,
+        "bound_lap_min": lap_bound_s / 60,
         "episodes": episodes,
         "seed": seed,
         "env_ids": ids,

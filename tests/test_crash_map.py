@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from mjdrive.analysis import crash_bins
 from mjdrive.analysis import crash_map as cmap
 from mjdrive.centerline import load_track
 
@@ -31,7 +32,7 @@ def test_counts_entries_crashes_stalls_and_wraps_around_the_loop():
         _row(30.0, 30.0, collision=0, r_col=-100),  # bins 1, 2; stall in 2
         _row(100.0, 74.0),  # bins 4, 5, 6; goal, no failure
     ]
-    m = cmap.crash_map(rows, track, bin_m=25.0)
+    m = crash_bins.crash_map(rows, track, bin_m=25.0)
     assert len(m.entries) == 7 and m.edges[-1] == pytest.approx(track.length)
     assert m.entries.tolist() == [2, 2, 2, 0, 1, 1, 2]
     assert m.crashes.tolist() == [1, 0, 1, 0, 0, 0, 0]
@@ -48,7 +49,7 @@ def test_counts_entries_crashes_stalls_and_wraps_around_the_loop():
 def test_labels_follow_the_turn_of_the_centerline():
     track = load_track("paper")
     edges = np.arange(0.0, 2000.0, 25.0)
-    labels, turns = cmap.feature_labels(track, edges)
+    labels, turns = crash_bins.feature_labels(track, edges)
     for lab, turn in zip(labels, turns, strict=True):
         expected = "hairpin" if turn >= 150 else "corner" if turn >= 30 else "straight"
         assert lab == expected
@@ -91,13 +92,13 @@ def test_cli_reports_a_run_and_refuses_a_folder_without_metrics(tmp_path, capsys
 
 def test_bad_bin_length_is_refused():
     with pytest.raises(ValueError, match="bin_m must be > 0"):
-        cmap.crash_map([], load_track("oval"), bin_m=0.0)
+        crash_bins.crash_map([], load_track("oval"), bin_m=0.0)
 
 
 def test_numeric_fields_count_like_csv_strings():
     track = load_track("oval")
-    as_text = cmap.crash_map([_row(0.0, 60.0), _row(0.0, 30.0, 1, -100)], track)
-    as_numbers = cmap.crash_map(
+    as_text = crash_bins.crash_map([_row(0.0, 60.0), _row(0.0, 30.0, 1, -100)], track)
+    as_numbers = crash_bins.crash_map(
         [
             {"start_arc_length": 0.0, "distance": 60.0, "collision": 0, "r_col": 0.0},
             {"start_arc_length": 0.0, "distance": 30.0, "collision": 1, "r_col": -100.0},
@@ -132,8 +133,8 @@ def test_crash_side_is_inner_or_outer_wall_of_the_turn():
         crash(-1.5, 10.0),
         {**crash(0.0, 1.0), "collision": 0},
     ]  # a stall: no side, no speed
-    m = cmap.crash_map(rows, track, bin_m=25.0)
-    sides = cmap.crash_sides(rows, track, m)
+    m = crash_bins.crash_map(rows, track, bin_m=25.0)
+    sides = crash_bins.crash_sides(rows, track, m)
     assert sides == {
         "hairpin": {
             "inner": 2,
@@ -148,14 +149,14 @@ def test_crash_side_is_inner_or_outer_wall_of_the_turn():
 def test_greedy_episodes_are_crash_map_rows():
     from mjdrive.analysis.generalization import range_heuristic_policy
 
-    rows = cmap.greedy_episodes(range_heuristic_policy, "oval", 3, seed=1)
+    rows = crash_bins.greedy_episodes(range_heuristic_policy, "oval", 3, seed=1)
     assert len(rows) == 3
     starts = {round(r["start_arc_length"], 3) for r in rows}
     assert len(starts) == 3  # dynamic starts: each episode somewhere else
     for r in rows:
         assert r["distance"] >= 0 and r["speed"] >= 0
         assert r["r_col"] == (-1.0 if r["collision"] or r["stalled"] else 0.0)
-    m = cmap.crash_map(rows, load_track("oval"), bin_m=25.0)
+    m = crash_bins.crash_map(rows, load_track("oval"), bin_m=25.0)
     assert int(m.crashes.sum()) == sum(r["collision"] for r in rows)
     with pytest.raises(ValueError, match="at least 1"):
-        cmap.greedy_episodes(range_heuristic_policy, "oval", 0)
+        crash_bins.greedy_episodes(range_heuristic_policy, "oval", 0)

@@ -33,29 +33,15 @@ import numpy as np
 
 from mjdrive.analysis.crash_bins import (
     FEATURES,
-    LABEL_MARGIN_M,
-    CrashMap,
-    bin_edges,
     crash_map,
     crash_sides,
-    feature_labels,
     greedy_episodes,
 )
 from mjdrive.centerline import Track, TrackError, load_track
 from mjdrive.run_folder import read_rows
 
-# The numbers are mjdrive.analysis.crash_bins'; their names are also importable from here.
-__all__ = [
-    "FEATURES",
-    "LABEL_MARGIN_M",
-    "CrashMap",
-    "bin_edges",
-    "feature_labels",
-    "crash_map",
-    "greedy_episodes",
-    "crash_sides",
-    "main",
-]
+# The numbers are mjdrive.analysis.crash_bins'; this module is the command and its reports.
+__all__ = ["main"]
 
 
 def _run_config(run: Path) -> tuple[dict, Track]:

@@ -11,7 +11,7 @@ of every control step, and sets them against
   on the centerline's curvature; ``--measured``: at the limits the car achieves), and
 * the scripted pure-pursuit driver (:mod:`mjdrive.controllers`) over the same seven actions.
 
-Per track feature (the bins of :func:`mjdrive.analysis.crash_map.feature_labels`: straights,
+Per track feature (the bins of :func:`mjdrive.analysis.crash_bins.feature_labels`: straights,
 corners, hairpins) it reports the time spent, the bound's time there, the time lost, the mean
 speed and the share of each action; the figure shows the speed profiles and an action strip.
 
@@ -131,7 +131,10 @@ def feature_table(lap: Lap, track: Track, bound: tuple, bin_m: float = 25.0) -> 
     """
     edges = bin_edges(track, bin_m)
     labels, _ = feature_labels(track, edges)
-    bin_of = lambda arc: np.clip(np.searchsorted(edges, arc, side="right") - 1, 0, len(labels) - 1)  # noqa: E731
+
+    def bin_of(arc):
+        return np.clip(np.searchsorted(edges, arc, side="right") - 1, 0, len(labels) - 1)
+
     step_feature = np.asarray(labels)[bin_of(lap.arc_length % track.length)]
     s, v = bound
     reached = s[1:] <= lap.distance

@@ -308,7 +308,7 @@ def failure_summary(run_dir: Path, cfg: dict) -> dict | None:
 
     None when the run has no metrics rows or its track cannot be loaded here.
     """
-    from mjdrive.analysis import crash_map
+    from mjdrive.analysis import crash_bins
     from mjdrive.centerline import TrackError, load_track
 
     path = run_dir / "metrics.csv"
@@ -320,7 +320,7 @@ def failure_summary(run_dir: Path, cfg: dict) -> dict | None:
         return None
     try:
         track = load_track(cfg.get("track") or "paper")
-        cm = crash_map.crash_map(rows, track)
+        cm = crash_bins.crash_map(rows, track)
     except (TrackError, ValueError, OSError):
         return None
     h = np.nan_to_num(cm.hazard, nan=-1.0)
