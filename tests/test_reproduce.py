@@ -252,6 +252,19 @@ def test_a_folder_of_runs_with_different_settings_says_which(out):
     # the study line describes the runs found, not the command's preset
     assert "protocols fixed, dynamic, seeds 2 (0-1)" in md
     assert "`n_step=1`" in md and "`fine_tune_episodes=-1`" in md  # shared by all three
+    assert s["shared_settings"]["fixed_start_fraction"] == 0.0  # the paper's dynamic start
+
+
+def test_shared_settings_name_the_dynamic_starts_fixed_fraction():
+    def run(protocol, fraction):
+        kwargs = {} if fraction is None else {"fixed_start_fraction": fraction}
+        return {"protocol": protocol, "train_settings": {"task_kwargs": kwargs, "lr": 1e-4}}
+
+    both = [run("fixed", 0.5), run("dynamic", 0.1), run("dynamic", 0.1)]
+    assert summary.shared_settings(both)["fixed_start_fraction"] == 0.1  # the dynamic runs'
+    assert summary.shared_settings([run("dynamic", None)])["fixed_start_fraction"] == 0.0
+    mixed = summary.shared_settings([run("dynamic", 0.1), run("dynamic", 0.0)])
+    assert "fixed_start_fraction" not in mixed and mixed["lr"] == 1e-4
 
 
 def test_failure_map_of_a_run(tmp_path):

@@ -184,18 +184,25 @@ def test_a_recorded_study_rebuilds_with_overrides():
         preset("fast")
 
 
-def test_the_reference_study_gives_the_fixed_start_60_min_and_the_dynamic_start_15():
+def test_the_reference_study_runs_the_papers_dynamic_start_and_the_published_fixed_runs():
     study = preset("reference")
-    budget = {p: study.run_config("paper", p, 0, "runs").max_wall_time for p in study.protocols}
-    assert budget == {"fixed": 3600.0, "dynamic": 900.0}
-    # an option given for the whole study applies to every run, a protocol's own value too
-    short = preset("reference", train={"max_wall_time": 60.0, "lr": 1e-3})
+    dynamic = study.run_config("paper", "dynamic", 0, "runs")
+    fixed = study.run_config("paper", "fixed", 0, "runs")
+    assert dynamic.max_wall_time == fixed.max_wall_time == 3600.0
+    assert dynamic.task_kwargs == {"fixed_start_fraction": 0.0}  # every start along the track
+    assert (dynamic.fine_tune_eps, dynamic.fine_tune_policy_ema) == (0.01, 1e-5)
+    # the fixed runs as the 2026-12-18 study ran them
+    assert fixed.task_kwargs == {"fixed_start_fraction": 0.1}
+    assert (fixed.fine_tune_eps, fixed.fine_tune_policy_ema, fixed.policy_ema) == (-1.0, 0.0, 3e-5)
+    # an option given for the whole study applies to every run, over a protocol's own value
+    short = preset("reference", train={"max_wall_time": 60.0, "fine_tune_eps": 0.05})
     for p in ("fixed", "dynamic"):
         cfg = short.run_config("paper", p, 0, "runs")
-        assert (cfg.max_wall_time, cfg.lr) == (60.0, 1e-3)
+        assert (cfg.max_wall_time, cfg.fine_tune_eps) == (60.0, 0.05)
     # and a recorded study keeps its protocols' overrides
     again = make_study(json.loads(json.dumps(study.to_dict())))
-    assert again == study and again.protocol_train == {"fixed": {"max_wall_time": 3600.0}}
+    assert again == study and again.protocol_train == study.protocol_train
+    assert again.protocol_train["dynamic"]["fine_tune_policy_ema"] == 1e-5
 
 
 def test_the_reference_study_runs_with_its_documented_settings():
@@ -222,17 +229,26 @@ def test_the_reference_study_runs_with_its_documented_settings():
         "checkpoint_every": 500,
         "checkpoint_every_seconds": 300.0,
         "mode": "async",
-        "max_wall_time": 900.0,
+        "max_wall_time": 3600.0,
         "fine_tune_episodes": 5000,
-        "task_kwargs": {"fixed_start_fraction": 0.1},
         "policy_ema": 3e-5,
-        "fine_tune_eps": -1.0,
         "eval_starts": 8,
         "best_by": "starts",
     }
-    assert study.protocol_train == {"fixed": {"max_wall_time": 3600.0}}
+    assert study.protocol_train == {
+        "fixed": {"task_kwargs": {"fixed_start_fraction": 0.1}, "fine_tune_eps": -1.0},
+        "dynamic": {
+            "task_kwargs": {"fixed_start_fraction": 0.0},
+            "fine_tune_eps": 0.01,
+            "fine_tune_policy_ema": 1e-5,
+        },
+    }
     assert default_jobs("reference") == 1  # one run at a time with the whole machine
-    for protocol, minutes in (("fixed", 60), ("dynamic", 15)):
+    own = {
+        "fixed": ({"fixed_start_fraction": 0.1}, -1.0),
+        "dynamic": ({"fixed_start_fraction": 0.0}, 0.01),
+    }
+    for protocol, minutes in (("fixed", 60), ("dynamic", 60)):
         cfg = study.run_config("paper", protocol, 3, "runs")
         assert (cfg.track, cfg.start, cfg.seed, cfg.name, cfg.runs_dir) == (
             "paper",
@@ -242,12 +258,8 @@ def test_the_reference_study_runs_with_its_documented_settings():
             "runs",
         )
         assert cfg.max_wall_time == 60.0 * minutes and cfg.max_episodes == 0
-        assert (cfg.mode, cfg.task_kwargs, cfg.policy_ema, cfg.fine_tune_eps) == (
-            "async",
-            {"fixed_start_fraction": 0.1},
-            3e-5,
-            -1.0,
-        )
+        assert (cfg.mode, cfg.policy_ema) == ("async", 3e-5)
+        assert (cfg.task_kwargs, cfg.fine_tune_eps) == own[protocol]
         assert (cfg.fine_tune_episodes, cfg.eval_starts, cfg.best_by) == (5000, 8, "starts")
         assert (cfg.torch_threads, cfg.checkpoint_every, cfg.checkpoint_every_seconds) == (
             1,

@@ -179,6 +179,7 @@ CLI_FLAGS = {
     "--fine-tune-lr": ("float", 0.0),
     "--fine-tune-eps": ("float", 0.01),
     "--fine-tune-episodes": ("int", -1),
+    "--fine-tune-policy-ema": ("float", 0.0),
     "--max-episodes": ("int", 40000),
     "--max-env-steps": ("int", 0),
     "--max-wall-time": ("float", 0.0),

@@ -184,3 +184,32 @@ def test_fine_tune_lr_applies_from_the_first_traversal(tmp_path, monkeypatch, mo
     r = dqn.train(cfg, env_fn=make_standin)
     assert r["first_traversal_episode"] == 2
     assert _lr(tmp_path / mode) == pytest.approx(2e-5)
+
+
+def test_fine_tune_policy_ema_slows_the_average_in_the_fine_tuning_phase():
+    from mjdrive.train.agent.learner import Learner
+
+    cfg = TrainConfig(policy_ema=0.5, fine_tune_policy_ema=0.1, lr_decay_steps=0, **TINY)
+    cfg.validate()
+    learner = Learner(cfg, 4, 3)
+    assert learner.policy_ema_rate() == 0.5
+    assert learner.policy_ema_rate(fine_tune=True) == 0.1
+    rng = torch.Generator().manual_seed(0)
+    batch = {
+        "obs": torch.randn(32, 4, generator=rng).numpy(),
+        "actions": torch.randint(0, 3, (32,), generator=rng).numpy(),
+        "rewards": torch.randn(32, generator=rng).numpy(),
+        "next_obs": torch.randn(32, 4, generator=rng).numpy(),
+        "dones": torch.zeros(32).numpy(),
+    }
+    before = [p.clone() for p in learner.q_net_policy.parameters()]
+    learner.update(batch, fine_tune=True)
+    # the average moved a tenth of the way to the online weights, not half of it
+    for avg, old, online in zip(
+        learner.q_net_policy.parameters(), before, learner.q_net.parameters(), strict=True
+    ):
+        torch.testing.assert_close(avg, old + 0.1 * (online - old))
+    with pytest.raises(ValueError, match="fine_tune_policy_ema.*--policy-ema"):
+        TrainConfig(fine_tune_policy_ema=1e-5, **TINY).validate()
+    with pytest.raises(ValueError, match="fine_tune_policy_ema"):
+        TrainConfig(policy_ema=1e-4, fine_tune_policy_ema=2.0, **TINY).validate()

@@ -153,6 +153,14 @@ class Learner:
             group["lr"] = lr
         return lr
 
+    def policy_ema_rate(self, fine_tune: bool = False) -> float:
+        """The rate of the policy average: ``fine_tune_policy_ema`` in the fine-tuning phase
+        when it is set, ``policy_ema`` otherwise."""
+        cfg = self.cfg
+        if fine_tune and cfg.fine_tune_policy_ema > 0:
+            return cfg.fine_tune_policy_ema
+        return cfg.policy_ema
+
     @property
     def policy_net(self) -> QNetwork:
         """The network the run evaluates and keeps: the ``--policy-ema`` average, or the
@@ -197,7 +205,8 @@ class Learner:
                 (:meth:`ReplayBuffer.sample`).
             env_steps: env steps collected so far; sets the lr when a decay or a
                 ``fine_tune_lr`` is configured.
-            fine_tune: the run is in its fine-tuning phase (``fine_tune_lr`` applies).
+            fine_tune: the run is in its fine-tuning phase (``fine_tune_lr`` and
+                ``fine_tune_policy_ema`` apply).
 
         Returns:
             ``{"loss": ..., "q_mean": ...}`` as 0-d tensors on the learner's device (no
@@ -222,7 +231,7 @@ class Learner:
                 torch.nn.utils.clip_grad_norm_(self.q_net.parameters(), cfg.max_grad_norm)
             self.optimizer.step()
             if self.q_net_policy is not None:
-                sync_target(self.q_net, self.q_net_policy, cfg.policy_ema)
+                sync_target(self.q_net, self.q_net_policy, self.policy_ema_rate(fine_tune))
             self.updates += 1
             if self.updates % cfg.target_update_interval == 0:
                 sync_target(self.q_net, self.q_net_target, cfg.tau)

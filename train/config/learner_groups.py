@@ -238,6 +238,12 @@ class FineTuneConfig(ConfigGroup):
         -1,
         "Stop this many episodes after the first full traversal (-1: do not stop on this).",
     )
+    fine_tune_policy_ema: float = opt(
+        0.0,
+        "Rate of the --policy-ema average from the first full traversal on (a slower average "
+        "holds a lap that has shortened; a fast one before it lets the first traversal show "
+        "early). Needs --policy-ema > 0; 0: --policy-ema's rate throughout.",
+    )
 
     def validate(self) -> None:
         """An lr >= 0, an eps <= 1 (< 0: off) and a length of -1 (off) or more."""
@@ -250,6 +256,15 @@ class FineTuneConfig(ConfigGroup):
             )
         if self.fine_tune_episodes < -1:
             self._bad("fine_tune_episodes", "must be -1 (off) or >= 0")
+        rate = self.fine_tune_policy_ema
+        if not (math.isfinite(rate) and 0.0 <= rate <= 1.0):
+            self._bad("fine_tune_policy_ema", "must be a rate in [0, 1] (0: off), e.g. 1e-5")
+        if rate > 0 and not getattr(self, "policy_ema", 0.0) > 0:
+            self._bad(
+                "fine_tune_policy_ema",
+                "changes the rate of the --policy-ema average, which is off: give --policy-ema "
+                "RATE too (e.g. --policy-ema 3e-5 --fine-tune-policy-ema 1e-5)",
+            )
 
 
 @dataclass

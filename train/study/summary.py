@@ -125,10 +125,20 @@ def differing_settings(runs: list[dict]) -> list[str]:
 
 
 def shared_settings(runs: list[dict]) -> dict:
-    """The trainer settings every run shares, with their value."""
+    """The trainer settings every run shares, with their value, and ``fixed_start_fraction``:
+    the share of the dynamic runs' start draws at the fixed start (``task_kwargs``; 0 is the
+    paper's method), when every dynamic run has the same."""
     if not runs:
         return {}
-    return {k: v for k, v in runs[0].get("train_settings", {}).items() if _shared(runs, k)}
+    shared = {k: v for k, v in runs[0].get("train_settings", {}).items() if _shared(runs, k)}
+    fractions = {
+        float((r.get("train_settings", {}).get("task_kwargs") or {}).get("fixed_start_fraction", 0))
+        for r in runs
+        if r.get("protocol") == "dynamic"
+    }
+    if len(fractions) == 1:
+        shared["fixed_start_fraction"] = fractions.pop()
+    return shared
 
 
 #: The evaluation numbers of a run, None until its eval.csv gives them (in summary.json's
