@@ -35,6 +35,9 @@ METRICS = "metrics.csv"
 EVAL = "eval.csv"
 CHECKPOINT = "checkpoint.pt"
 BEST = "best.pt"
+#: The evaluated policy of the first greedy evaluation that completed the track (best.pt
+#: moves on in fine-tuning; this one stays, for the first lap against the final one).
+FIRST_TRAVERSAL = "first_traversal.pt"
 TENSORBOARD = "tb"
 PROVENANCE = "provenance.json"
 

@@ -184,6 +184,10 @@ def test_fine_tune_lr_applies_from_the_first_traversal(tmp_path, monkeypatch, mo
     r = dqn.train(cfg, env_fn=make_standin)
     assert r["first_traversal_episode"] == 2
     assert _lr(tmp_path / mode) == pytest.approx(2e-5)
+    # the first traversal's policy is kept apart from best.pt, which moves on
+    first = load_checkpoint(tmp_path / mode / "first_traversal.pt")
+    assert first["eval"]["episode"] == 2 and first["eval"]["completed"] == 1
+    assert first["counters"]["episodes"] == 2
 
 
 def test_fine_tune_policy_ema_slows_the_average_in_the_fine_tuning_phase():

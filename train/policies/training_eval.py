@@ -157,7 +157,8 @@ class Evaluator:
         at: dict | None = None,
         wall: float | None = None,
     ) -> None:
-        """Log an evaluation, keep best.pt, note the first traversal.
+        """Log an evaluation, keep best.pt, note the first traversal (its policy in
+        first_traversal.pt).
 
         Args:
             s: the summary from :meth:`evaluate`.
@@ -171,22 +172,22 @@ class Evaluator:
         at = dict(state.counters) if at is None else at
         ep, steps = at["episodes"], at["env_steps"]
         logger.evaluation(s, ep, steps, state.wall() if wall is None else wall)
+        policy = {
+            "obs_dim": self.obs_dim,
+            "n_actions": self.n_actions,
+            "hidden": list(self.cfg.hidden),
+            "config": self.cfg.to_dict(),
+            "counters": at,
+            "eval": {**s, "episode": ep, "env_steps": steps},
+            "q_net": q_net_state,
+        }
+        if s.get("completed") and state.counters["first_traversal_episode"] is None:
+            save_checkpoint(self.run_dir / run_folder.FIRST_TRAVERSAL, policy)
         if state.best is None or eval_key(s, self.cfg) > eval_key(state.best, self.cfg):
-            state.best = {**s, "episode": ep, "env_steps": steps}
+            state.best = policy["eval"]
             key = "distance" if "distance" in results[0] else "return"
             top = max(results, key=lambda r: r[key])
-            save_checkpoint(
-                self.run_dir / run_folder.BEST,
-                {
-                    "obs_dim": self.obs_dim,
-                    "n_actions": self.n_actions,
-                    "hidden": list(self.cfg.hidden),
-                    "config": self.cfg.to_dict(),
-                    "counters": at,
-                    "eval": state.best,
-                    "q_net": q_net_state,
-                },
-            )
+            save_checkpoint(self.run_dir / run_folder.BEST, policy)
             if "x" in top:  # an mjdrive drive's trajectory
                 buf = io.BytesIO()
                 np.savez(buf, x=top["x"], y=top["y"], arc_length=top["arc_length"])
