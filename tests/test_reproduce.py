@@ -111,6 +111,7 @@ def test_headline_counts_a_seed_without_a_traversal_as_later_than_any():
             "lap_time_first_min": lap,
             "lap_time_best_min": None if lap is None else lap - 2,
             "lap_time_final_min": None if lap is None else lap - 1,
+            "episodes": 25 if name == "a" else 15,
         }
 
     runs = [run("a", 300.0, 20.0, 0.5), run("b", 100.0, 24.0, 1.0), run("c", None)]
@@ -122,6 +123,9 @@ def test_headline_counts_a_seed_without_a_traversal_as_later_than_any():
     assert h["eval_completion_after_first_traversal"] == 0.75
     assert h["completion_rate_jittered_fixed"] == 0.9
     assert h["completion_rate_unseen_starts"] is None
+    # laps 19/20 and 23/24 of the first; 15 and 5 episodes after a traversal at episode 10
+    assert h["lap_final_over_first_median"] == pytest.approx((19 / 20 + 23 / 24) / 2)
+    assert h["fine_tune_episode_share_median"] == pytest.approx(1.0)
     runs.append(run("d", None))
     assert protocol_aggregates.headline(runs)["dynamic"]["first_traversal_wall_s_median"] is None
 
@@ -144,6 +148,7 @@ def test_aggregate_only_writes_reports(out, capsys):
         == 0
     )
     s = json.loads((out / "summary.json").read_text())
+    (traversed,) = [r for r in s["runs"] if r["first_traversal_episode"] is not None]
     # the headline: medians over the seeds, of the traversed ones for the traversal numbers
     assert s["dynamic"] == {
         "seeds": 2,
@@ -157,6 +162,8 @@ def test_aggregate_only_writes_reports(out, capsys):
         "completion_rate_unseen_starts": None,
         "lap_first_min_median": pytest.approx(2.0),
         "lap_final_min_median": pytest.approx(1.5),
+        "lap_final_over_first_median": pytest.approx(0.75),
+        "fine_tune_episode_share_median": pytest.approx((traversed["episodes"] - 60) / 60),
     }
     assert s["fixed"]["seeds"] == 1 and s["fixed"]["traversed"] == 0
     assert s["fixed"]["max_distance_m_median"] == 100 and s["fixed"]["stall_episode_median"] == 50

@@ -52,6 +52,12 @@ def _censored_median(values) -> float | None:
     return med if math.isfinite(med) else None
 
 
+def _ratio(run: dict) -> float | None:
+    """A run's final lap over its first one (the paper's 6.2 / 11.0 = 0.56)."""
+    first, final = run.get("lap_time_first_min"), run.get("lap_time_final_min")
+    return final / first if first and final is not None else None
+
+
 def headline(runs: list[dict], gen_rows: list[dict] | None = None) -> dict:
     """The study's headline numbers per protocol, rates as fractions (docs/RESULTS.md's table).
 
@@ -63,7 +69,8 @@ def headline(runs: list[dict], gen_rows: list[dict] | None = None) -> dict:
     advance, is the run's ``--best-by``: with ``fixed`` the fixed-start evaluation that
     completed with the shortest lap, with ``starts`` the one that completed most starts);
     the generalisation rates are that policy's, in the ``train_jittered_fixed`` and
-    ``train_unseen_starts`` cells.
+    ``train_unseen_starts`` cells. ``fine_tune_episode_share_median`` is the episodes trained
+    after the first traversal over the episodes to it (the paper's: 36 000 / 54 000 = 0.67).
     """
     rows = gen_rows or []
 
@@ -96,6 +103,12 @@ def headline(runs: list[dict], gen_rows: list[dict] | None = None) -> dict:
                 completion_rate_unseen_starts=_median(cell(r, "train_unseen_starts") for r in rs),
                 lap_first_min_median=_median(r["lap_time_first_min"] for r in traversed),
                 lap_final_min_median=_median(r["lap_time_final_min"] for r in traversed),
+                lap_final_over_first_median=_median(_ratio(r) for r in traversed),
+                fine_tune_episode_share_median=_median(
+                    (r["episodes"] - r["first_traversal_episode"]) / r["first_traversal_episode"]
+                    for r in traversed
+                    if r["first_traversal_episode"]
+                ),
             )
         else:
             h.update(
