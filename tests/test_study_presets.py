@@ -190,15 +190,15 @@ def test_the_reference_study_runs_the_papers_dynamic_start_and_the_published_fix
     fixed = study.run_config("paper", "fixed", 0, "runs")
     assert dynamic.max_wall_time == fixed.max_wall_time == 3600.0
     assert dynamic.task_kwargs == {"fixed_start_fraction": 0.0}  # every start along the track
-    assert (dynamic.fine_tune_eps, dynamic.fine_tune_policy_ema) == (0.01, 1e-5)
+    assert (dynamic.fine_tune_eps, dynamic.fine_tune_policy_ema) == (-1.0, 1e-5)
     # the fixed runs as the 2026-12-18 study ran them
     assert fixed.task_kwargs == {"fixed_start_fraction": 0.1}
     assert (fixed.fine_tune_eps, fixed.fine_tune_policy_ema, fixed.policy_ema) == (-1.0, 0.0, 3e-5)
     # an option given for the whole study applies to every run, over a protocol's own value
-    short = preset("reference", train={"max_wall_time": 60.0, "fine_tune_eps": 0.05})
+    short = preset("reference", train={"max_wall_time": 60.0, "fine_tune_policy_ema": 2e-5})
     for p in ("fixed", "dynamic"):
         cfg = short.run_config("paper", p, 0, "runs")
-        assert (cfg.max_wall_time, cfg.fine_tune_eps) == (60.0, 0.05)
+        assert (cfg.max_wall_time, cfg.fine_tune_policy_ema) == (60.0, 2e-5)
     # and a recorded study keeps its protocols' overrides
     again = make_study(json.loads(json.dumps(study.to_dict())))
     assert again == study and again.protocol_train == study.protocol_train
@@ -232,21 +232,18 @@ def test_the_reference_study_runs_with_its_documented_settings():
         "max_wall_time": 3600.0,
         "fine_tune_episodes": 5000,
         "policy_ema": 3e-5,
+        "fine_tune_eps": -1.0,
         "eval_starts": 8,
         "best_by": "starts",
     }
     assert study.protocol_train == {
-        "fixed": {"task_kwargs": {"fixed_start_fraction": 0.1}, "fine_tune_eps": -1.0},
-        "dynamic": {
-            "task_kwargs": {"fixed_start_fraction": 0.0},
-            "fine_tune_eps": 0.01,
-            "fine_tune_policy_ema": 1e-5,
-        },
+        "fixed": {"task_kwargs": {"fixed_start_fraction": 0.1}},
+        "dynamic": {"task_kwargs": {"fixed_start_fraction": 0.0}, "fine_tune_policy_ema": 1e-5},
     }
     assert default_jobs("reference") == 1  # one run at a time with the whole machine
     own = {
-        "fixed": ({"fixed_start_fraction": 0.1}, -1.0),
-        "dynamic": ({"fixed_start_fraction": 0.0}, 0.01),
+        "fixed": ({"fixed_start_fraction": 0.1}, 0.0),
+        "dynamic": ({"fixed_start_fraction": 0.0}, 1e-5),
     }
     for protocol, minutes in (("fixed", 60), ("dynamic", 60)):
         cfg = study.run_config("paper", protocol, 3, "runs")
@@ -258,8 +255,8 @@ def test_the_reference_study_runs_with_its_documented_settings():
             "runs",
         )
         assert cfg.max_wall_time == 60.0 * minutes and cfg.max_episodes == 0
-        assert (cfg.mode, cfg.policy_ema) == ("async", 3e-5)
-        assert (cfg.task_kwargs, cfg.fine_tune_eps) == own[protocol]
+        assert (cfg.mode, cfg.policy_ema, cfg.fine_tune_eps) == ("async", 3e-5, -1.0)
+        assert (cfg.task_kwargs, cfg.fine_tune_policy_ema) == own[protocol]
         assert (cfg.fine_tune_episodes, cfg.eval_starts, cfg.best_by) == (5000, 8, "starts")
         assert (cfg.torch_threads, cfg.checkpoint_every, cfg.checkpoint_every_seconds) == (
             1,

@@ -81,13 +81,13 @@ PRESETS: dict[str, dict[str, Any]] = {
         "description": "the reference agent on the paper track (docs/RESULTS.md): 5 seeds per "
         "protocol, one run at a time with the whole machine (--jobs 1), the actor-learner, "
         "60 min per run, the evaluated policy an average of the weights (--policy-ema 3e-5), "
-        "each evaluation also driving 8 starts along the track and best.pt the policy that "
-        "completed most of them, then the fastest lap (--eval-starts 8 --best-by starts), "
-        "final policy best.pt; generalisation of 20 jittered fixed starts and 20 unseen "
-        "starts. Dynamic runs: every start along the track (no fixed-start fraction) and, "
-        "from the first traversal on, the paper's eps of 1 % and a slower average "
-        "(--fine-tune-eps 0.01 --fine-tune-policy-ema 1e-5). Fixed runs: eq. 9's eps "
-        "throughout (--fine-tune-eps -1), as the published 2026-12-18 study ran them",
+        "eq. 9's epsilon throughout (no 1 % phase after the first traversal: --fine-tune-eps "
+        "-1), each evaluation also driving 8 starts along the track and best.pt the policy "
+        "that completed most of them, then the fastest lap (--eval-starts 8 --best-by "
+        "starts), final policy best.pt; generalisation of 20 jittered fixed starts and 20 "
+        "unseen starts. Dynamic runs: every start along the track (no fixed-start fraction) "
+        "and, from the first traversal on, a slower average (--fine-tune-policy-ema 1e-5). "
+        "Fixed runs as the published 2026-12-18 study ran them",
         "tracks": ["paper"],
         "seeds": 5,
         "generalization_seconds": 0.0,
@@ -99,14 +99,14 @@ PRESETS: dict[str, dict[str, Any]] = {
             "max_wall_time": 3600.0,
             "fine_tune_episodes": 5000,
             "policy_ema": 3e-5,
+            "fine_tune_eps": -1.0,
             "eval_starts": 8,
             "best_by": "starts",
         },
         "protocol_train": {
-            "fixed": {"task_kwargs": {"fixed_start_fraction": 0.1}, "fine_tune_eps": -1.0},
+            "fixed": {"task_kwargs": {"fixed_start_fraction": 0.1}},
             "dynamic": {
                 "task_kwargs": {"fixed_start_fraction": 0.0},
-                "fine_tune_eps": 0.01,
                 "fine_tune_policy_ema": 1e-5,
             },
         },
