@@ -83,22 +83,23 @@ class TrackEnv(gymnasium.Env):
         height: int = 240,
         continuous: bool = False,
     ):
-        if render_mode is not None and render_mode != "rgb_array":
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        checks.choice("camera", camera, CAMERAS)
-        width = checks.integer("width (pixels)", width, minimum=1)
-        height = checks.integer("height (pixels)", height, minimum=1)
+        width, height = check_render_options(render_mode, camera, width, height)
         kwargs = checks.mapping("task_kwargs", task_kwargs)
         kwargs.setdefault("track", track)
+        self._load("track", task, kwargs, environment_kwargs, continuous)
+        self.render_mode = render_mode
+        self.camera, self.width, self.height = camera, width, height
+
+    def _load(self, domain: str, task, kwargs: dict, environment_kwargs, continuous) -> None:
+        """Loads ``domain``'s ``task`` (``continuous_<task>`` when ``continuous``) and sets
+        the spaces and ``render_fps`` from it."""
         if continuous and isinstance(task, str) and not task.startswith("continuous_"):
             task = f"continuous_{task}"
         self._env = suite.load(
-            "track", task, task_kwargs=kwargs, environment_kwargs=environment_kwargs
+            domain, task, task_kwargs=kwargs, environment_kwargs=environment_kwargs
         )
         self.task_name = task
         self.continuous = bool(self._env.task.continuous)
-        self.render_mode = render_mode
-        self.camera, self.width, self.height = camera, width, height
         spec = self._env.observation_spec()["state"]
         self.observation_space = spaces.Box(spec.minimum, spec.maximum, spec.shape, np.float32)
         action_spec = self._env.action_spec()
@@ -177,6 +178,20 @@ class TrackEnv(gymnasium.Env):
         )
 
 
+def check_render_options(render_mode, camera, width, height) -> tuple[int, int]:
+    """Checks the rendering kwargs of an env; returns ``(width, height)``.
+
+    Raises:
+        ValueError: naming the bad one and what it takes.
+    """
+    if render_mode is not None and render_mode != "rgb_array":
+        raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+    checks.choice("camera", camera, CAMERAS)
+    width = checks.integer("width (pixels)", width, minimum=1)
+    height = checks.integer("height (pixels)", height, minimum=1)
+    return width, height
+
+
 def check_rng_state(state, what: str) -> int | None:
     """Checks one ``get_rng_state()`` dict (``random``: a ``np.random.RandomState`` state,
     ``episodes``: an int >= 0 or ``None``, ``start``: the held start, optional); returns
@@ -223,12 +238,24 @@ def register_envs() -> None:
     ids: list[tuple[str, dict[str, Any], str | None]]
     ids = [(i, {"task": t}, vector) for i, t in ENV_IDS.items()]
     ids += [(i, {"task": t, "continuous": True}, vector) for i, t in CONTINUOUS_ENV_IDS.items()]
-    for env_id, kwargs, vector_entry_point in ids:
+    entry = "mjdrive.gym_env:TrackEnv"
+    entries = [(*spec, entry) for spec in ids]
+    # Procedural tracks: make_vec gives a SyncVectorEnv of them (each car on its own tracks);
+    # mjdrive.vector steps cars of one track only.
+    from mjdrive.procgen_env import PROCGEN_CONTINUOUS_ENV_IDS, PROCGEN_ENV_IDS
+
+    procgen = "mjdrive.procgen_env:ProcgenTrackEnv"
+    entries += [(i, {"task": t}, None, procgen) for i, t in PROCGEN_ENV_IDS.items()]
+    entries += [
+        (i, {"task": t, "continuous": True}, None, procgen)
+        for i, t in PROCGEN_CONTINUOUS_ENV_IDS.items()
+    ]
+    for env_id, kwargs, vector_entry_point, entry_point in entries:
         if env_id in gymnasium.registry:
             continue
         gymnasium.register(
             id=env_id,
-            entry_point="mjdrive.gym_env:TrackEnv",
+            entry_point=entry_point,
             vector_entry_point=vector_entry_point,
             kwargs=kwargs,
             disable_env_checker=False,

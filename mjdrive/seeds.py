@@ -1,7 +1,8 @@
 """Seed offsets of the envs a run and its evaluation use, in one place so they never collide.
 
 A run with seed ``s`` trains on envs ``s + i`` (i = 0 .. num_envs - 1); every other env it or
-the analysis makes is seeded ``s + OFFSET``, far clear of those and of each other.
+the analysis makes is seeded ``s + OFFSET``, far clear of those and of each other. The
+procedural tracks' generator seeds (the train and test splits) are at the end.
 """
 
 #: The periodic greedy evaluation from the fixed start.
@@ -18,3 +19,13 @@ JITTERED_FIXED = 4_000_037
 SCORE_JITTERED = 5_000_011
 #: mjdrive-score's unseen starts (mjdrive.benchmark).
 SCORE_UNSEEN = 6_000_023
+
+# Procedural tracks (mjdrive.procedural_set): generator seeds, not env seeds. Training track
+# i of a split is made from seed PROCGEN_TRAIN + i, test track i from PROCGEN_TEST + i, for
+# i < PROCGEN_SPLIT_SIZE, so no test track is ever a training track.
+#: Generator seed of training track 0.
+PROCGEN_TRAIN = 0
+#: Generator seed of test track 0.
+PROCGEN_TEST = 1_000_000_000
+#: Tracks a split holds at most.
+PROCGEN_SPLIT_SIZE = 1_000_000_000

@@ -15,7 +15,9 @@ def _load(task="fixed_start", **kw):
 
 @pytest.mark.parametrize("domain_name, task_name", suite.ALL_TASKS)
 def test_specs_and_first_observation(domain_name, task_name):
-    env = suite.load(domain_name, task_name, task_kwargs={"track": "oval"})
+    # the procgen domain generates its tracks (tests/test_procgen_env.py): a short one here
+    kwargs = {"track": "oval"} if domain_name == "track" else {"num_tracks": 2, "track_length": 300}
+    env = suite.load(domain_name, task_name, task_kwargs=kwargs)
     ts = env.reset()
     state = ts.observation["state"]
     assert state.dtype == np.float32 and state.shape == (10,)
@@ -28,14 +30,11 @@ def test_specs_and_first_observation(domain_name, task_name):
 
 
 def test_all_tasks_and_unknown_names():
-    assert set(suite.ALL_TASKS) == {
-        ("track", "fixed_start"),
-        ("track", "dynamic_start"),
-        ("track", "continuous_fixed_start"),
-        ("track", "continuous_dynamic_start"),
-    }
-    assert set(suite.BENCHMARKING) == set(suite.ALL_TASKS)
-    with pytest.raises(ValueError, match="valid domains: \\['track'\\]"):
+    tasks = {"fixed_start", "dynamic_start", "continuous_fixed_start", "continuous_dynamic_start"}
+    assert set(suite.ALL_TASKS) == {(d, t) for d in ("track", "procgen") for t in tasks}
+    # the benchmark (mjdrive-score) is on the track domain's tasks
+    assert set(suite.BENCHMARKING) == {("track", t) for t in tasks}
+    with pytest.raises(ValueError, match="valid domains: \\['procgen', 'track'\\]"):
         suite.load("car", "fixed_start")
     with pytest.raises(ValueError, match="valid tasks: \\['continuous_dynamic_start', "):
         suite.load("track", "random_start")

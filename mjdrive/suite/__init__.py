@@ -1,6 +1,8 @@
 """dm_control-style loading of mjdrive tasks: ``mjdrive.suite.load("track", "dynamic_start")``.
 
-Tasks tagged ``continuous`` take a ``BoundedArray`` action instead of the paper's discrete one.
+Domains: ``track`` (one track: a shipped one, a CSV or a ``Track``) and ``procgen`` (the same
+tasks on procedural tracks, one drawn per episode: ``mjdrive.suite.procgen``). Tasks tagged
+``continuous`` take a ``BoundedArray`` action instead of the paper's discrete one.
 """
 
 from __future__ import annotations
@@ -8,11 +10,11 @@ from __future__ import annotations
 import inspect
 
 from mjdrive import checks
-from mjdrive.suite import track
+from mjdrive.suite import procgen, track
 
 _DOMAINS = {
     name: module
-    for name, module in {"track": track}.items()
+    for name, module in {"track": track, "procgen": procgen}.items()
     if inspect.ismodule(module) and hasattr(module, "SUITE")
 }
 
@@ -34,7 +36,9 @@ def load(domain_name, task_name, task_kwargs=None, environment_kwargs=None, visu
     """Returns a ``dm_control.rl.control.Environment`` for a task, as ``dm_control.suite.load``.
 
     Args:
-        domain_name: ``"track"``.
+        domain_name: ``"track"`` or ``"procgen"`` (procedural tracks, a track drawn per
+            episode; task options ``num_tracks``, ``split``, ``difficulty``,
+            ``track_length``, ``track_width``, ``cache_size``, and no ``track``).
         task_name: ``"fixed_start"`` or ``"dynamic_start"`` (the paper's 7 discrete actions),
             ``"continuous_fixed_start"`` or ``"continuous_dynamic_start"`` (a
             ``BoundedArray`` action ``(speed, steer)`` in [-1, 1]^2).

@@ -1,0 +1,141 @@
+"""The ``procgen`` domain: the ``track`` tasks on procedural tracks, one drawn per episode.
+
+``mjdrive.suite.load("procgen", "dynamic_start", task_kwargs={"num_tracks": 10})``: every
+episode draws one of the ``num_tracks`` tracks of ``split`` (docs/TRACKS.md, *Procedural
+tracks*) and runs the ``track`` domain's task of the same name on it
+(:class:`mjdrive.suite.track_set.TrackSetEnvironment`). Tasks: ``fixed_start``,
+``dynamic_start``, ``continuous_fixed_start``, ``continuous_dynamic_start``. Every other
+task option (rewards, jitter, ``time_limit``, ``control_timestep``, domain randomisation,
+``environment_kwargs``) is the ``track`` task's and applies on every track; the default
+time limit is each track's own (start to goal at 4 m/s).
+"""
+
+from __future__ import annotations
+
+from dm_control.utils import containers
+
+from mjdrive import procedural
+from mjdrive.procedural_set import DEFAULT_NUM_TRACKS, TrackSet
+from mjdrive.suite import track as track_domain
+from mjdrive.suite.track_set import DEFAULT_CACHE_SIZE, TrackSetEnvironment
+from mjdrive.track_validation import DEFAULT_WIDTH
+
+__all__ = [
+    "SUITE",
+    "TRACK_SET_OPTIONS",
+    "continuous_dynamic_start",
+    "continuous_fixed_start",
+    "dynamic_start",
+    "fixed_start",
+]
+
+SUITE = containers.TaggedTasks()
+
+#: The options that choose the tracks (the rest are the ``track`` task's).
+TRACK_SET_OPTIONS = ("num_tracks", "split", "difficulty", "track_length", "track_width")
+
+
+def _make(
+    factory, num_tracks, split, difficulty, track_length, track_width, cache_size, random,
+    task_kwargs,
+):  # fmt: skip
+    """The :class:`TrackSetEnvironment` of ``factory`` (a ``track`` task) on the set."""
+    if "track" in task_kwargs:
+        raise ValueError(
+            "procgen tasks generate their tracks: drop track=... and choose them with "
+            f"{', '.join(TRACK_SET_OPTIONS)} (docs/TRACKS.md)"
+        )
+    if task_kwargs.get("start_period", 1) != 1:
+        raise ValueError(
+            f"start_period={task_kwargs['start_period']!r}: procgen tasks draw a new start "
+            "(and track) every episode; use start_period=1 or leave it out"
+        )
+    tracks = TrackSet(split, num_tracks, track_length, track_width, difficulty)
+
+    def make_env(track):
+        return factory(track=track, **task_kwargs)
+
+    return TrackSetEnvironment(tracks, make_env, random=random, cache_size=cache_size)
+
+
+@SUITE.add("procgen")
+def fixed_start(
+    num_tracks=DEFAULT_NUM_TRACKS,
+    split="train",
+    difficulty=procedural.DEFAULT_DIFFICULTY,
+    track_length=procedural.DEFAULT_LENGTH,
+    track_width=DEFAULT_WIDTH,
+    cache_size=DEFAULT_CACHE_SIZE,
+    random=None,
+    **task_kwargs,
+):
+    """Each episode from the fixed start of a drawn track.
+
+    Args:
+        num_tracks: Tracks in the set (>= 1): tracks 0 .. num_tracks - 1 of the split.
+        split: ``"train"`` or ``"test"`` (disjoint generator seeds).
+        difficulty: 0 (easy) .. 1 (hard), or ``"easy"`` / ``"medium"`` / ``"hard"``.
+        track_length: Loop length of each track (m).
+        track_width: Corridor width (m).
+        cache_size: Track envs kept built (``TrackSetEnvironment``).
+        random: Seed or ``np.random.RandomState`` of the track (and start) draws.
+        **task_kwargs: The ``track`` task's options, applied on every track.
+    """
+    return _make(
+        track_domain.fixed_start, num_tracks, split, difficulty, track_length, track_width,
+        cache_size, random, task_kwargs,
+    )  # fmt: skip
+
+
+@SUITE.add("procgen")
+def dynamic_start(
+    num_tracks=DEFAULT_NUM_TRACKS,
+    split="train",
+    difficulty=procedural.DEFAULT_DIFFICULTY,
+    track_length=procedural.DEFAULT_LENGTH,
+    track_width=DEFAULT_WIDTH,
+    cache_size=DEFAULT_CACHE_SIZE,
+    random=None,
+    **task_kwargs,
+):
+    """Each episode from a start drawn along a drawn track (arguments: :func:`fixed_start`)."""
+    return _make(
+        track_domain.dynamic_start, num_tracks, split, difficulty, track_length, track_width,
+        cache_size, random, task_kwargs,
+    )  # fmt: skip
+
+
+@SUITE.add("procgen", "continuous")
+def continuous_fixed_start(
+    num_tracks=DEFAULT_NUM_TRACKS,
+    split="train",
+    difficulty=procedural.DEFAULT_DIFFICULTY,
+    track_length=procedural.DEFAULT_LENGTH,
+    track_width=DEFAULT_WIDTH,
+    cache_size=DEFAULT_CACHE_SIZE,
+    random=None,
+    **task_kwargs,
+):
+    """``fixed_start`` with the continuous action ``(speed, steer)`` in [-1, 1]^2."""
+    return _make(
+        track_domain.continuous_fixed_start, num_tracks, split, difficulty, track_length,
+        track_width, cache_size, random, task_kwargs,
+    )  # fmt: skip
+
+
+@SUITE.add("procgen", "continuous")
+def continuous_dynamic_start(
+    num_tracks=DEFAULT_NUM_TRACKS,
+    split="train",
+    difficulty=procedural.DEFAULT_DIFFICULTY,
+    track_length=procedural.DEFAULT_LENGTH,
+    track_width=DEFAULT_WIDTH,
+    cache_size=DEFAULT_CACHE_SIZE,
+    random=None,
+    **task_kwargs,
+):
+    """``dynamic_start`` with the continuous action ``(speed, steer)`` in [-1, 1]^2."""
+    return _make(
+        track_domain.continuous_dynamic_start, num_tracks, split, difficulty, track_length,
+        track_width, cache_size, random, task_kwargs,
+    )  # fmt: skip
