@@ -86,8 +86,12 @@ class PurePursuitController:
         return STRAIGHT
 
 
-def drive(track="paper", max_steps=None, verbose=False, **controller_kwargs) -> dict:
+def drive(
+    track="paper", max_steps=None, verbose=False, time_limit=None, **controller_kwargs
+) -> dict:
     """Drives ``track`` from the fixed start with the controller until goal, crash or limit.
+
+    ``time_limit``: sim seconds (default the task's, start to goal at 4 m/s).
 
     Returns:
         Summary: ``goal``, ``collision``, ``distance`` (m), ``sim_time`` (s), ``lap_minutes``,
@@ -95,7 +99,7 @@ def drive(track="paper", max_steps=None, verbose=False, **controller_kwargs) -> 
     """
     from mjdrive import suite
 
-    env = suite.load("track", "fixed_start", task_kwargs={"track": track})
+    env = suite.load("track", "fixed_start", task_kwargs={"track": track, "time_limit": time_limit})
     controller = PurePursuitController(env.task.track, **controller_kwargs)
     ts = env.reset()
     controller.reset()

@@ -7,7 +7,8 @@ tracks*) and runs the ``track`` domain's task of the same name on it
 ``dynamic_start``, ``continuous_fixed_start``, ``continuous_dynamic_start``. Every other
 task option (rewards, jitter, ``time_limit``, ``control_timestep``, domain randomisation,
 ``environment_kwargs``) is the ``track`` task's and applies on every track; the default
-time limit is each track's own (start to goal at 4 m/s).
+time limit is each track's own, start to goal at :data:`MIN_AVERAGE_SPEED` (2 m/s, half the
+``track`` task's 4 m/s).
 """
 
 from __future__ import annotations
@@ -22,14 +23,27 @@ from mjdrive.track_validation import DEFAULT_WIDTH
 
 __all__ = [
     "SUITE",
+    "MIN_AVERAGE_SPEED",
     "TRACK_SET_OPTIONS",
     "continuous_dynamic_start",
     "continuous_fixed_start",
     "dynamic_start",
     "fixed_start",
+    "time_limit",
 ]
 
 SUITE = containers.TaggedTasks()
+
+#: Average speed (m/s) from start to goal that the default time limit allows: half the
+#: ``track`` task's 4 m/s, as a hard track has a corner every ~33 m (the scripted driver
+#: averages ~3.5 m/s there; docs/TRACKS.md).
+MIN_AVERAGE_SPEED = 2.0
+
+
+def time_limit(track) -> float:
+    """The default time limit (sim seconds) of an episode on ``track``."""
+    return max(60.0, track.goal_s / MIN_AVERAGE_SPEED)
+
 
 #: The options that choose the tracks (the rest are the ``track`` task's).
 TRACK_SET_OPTIONS = ("num_tracks", "split", "difficulty", "track_length", "track_width")
@@ -51,9 +65,15 @@ def _make(
             "(and track) every episode; use start_period=1 or leave it out"
         )
     tracks = TrackSet(split, num_tracks, track_length, track_width, difficulty)
+    kwargs = dict(task_kwargs)
+    limit = kwargs.pop("time_limit", None)
+    environment_kwargs = kwargs.get("environment_kwargs")
+    if limit is None and isinstance(environment_kwargs, dict):
+        limit = environment_kwargs.get("time_limit")  # the track task reads it there
 
     def make_env(track):
-        return factory(track=track, **task_kwargs)
+        own = time_limit(track) if limit is None else limit
+        return factory(track=track, time_limit=own, **kwargs)
 
     return TrackSetEnvironment(tracks, make_env, random=random, cache_size=cache_size)
 
