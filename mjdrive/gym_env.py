@@ -33,6 +33,18 @@ CONTINUOUS_ENV_IDS = {
     "mjdrive/TrackContinuousDynamicStart-v1": "dynamic_start",
 }
 
+#: Registered ids on procedural tracks with the paper's ``Discrete(7)`` action -> task.
+PROCGEN_ENV_IDS = {
+    "mjdrive/TrackProcgen-v1": "fixed_start",
+    "mjdrive/TrackProcgenFixedStart-v1": "fixed_start",
+    "mjdrive/TrackProcgenDynamicStart-v1": "dynamic_start",
+}
+#: Their twins with the continuous ``Box(2,)`` action ``(speed, steer)``.
+PROCGEN_CONTINUOUS_ENV_IDS = {
+    "mjdrive/TrackProcgenContinuous-v1": "fixed_start",
+    "mjdrive/TrackProcgenContinuousDynamicStart-v1": "dynamic_start",
+}
+
 
 class TrackEnv(gymnasium.Env):
     """A ``track`` task as a Gymnasium env.
@@ -240,10 +252,8 @@ def register_envs() -> None:
     ids += [(i, {"task": t, "continuous": True}, vector) for i, t in CONTINUOUS_ENV_IDS.items()]
     entry = "mjdrive.gym_env:TrackEnv"
     entries = [(*spec, entry) for spec in ids]
-    # Procedural tracks: make_vec gives a SyncVectorEnv of them (each car on its own tracks);
-    # mjdrive.vector steps cars of one track only.
-    from mjdrive.procgen_env import PROCGEN_CONTINUOUS_ENV_IDS, PROCGEN_ENV_IDS
-
+    # Procedural tracks (mjdrive.procgen_env): make_vec gives a SyncVectorEnv of them, each
+    # car on its own tracks (mjdrive.vector steps cars of one track only).
     procgen = "mjdrive.procgen_env:ProcgenTrackEnv"
     entries += [(i, {"task": t}, None, procgen) for i, t in PROCGEN_ENV_IDS.items()]
     entries += [

@@ -1,11 +1,13 @@
-"""Gymnasium ids on procedural tracks: ``gymnasium.make("mjdrive/TrackProcgen-v1",
+"""The Gymnasium env on procedural tracks: ``gymnasium.make("mjdrive/TrackProcgen-v1",
 num_tracks=10)``.
 
 Every reset draws one of the ``num_tracks`` tracks of ``split`` (the ``procgen`` suite
 domain, :mod:`mjdrive.suite.procgen`) and ``info`` names it: ``track_index`` (its index in
 the split) and ``track_seed`` (its generator seed, :func:`mjdrive.procedural.generate_track`).
 Training on N tracks and testing on unseen ones (Procgen's ``num_levels``): make the train
-env with ``num_tracks=N`` and the test env with ``split="test"``.
+env with ``num_tracks=N`` and the test env with ``split="test"``. The ids
+(``mjdrive.gym_env.PROCGEN_ENV_IDS``, ``PROCGEN_CONTINUOUS_ENV_IDS``) are registered with the
+others by ``mjdrive.gym_env.register_envs``.
 """
 
 from __future__ import annotations
@@ -19,19 +21,7 @@ from mjdrive.suite.procgen import TRACK_SET_OPTIONS
 from mjdrive.suite.track_set import DEFAULT_CACHE_SIZE
 from mjdrive.track_validation import DEFAULT_WIDTH
 
-__all__ = ["PROCGEN_CONTINUOUS_ENV_IDS", "PROCGEN_ENV_IDS", "ProcgenTrackEnv"]
-
-#: Registered ids on procedural tracks with the paper's ``Discrete(7)`` action -> task.
-PROCGEN_ENV_IDS = {
-    "mjdrive/TrackProcgen-v1": "fixed_start",
-    "mjdrive/TrackProcgenFixedStart-v1": "fixed_start",
-    "mjdrive/TrackProcgenDynamicStart-v1": "dynamic_start",
-}
-#: Their twins with the continuous ``Box(2,)`` action ``(speed, steer)``.
-PROCGEN_CONTINUOUS_ENV_IDS = {
-    "mjdrive/TrackProcgenContinuous-v1": "fixed_start",
-    "mjdrive/TrackProcgenContinuousDynamicStart-v1": "dynamic_start",
-}
+__all__ = ["ProcgenTrackEnv"]
 
 
 class ProcgenTrackEnv(TrackEnv):

@@ -20,7 +20,8 @@ if __name__ == "__main__":
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from mjdrive import procedural  # noqa: E402
-from mjdrive.procedural import generate_track, settings, track_stats  # noqa: E402
+from mjdrive.procedural import generate_track, settings  # noqa: E402
+from mjdrive.track_stats import track_stats  # noqa: E402
 from mjdrive.track_validation import DEFAULT_WALL_THICKNESS  # noqa: E402
 
 GOLDEN = Path(__file__).resolve().parent / "golden" / "procgen_tracks.json"

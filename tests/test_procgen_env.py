@@ -9,9 +9,9 @@ import pytest
 import mjdrive  # noqa: F401  (registers the ids)
 from mjdrive import seeds, suite
 from mjdrive.controllers import drive
+from mjdrive.gym_env import PROCGEN_CONTINUOUS_ENV_IDS, PROCGEN_ENV_IDS
 from mjdrive.procedural import generate_track
 from mjdrive.procedural_set import TrackSet, split_seed
-from mjdrive.procgen_env import PROCGEN_CONTINUOUS_ENV_IDS, PROCGEN_ENV_IDS
 from mjdrive.suite.procgen import time_limit
 
 #: Short tracks keep every build cheap.
