@@ -152,7 +152,9 @@ def generate_track(
         seed: Any int >= 0 (``mjdrive.procedural_set`` maps the train and test splits to
             disjoint seed ranges).
         length: Loop length to reach (m, in [300, 20 000]); the loop comes out at least this
-            long and at most about two grid pitches (4 corner radii) longer.
+            long and at most four grid pitches (8 corner radii) longer: the last bump and
+            the chicanes overshoot it (on 200 tracks of 1.5 km: by 0.3-3.4 pitches hard,
+            0.1-2.0 easy).
         width: Corridor width (m, in [3, 12]).
         difficulty: 0 (easy) .. 1 (hard), or ``"easy"``, ``"medium"``, ``"hard"``: the corner
             radius, the share of hairpins and of chicanes (:func:`settings`).

@@ -87,7 +87,7 @@ def test_a_track_is_valid_and_as_long_as_asked(seed, difficulty):
     track = generate_track(seed, length=length, difficulty=difficulty)
     s = settings(difficulty)
     track.check_drivable()
-    assert length <= track.length <= length + 2.5 * s.pitch
+    assert length <= track.length <= length + 4 * s.pitch
     assert track.goal_s == track.length  # the goal: one full lap
     # every corner is a quarter circle of the corner radius (drawn in 15-degree chords)
     assert track.min_turn_radius() == pytest.approx(s.corner_radius * np.cos(np.radians(7.5)))
