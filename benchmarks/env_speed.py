@@ -28,6 +28,11 @@ Variants:
   vector_t1/vector_t2  ``mjdrive.vector.TrackVectorEnv`` with 8 cars (``--vector-envs``) on 1
              and 2 threads, counted in env-steps (8 per vector step; every car's episodes
              autoreset inside ``step``).
+  procgen    (``--procgen`` only) ``gymnasium.make("mjdrive/TrackProcgen-v1")`` on
+             ``--procgen-tracks`` procedural tracks as long as ``--track``'s loop, every
+             track's env built before the timing (``cache_size`` = the tracks): each reset
+             draws one. Issue #37's target: ``procgen / gym`` >= 0.8 by CPU time, e.g.
+             ``--track technical --procgen`` (a 1.2 km shipped track) or ``--track paper``.
 
 "single" in the ratios is ``gym`` (``gymnasium.make``), "hand-written" ``minimal``, "raw"
 ``raw``. ``--json PATH`` writes every figure of the run (rates, ratios with their paired
@@ -240,6 +245,17 @@ def _make_vector(track: str, seed: int, asynchronous: bool):
     return run
 
 
+def make_procgen(track: str, seed: int = 0, num_tracks: int = 10):
+    # Procedural tracks of the shipped track's loop length, all built before the timing.
+    length = load_track(track).length
+    env = gymnasium.make(
+        "mjdrive/TrackProcgen-v1", num_tracks=num_tracks, track_length=length,
+        cache_size=num_tracks,
+    )  # fmt: skip
+    env.unwrapped.dm_env.build()
+    return _gym_loop(env, seed)
+
+
 def make_sync2(track: str, seed: int = 0):
     return _make_vector(track, seed, asynchronous=False)
 
@@ -289,6 +305,12 @@ VARIANTS = collections.OrderedDict(
     vector_t2=(f"mjdrive.vector x{VECTOR_ENVS}, 2 threads (env-steps/s)", make_vector_t2),
 )
 
+#: Variants run only when asked for (``--procgen``).
+OPTIONAL_VARIANTS = collections.OrderedDict(
+    procgen=("Gymnasium mjdrive/TrackProcgen-v1 (tracks of the same length)", make_procgen),
+)
+ALL_VARIANTS = {**VARIANTS, **OPTIONAL_VARIANTS}
+
 
 def measure(
     track: str,
@@ -297,6 +319,7 @@ def measure(
     seed: int = 0,
     variants=None,
     vector_envs: int = VECTOR_ENVS,
+    procgen_tracks: int = 10,
 ) -> dict[str, dict]:
     """Env-steps/s of each variant over ``repeats`` repetitions interleaved round-robin
     (:func:`benchmarks.pairs.interleave`): repetition ``i`` of every variant is round ``i``.
@@ -315,9 +338,13 @@ def measure(
     names = list(variants or VARIANTS)
     runners = {}
     for name in names:
-        make = VARIANTS[name][1]
-        runners[name] = (make(track, seed, num_envs=vector_envs) if name.startswith("vector")
-                         else make(track, seed))  # fmt: skip
+        make = ALL_VARIANTS[name][1]
+        if name.startswith("vector"):
+            runners[name] = make(track, seed, num_envs=vector_envs)
+        elif name == "procgen":
+            runners[name] = make(track, seed, num_tracks=procgen_tracks)
+        else:
+            runners[name] = make(track, seed)
     actions: dict[int, np.ndarray] = {}
 
     def acts_for(run) -> np.ndarray:
@@ -528,12 +555,13 @@ RATIOS = (
      "wall"),
     ("vector_t2_over_vector_t1", "mjdrive.vector, 2 threads / 1 thread", "vector_t2",
      "vector_t1", "wall"),
+    ("procgen_over_gym", "procedural tracks / shipped track (make)", "procgen", "gym", "cpu"),
 )  # fmt: skip
 
 
 def targets(track: str | None) -> dict[str, float]:
     """``{ratio key: minimum}`` of the ratios with a target."""
-    out = {"gym_over_handwritten": 0.8, "gym_over_raw": 0.7}
+    out = {"gym_over_handwritten": 0.8, "gym_over_raw": 0.7, "procgen_over_gym": 0.8}
     if track in VECTOR_TARGETS:
         out["vector_t2_over_single"] = VECTOR_TARGETS[track]
     return out
@@ -589,7 +617,7 @@ def ratio_lines(results: dict[str, dict], track: str | None = None) -> list[str]
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--track", default="paper", choices=["paper", "oval"])
+    p.add_argument("--track", default="paper", choices=["paper", "oval", "technical"])
     p.add_argument("--steps", type=int, default=5000, help="control steps per repetition")
     p.add_argument(
         "--repeats",
@@ -604,6 +632,11 @@ def main(argv=None) -> int:
     p.add_argument(
         "--vector-envs", type=int, default=VECTOR_ENVS, help="cars in the mjdrive.vector variants"
     )
+    p.add_argument(
+        "--procgen", action="store_true",
+        help="also time mjdrive/TrackProcgen-v1 on procedural tracks of --track's length",
+    )  # fmt: skip
+    p.add_argument("--procgen-tracks", type=int, default=10, help="tracks of --procgen")
     p.add_argument("--json", metavar="PATH", help="write every figure of the run to PATH")
     args = p.parse_args(argv)
     if args.vector_envs < 1:
@@ -622,8 +655,11 @@ def main(argv=None) -> int:
         f"steps {args.steps} x repeats {args.repeats} (interleaved), seed {args.seed}, "
         f"load average {', '.join(f'{x:.2f}' for x in load_start)}"
     )
-    names = [n for n in VARIANTS if n not in args.skip]
-    results = measure(args.track, args.steps, args.repeats, args.seed, names, args.vector_envs)
+    names = [n for n in VARIANTS if n not in args.skip] + (["procgen"] if args.procgen else [])
+    results = measure(
+        args.track, args.steps, args.repeats, args.seed, names, args.vector_envs,
+        args.procgen_tracks,
+    )  # fmt: skip
 
     print(
         "\nsteps/s, best of repeats: by this process's CPU time | by wall clock "
@@ -635,7 +671,7 @@ def main(argv=None) -> int:
         reps = ", ".join(f"{x:.0f}" for x in res["all"])
         cpu = "   (wall)" if name in WALL_ONLY else f"{res['cpu_steps_per_s']:9.0f}"
         print(
-            f"  {VARIANTS[name][0]:<54} {cpu} | {res['steps_per_s']:7.0f}  [{reps}]  "
+            f"  {ALL_VARIANTS[name][0]:<54} {cpu} | {res['steps_per_s']:7.0f}  [{reps}]  "
             f"ep~{n_steps / res['episodes']:.0f} steps"
         )
     print(
@@ -686,7 +722,7 @@ def main(argv=None) -> int:
             **{f"{k}_pairs": all_ratios[k]["pairs"] for k in all_ratios},
             "ratios": all_ratios,
             "targets_missed": [k for k, r in all_ratios.items() if r["met"] is False],
-            "variants": {k: {"label": VARIANTS[k][0], **v} for k, v in results.items()},
+            "variants": {k: {"label": ALL_VARIANTS[k][0], **v} for k, v in results.items()},
             "profile_dm_step_us": {"episodes": eps, **{k: {"mean": a, "median": b}
                                                        for k, (a, b) in prof.items()}},
             "micro_costs_us": costs,

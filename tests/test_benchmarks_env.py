@@ -84,3 +84,12 @@ def test_env_speed_json_has_every_figure_and_the_issue_17_keys(tmp_path):
     assert profile["episodes"] == 0  # 16 steps from the start end no episode
     assert list(profile) == ["episodes", *STEP_PIECES, "reset (per episode)"]
     assert all(profile[k]["mean"] > 0 and profile[k]["median"] > 0 for k in STEP_PIECES)
+
+
+def test_env_speed_times_procedural_tracks_of_the_shipped_length():
+    results = env_speed.measure(
+        "technical", steps=12, repeats=1, seed=0, variants=["gym", "procgen"], procgen_tracks=2
+    )
+    assert results["procgen"]["cpu_steps_per_s"] > 0 and results["procgen"]["episodes"] == 1
+    ratio = env_speed.ratios(results, "technical")["procgen_over_gym"]
+    assert ratio["target"] == 0.8 and np.isfinite(ratio["value"])

@@ -160,6 +160,18 @@ def test_track_stats_on_a_shipped_track():
     assert stats["hairpins_per_km"] * stats["length"] / 1000 == pytest.approx(9)
 
 
+def test_the_docs_figure_draws_a_row_per_difficulty(tmp_path):
+    pytest.importorskip("matplotlib")
+    import imageio.v3 as iio
+
+    from mjdrive.analysis.procgen_tracks import plot_procgen_tracks
+
+    path = plot_procgen_tracks(tmp_path / "f.png", ("easy", 1.0), per_row=2, length=300.0)
+    image = iio.imread(path)
+    assert image.shape[:2] == (2 * 2.7 * 80, 2 * 2.2 * 80)  # 2 x 2 panels at 80 dpi
+    assert path.stat().st_size < 200_000
+
+
 if __name__ == "__main__":
     if sys.argv[1:] == ["--record"]:
         record()

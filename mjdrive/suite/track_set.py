@@ -95,6 +95,14 @@ class TrackSetEnvironment(dm_env.Environment):
             self._envs.move_to_end(index)
         return env
 
+    def build(self, indices=None) -> None:
+        """Builds the envs of tracks ``indices`` now (default: as many as the cache holds,
+        from track 0), so that no later reset waits for one (benchmarks time it so)."""
+        if indices is None:
+            indices = range(min(len(self.tracks), self.cache_size))
+        for index in indices:
+            self._env_of(int(index))
+
     def reset(self) -> dm_env.TimeStep:
         index = int(self.random.randint(len(self.tracks)))
         task_seed = int(self.random.randint(2**32, dtype=np.int64))
