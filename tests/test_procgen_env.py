@@ -185,3 +185,21 @@ def test_gymnasium_check_env_passes():
     from gymnasium.utils.env_checker import check_env
 
     check_env(_make(num_tracks=3).unwrapped, skip_render_check=True)
+
+
+def test_a_policy_is_evaluated_on_every_track_of_a_set():
+    pytest.importorskip("matplotlib")  # mjdrive.analysis needs the train extra
+    from mjdrive.analysis.generalization import range_heuristic_policy
+    from mjdrive.analysis.track_set_eval import evaluate_track_set, summarize_track_set
+
+    tracks = TrackSet("test", 2, length=300.0, difficulty="easy")
+    rows = evaluate_track_set(range_heuristic_policy, tracks, max_episode_seconds=20.0)
+    assert [(r["track_index"], r["track_seed"]) for r in rows] == [
+        (0, seeds.PROCGEN_TEST),
+        (1, seeds.PROCGEN_TEST + 1),
+    ]
+    assert all(r["cell"] == "procgen_test" and r["episodes"] == 1 for r in rows)
+    assert all(0.0 < r["mean_distance"] < tracks.track(i).length for i, r in enumerate(rows))
+    summary = summarize_track_set(rows)
+    assert summary["tracks"] == 2 and summary["completed"] == 0  # 20 s: too short for a lap
+    assert 0.0 < summary["mean_distance_fraction"] < 1.0
