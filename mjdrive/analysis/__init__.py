@@ -6,6 +6,5 @@ runs crash), ``stats`` (aggregates over seeds), ``generalization`` (a policy on 
 and held-out tracks), ``car_limits`` and ``lap_bound`` (what the car can do, the fastest
 possible lap), ``probe_summary`` (per-run lines for the notebook), ``procgen_tracks`` (the
 figure of procedural tracks) and ``track_set_eval`` (a policy on a set of procedural tracks).
-Needs the ``train``
-extra (matplotlib; torch for the tools that load a policy).
+Needs the ``train`` extra (matplotlib; torch for the tools that load a policy).
 """
