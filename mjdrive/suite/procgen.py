@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dm_control.utils import containers
 
-from mjdrive import procedural
+from mjdrive import checks, procedural
 from mjdrive.procedural_set import DEFAULT_NUM_TRACKS, TrackSet
 from mjdrive.suite import track as track_domain
 from mjdrive.suite.track_set import DEFAULT_CACHE_SIZE, TrackSetEnvironment
@@ -64,6 +64,13 @@ def _make(
             f"start_period={task_kwargs['start_period']!r}: procgen tasks draw a new start "
             "(and track) every episode; use start_period=1 or leave it out"
         )
+    limits = (
+        ("track_length", track_length, procedural.MIN_LENGTH, procedural.MAX_LENGTH),
+        ("track_width", track_width, procedural.MIN_WIDTH, procedural.MAX_WIDTH),
+    )
+    for name, value, low, high in limits:  # named as the caller names them
+        if not low <= checks.real(f"{name} (m)", value, positive=True) <= high:
+            raise ValueError(f"{name} must be in [{low:g}, {high:g}] m, got {value!r}")
     tracks = TrackSet(split, num_tracks, track_length, track_width, difficulty)
     kwargs = dict(task_kwargs)
     limit = kwargs.pop("time_limit", None)
