@@ -1,18 +1,33 @@
-"""Procedural track envs: the ids, the suite domain, the splits, the cache, bad kwargs."""
+"""Procedural track envs: the ids, the suite domain, the splits, the cache, bad kwargs.
+
+    python tests/test_procgen_env.py --record   # rewrite tests/golden/procgen_draws.json
+
+Re-recording goes with a version bump of the ``TrackProcgen*`` ids: a changed golden means
+the same seed draws other tracks or starts.
+"""
 
 from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import gymnasium
 import numpy as np
 import pytest
 
-import mjdrive  # noqa: F401  (registers the ids)
-from mjdrive import seeds, suite
-from mjdrive.controllers import drive
-from mjdrive.gym_env import PROCGEN_CONTINUOUS_ENV_IDS, PROCGEN_ENV_IDS
-from mjdrive.procedural import generate_track
-from mjdrive.procedural_set import TrackSet, split_seed
-from mjdrive.suite.procgen import time_limit
+import mjdrive  # noqa: E402, F401  (registers the ids)
+from mjdrive import seeds, suite  # noqa: E402
+from mjdrive.controllers import drive  # noqa: E402
+from mjdrive.gym_env import PROCGEN_CONTINUOUS_ENV_IDS, PROCGEN_ENV_IDS  # noqa: E402
+from mjdrive.procedural import generate_track  # noqa: E402
+from mjdrive.procedural_set import TrackSet, split_seed  # noqa: E402
+from mjdrive.suite.procgen import time_limit  # noqa: E402
+
+DRAWS = Path(__file__).resolve().parent / "golden" / "procgen_draws.json"
 
 #: Short tracks keep every build cheap.
 SHORT = {"track_length": 300.0}
@@ -204,3 +219,31 @@ def test_a_policy_is_evaluated_on_every_track_of_a_set():
     summary = summarize_track_set(rows)
     assert summary["tracks"] == 2 and summary["completed"] == 0  # 20 s: too short for a lap
     assert 0.0 < summary["mean_distance_fraction"] < 1.0
+
+
+def draws() -> list[dict]:
+    """The tracks and starts of 6 resets of the dynamic-start id from seed 0."""
+    env = _make(num_tracks=10)
+    out = []
+    for k in range(6):
+        _, info = env.reset(seed=0) if k == 0 else env.reset()
+        out.append({key: info[key] for key in ("track_index", "track_seed", "start_arc_length")})
+    return out
+
+
+def test_the_draws_of_a_seed_are_the_golden_ones():
+    golden = json.loads(DRAWS.read_text(encoding="utf-8"))
+    got = draws()
+    assert [(d["track_index"], d["track_seed"]) for d in got] == [
+        (d["track_index"], d["track_seed"]) for d in golden
+    ]
+    np.testing.assert_allclose(
+        [d["start_arc_length"] for d in got], [d["start_arc_length"] for d in golden], atol=1e-6
+    )
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--record"]:
+        sys.exit("usage: python tests/test_procgen_env.py --record")
+    DRAWS.write_text(json.dumps(draws(), indent=1) + "\n", encoding="utf-8")
+    print(f"wrote {DRAWS}")
