@@ -118,6 +118,7 @@ nav:
       - notebook/2026-12-17-longer-runs-and-the-lap.md
       - notebook/2026-12-17-parity-and-throughput.md
       - notebook/2026-12-18-the-fixed-start-five-seeds.md
+      - notebook/2026-12-25-the-papers-protocol-seed-0.md
   - API reference:
       - api/index.md
       - api/suite.md
