@@ -411,6 +411,25 @@ def test_render_shows_the_chosen_car():
         env.close()
 
 
+def test_sb3_adapter_steps_continuous_actions():
+    """A Box action reaches the cars whole: (n, 2), not flattened to (n,)."""
+    require_module("stable_baselines3", "bench")
+    from mjdrive.train.actor_learner.sb3_vec_env import SB3VecEnv
+
+    venv = SB3VecEnv(TrackVectorEnv(3, "dynamic_start", "oval", continuous=True, num_threads=1))
+    try:
+        assert venv.action_space.shape == (2,)
+        venv.seed(0)
+        obs = venv.reset()
+        actions = np.array([[1.0, 0.0], [0.5, 1.0], [-1.0, -1.0]], dtype=np.float32)
+        for _ in range(5):
+            obs, rewards, dones, infos = venv.step(actions)
+        assert obs.shape == (3, 10) and rewards.shape == (3,)
+        assert infos[0]["speed"] > infos[2]["speed"] >= 0  # full ahead vs. full reverse
+    finally:
+        venv.close()
+
+
 @pytest.mark.slow  # imports torch and SB3 and trains: ~10 s
 def test_sb3_trains_on_the_adapter():
     require_module("stable_baselines3", "bench")

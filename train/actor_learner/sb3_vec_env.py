@@ -11,7 +11,8 @@ Gymnasium environment". :class:`SB3VecEnv` is the thin translation::
     env = VecMonitor(SB3VecEnv(TrackVectorEnv(8, "dynamic_start", num_threads=2)))
     DQN("MlpPolicy", env).learn(100_000)
 
-The wrapped env must autoreset in the SAME_STEP mode (``TrackVectorEnv`` does): SB3's
+Discrete and continuous (``Box``) action spaces both work, so SB3's DQN, PPO, SAC and TD3
+train on it. The wrapped env must autoreset in the SAME_STEP mode (``TrackVectorEnv`` does): SB3's
 convention is the same, the observation after a done is the next episode's first, and the
 ending one is in ``infos[i]["terminal_observation"]``.
 """
@@ -68,7 +69,9 @@ class SB3VecEnv(VecEnv):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions).reshape(self.num_envs)
+        # (n,) for a Discrete action, (n, *shape) for a Box one such as the continuous ids'
+        shape = (self.num_envs, *(self.action_space.shape or ()))
+        self._actions = np.asarray(actions).reshape(shape)
 
     def step_wait(self):
         obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
