@@ -92,6 +92,7 @@ nav:
       - EXPORT.md
   - Results:
       - BENCHMARK.md
+      - BASELINES.md
       - REPRODUCE.md
       - RESULTS.md
   - Notebook:

@@ -110,7 +110,9 @@ def _read_json(path: Path) -> dict | None:
 def row_status(row: Row, out: str | Path) -> str:
     """``scored``, ``trained``, ``started`` or ``new``."""
     folder = row.folder(out)
-    scores = [SCORE, SCORE_BEST] if not row.agent.is_sb3 else [SCORE]
+    # an mjdrive-dqn row's best.pt too, if its run evaluated at all (every 50 episodes)
+    best = not row.agent.is_sb3 and (folder / "best.pt").is_file()
+    scores = [SCORE, SCORE_BEST] if best else [SCORE]
     if all(_read_json(folder / s) is not None for s in scores):
         return "scored"
     if (_read_json(folder / TRAIN) or {}).get("finished"):
@@ -261,6 +263,9 @@ def run_row(
         else {SCORE: folder / "checkpoint.pt", SCORE_BEST: folder / "best.pt"}
     )
     for name, path in policies.items():
+        if name == SCORE_BEST and not path.is_file():
+            print(f"[baselines] {row.name} on {row.track}: no best.pt (no evaluation ran)")
+            continue
         if _read_json(folder / name) is None:
             label = row.name + ("" if name == SCORE else " best.pt")
             result = _score(row, path, label)
