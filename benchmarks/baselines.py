@@ -41,6 +41,9 @@ from benchmarks.baseline_runs import EXIT_INTERRUPTED, Row, row_status, run_row 
 DEFAULT_STEPS = 500_000
 TRACKS = ("paper", "technical")
 SEEDS = (0, 1, 2)
+#: The order ``all`` runs the agents in: the cheapest first, so that the table fills early
+#: (SAC's update costs the most per env step by far).
+RUN_ORDER = ("mjdrive-dqn", "sb3-ppo", "sb3-ppo-continuous", "sb3-dqn", "sb3-sac")
 DEFAULT_OUT = "runs/baselines"
 DEFAULT_MD = "docs/BASELINES.md"
 SCRIPT = Path(__file__).resolve()
@@ -129,7 +132,13 @@ def parser() -> argparse.ArgumentParser:
     )
     _row_options(run)
     every = sub.add_parser("all", help="every row not yet scored, resumably")
-    every.add_argument("--agents", nargs="+", type=_agent, default=agent_names())
+    every.add_argument(
+        "--agents",
+        nargs="+",
+        type=_agent,
+        default=list(RUN_ORDER),
+        help=f"run in this order (default {' '.join(RUN_ORDER)})",
+    )
     every.add_argument("--tracks", nargs="+", type=_track, default=list(TRACKS))
     every.add_argument("--seeds", nargs="+", type=_seed, default=list(SEEDS))
     every.add_argument(
@@ -147,18 +156,21 @@ def parser() -> argparse.ArgumentParser:
     table.add_argument("--out", default=DEFAULT_OUT, help=f"rows' parent folder ({DEFAULT_OUT})")
     table.add_argument("--md", default=DEFAULT_MD, help=f"the page to write ({DEFAULT_MD})")
     table.add_argument(
+        "--readme", default="README.md", help="whose top rows to rewrite (README.md)"
+    )
+    table.add_argument(
         "--steps",
         type=_positive("--steps"),
         default=DEFAULT_STEPS,
-        help="the budget the page states (default: the default budget)",
+        help="the budget the page states while no row is scored (then: the rows' own)",
     )
     return p
 
 
 def plan(agents, tracks, seeds, steps: int, score_episodes: int = 20) -> list[Row]:
-    """Every row, in the table's order (track, agent, seed)."""
+    """Every row, agent by agent (in the order given), then track, then seed."""
     return [
-        Row(AGENTS[a], t, s, steps, score_episodes) for t in tracks for a in agents for s in seeds
+        Row(AGENTS[a], t, s, steps, score_episodes) for a in agents for t in tracks for s in seeds
     ]
 
 
@@ -256,10 +268,17 @@ def _ray_row(item: dict) -> dict:
         redirect_stdout(log),
         redirect_stderr(log),
     ):
-        rc = run_row(
-            row, item["out"], device=item["device"], checkpoint_seconds=item["checkpoint_seconds"]
-        )
-    return {"row": f"{row.track} {row.name}", "returncode": rc}
+        try:
+            rc = run_row(
+                row,
+                item["out"],
+                device=item["device"],
+                checkpoint_seconds=item["checkpoint_seconds"],
+            )
+        except ValueError as exc:  # the row's problem (another row's folder...): the others run on
+            print(f"baselines: error: {exc}", file=sys.stderr)
+            rc = 2
+    return {"row": f"{row.track} {row.name}", "returncode": rc, "log": item["log"]}
 
 
 def run_ray(rows: list[Row], a: argparse.Namespace) -> int:
@@ -281,12 +300,15 @@ def run_ray(rows: list[Row], a: argparse.Namespace) -> int:
         }
         for r in rows
     ]
+    if not rows:
+        return 0
     for r in rows:
         r.folder(out).mkdir(parents=True, exist_ok=True)
     with RayBackend(a.address, num_cpus=a.jobs, cpus_per_run=1.0) as backend:
         results = backend.map(_ray_row, items)
     for res in results:
-        print(f"[baselines] {res['row']}: exit code {res['returncode']}", flush=True)
+        word = "scored" if res["returncode"] == 0 else f"FAILED (see {res['log']})"
+        print(f"[baselines] {res['row']}: {word}", flush=True)
     return 0 if all(r["returncode"] == 0 for r in results) else 1
 
 
@@ -294,14 +316,14 @@ def main(argv: list[str] | None = None) -> int:
     """The command; exit codes: 0 done, 1 a row failed, 2 bad options, 130 interrupted."""
     a = parser().parse_args(argv)
     if a.command == "commands":
-        for row in plan(agent_names(), TRACKS, SEEDS, a.steps):
+        for row in plan(RUN_ORDER, TRACKS, SEEDS, a.steps):
             print(row.command())
         return 0
     try:
         if a.command == "table":
             from benchmarks.baselines_table import write_page
 
-            print(f"wrote {write_page(a.out, a.md, steps=a.steps)}")
+            print(f"wrote {write_page(a.out, a.md, steps=a.steps, readme=a.readme)}")
             return 0
         if not a.checkpoint_seconds > 0:
             raise ValueError(f"--checkpoint-seconds must be > 0, got {a.checkpoint_seconds}")

@@ -188,14 +188,14 @@ def budget(out, tracks, default: int) -> int:
 
 
 def write_page(out, md, *, steps: int, tracks=("paper", "technical"), readme=None) -> Path:
-    """Write the page ``md`` (and the README's top rows, if it has the markers); the budget
-    is the rows' own (:func:`budget`), ``steps`` when none is scored yet."""
-    from benchmarks.baselines import SEEDS, plan
+    """Write the page ``md``, and the top rows into ``readme`` between its markers (if it
+    has them); the budget is the rows' own (:func:`budget`), ``steps`` while none is scored."""
+    from benchmarks.baselines import RUN_ORDER, SEEDS, plan
 
     steps = budget(out, tracks, steps)
     lines = {(t, c): _lines(out, t, c, steps) for t in tracks for c in (False, True)}
     sections = "\n".join(section(ls, t, c) for (t, c), ls in lines.items())
-    commands = "\n".join(r.command() for r in plan(list(AGENTS), tracks, SEEDS, steps))
+    commands = "\n".join(r.command() for r in plan(RUN_ORDER, tracks, SEEDS, steps))
     text = Template(TEMPLATE.read_text(encoding="utf-8")).substitute(
         steps=f"{steps:,}".replace(",", " "),
         steps_flag=steps,
@@ -209,8 +209,8 @@ def write_page(out, md, *, steps: int, tracks=("paper", "technical"), readme=Non
     )
     md = Path(md)
     md.write_text(text, encoding="utf-8")
-    readme = Path(readme) if readme is not None else md.parent.parent / "README.md"
-    if readme.is_file():
+    readme = Path(readme) if readme is not None else None
+    if readme is not None and readme.is_file():
         old = readme.read_text(encoding="utf-8")
         start, end = README_MARKERS
         if start in old and end in old:
