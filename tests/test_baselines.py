@@ -107,7 +107,12 @@ def test_row_trains_checkpoints_resumes_and_scores(name, tmp_path, monkeypatch):
     ids = score["env_ids"]["unseen_starts"]
     assert ("Continuous" in ids) == agent.continuous
     if agent.is_sb3:
-        assert len(train["sessions"]) == 2 and (folder / baseline_sb3.FINAL).is_file()
+        from stable_baselines3.common.save_util import load_from_zip_file
+
+        assert len(train["sessions"]) == 2
+        data, _, _ = load_from_zip_file(folder / baseline_sb3.FINAL, load_data=True)
+        # SB3's schedules (epsilon, SAC's learning rate) ran over the whole budget, not anew
+        assert data["_total_timesteps"] == steps and data["num_timesteps"] == train["env_steps"]
         lines = (folder / baseline_sb3.EPISODES).read_text().splitlines()[1:]
         episodes = [int(x.split(",")[0]) for x in lines]
         env_steps = [int(x.split(",")[1]) for x in lines]
@@ -155,6 +160,17 @@ def test_a_folder_of_another_row_is_refused(tmp_path):
     folder.mkdir(parents=True)
     (folder / "row.json").write_text(json.dumps({**row.spec(), "steps": 2000}))
     with pytest.raises(ValueError, match="steps: 2000 there, 1000 here"):
+        run_row(row, tmp_path)
+
+
+def test_an_unreadable_checkpoint_is_named_with_the_fix(tmp_path):
+    require_module("stable_baselines3", "bench")
+    row = Row(_tiny("sb3-dqn"), "oval", 0, 1000)
+    folder = row.folder(tmp_path)
+    folder.mkdir(parents=True)
+    (folder / "row.json").write_text(json.dumps(row.spec()))
+    (folder / baseline_sb3.CHECKPOINT).write_bytes(b"PK\x03\x04 cut short by a full disk")
+    with pytest.raises(ValueError, match=r"checkpoint\.zip cannot be read .*delete it to start"):
         run_row(row, tmp_path)
 
 
