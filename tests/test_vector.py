@@ -412,22 +412,29 @@ def test_render_shows_the_chosen_car():
 
 
 def test_sb3_adapter_steps_continuous_actions():
-    """A Box action reaches the cars whole: (n, 2), not flattened to (n,)."""
+    """A Box action reaches each car whole, (n, 2), not flattened to (n,): every car drives
+    as a single env given its own action does."""
     require_module("stable_baselines3", "bench")
     from mjdrive.train.actor_learner.sb3_vec_env import SB3VecEnv
 
+    actions = np.array([[1.0, 0.0], [0.5, 1.0], [-1.0, -1.0]], dtype=np.float32)
     venv = SB3VecEnv(TrackVectorEnv(3, "dynamic_start", "oval", continuous=True, num_threads=1))
+    singles = [TrackEnv("dynamic_start", "oval", continuous=True) for _ in range(3)]
     try:
         assert venv.action_space.shape == (2,)
         venv.seed(0)
-        obs = venv.reset()
-        actions = np.array([[1.0, 0.0], [0.5, 1.0], [-1.0, -1.0]], dtype=np.float32)
+        venv.reset()
+        for i, env in enumerate(singles):
+            env.reset(seed=i)
         for _ in range(5):
             obs, rewards, dones, infos = venv.step(actions)
-        assert obs.shape == (3, 10) and rewards.shape == (3,)
-        assert infos[0]["speed"] > infos[2]["speed"] >= 0  # full ahead vs. full reverse
+            expected = [env.step(a)[0] for env, a in zip(singles, actions, strict=True)]
+            np.testing.assert_array_equal(obs, np.stack(expected))
+        assert not np.array_equal(obs[0], obs[1])  # the cars took different actions
     finally:
         venv.close()
+        for env in singles:
+            env.close()
 
 
 @pytest.mark.slow  # imports torch and SB3 and trains: ~10 s
