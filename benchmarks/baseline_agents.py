@@ -157,7 +157,8 @@ AGENTS: dict[str, Agent] = {
             continuous=False,
             n_envs=4,  # the trainer's default --num-envs
             source="mjdrive-train with the trainer's defaults (mjdrive.train.config.TrainConfig) "
-            "and --start dynamic",
+            "and --start dynamic; the budget as --max-env-steps (--max-episodes 0), --device "
+            "cpu, --no-progress",
         ),
     )
 }
