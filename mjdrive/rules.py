@@ -1,13 +1,16 @@
 """The rules of the ``track`` task, once, for N cars: start draws, progress, checkpoints, the
-five reward terms of eq. 2, the stall rule, the episode ends, the state S_t and the info keys.
+five reward terms of eq. 2, the stall rule, the episode ends, the state S_t (computed by
+:mod:`mjdrive.observation`) and the info keys.
 
 Both envs run this one implementation: the single env (``mjdrive.suite.track.TrackTask``,
 behind ``mjdrive.suite.load`` and ``gymnasium.make``) with N = 1, the vector env
 (``mjdrive.vector.TrackVectorEnv``) with N cars. Every per-step operation is elementwise over
-``(N,)`` arrays, with ``math`` for the transcendental functions (:func:`map_float`), so car i
-of N gets exactly the numbers of a car alone. Only the per-episode start (random draws,
-checkpoint order) runs car by car; it happens once an episode. Each car draws from its own
-``np.random.RandomState`` (the single env's ``task.random``), in the same order.
+``(N,)`` arrays, with ``math`` for the transcendental functions
+(:func:`mjdrive.elementwise.map_float`), so car i of N gets exactly the numbers of a car
+alone; one car (an int ``rows``) runs the same operations on Python scalars. Only the
+per-episode start (random draws, checkpoint order) runs car by car; it happens once an
+episode. Each car draws from its own ``np.random.RandomState`` (the single env's
+``task.random``), in the same order.
 
 The physics is not read here: the callers pass what the rules need (sim time, pose, wall
 contact, divergence, rangefinder readings) as ``(N,)`` / ``(N, 8)`` arrays.
@@ -15,13 +18,13 @@ contact, divergence, rangefinder readings) as ``(N,)`` / ``(N, 8)`` arrays.
 
 from __future__ import annotations
 
-import contextlib
 import math
 
 import numpy as np
 
-from mjdrive.car import N_RAYS, STATE_DIM
-from mjdrive.centerline import wrap_angle
+from mjdrive import observation
+from mjdrive.car import N_RAYS
+from mjdrive.elementwise import map_float
 
 #: New forward progress (m) that restarts the stall clock.
 STALL_DISTANCE = 1.0
@@ -46,24 +49,21 @@ _FLOATS = ("s", "start_s", "max_progress", "progress", "elapsed", "speed", "goal
 _SCALAR_PROJECT = 6
 
 
-def map_float(fn, *arrays):
-    """``fn`` (a ``math`` function) elementwise, as a float64 array (scalars: one call).
-
-    ``math`` calls the C library exactly as scalar code does; numpy's own transcendental
-    kernels (SIMD on some CPUs) may differ in the last bit, and one bit is enough for two
-    simulations to drift apart.
-    """
-    if not isinstance(arrays[0], np.ndarray):
-        return fn(*arrays)
-    n = len(arrays[0])
-    return np.fromiter(map(fn, *(a.tolist() for a in arrays)), dtype=np.float64, count=n)
-
-
 def _where(cond, a, b):
     """``np.where`` over cars; for one car's scalars a plain ``if`` (no numpy call)."""
     if isinstance(cond, np.ndarray):
         return np.where(cond, a, b)
     return a if cond else b
+
+
+def _not(cond):
+    """``np.logical_not`` over cars; for one car's bool a plain ``not``."""
+    return np.logical_not(cond) if isinstance(cond, np.ndarray) else not cond
+
+
+def _one(rows) -> bool:
+    """Whether ``rows`` is one car's int index (its arguments are scalars)."""
+    return isinstance(rows, (int, np.integer))
 
 
 def _any(cond) -> bool:
@@ -232,7 +232,7 @@ class Rules:
         each term needs the ones before it (progress, checkpoints, stall, collision). Split,
         the parts would hand a dozen arrays to each other and add calls to every step.
         """
-        r, one = self.rewards, isinstance(rows, (int, np.integer))
+        r, one = self.rewards, _one(rows)
         f, flags = self._f[:, rows], self._flags[:, rows]
         if one:  # one car: Python floats and bools from here on
             f, flags = f.tolist(), flags.tolist()
@@ -289,7 +289,7 @@ class Rules:
         r_col = _where(hit, r["collision_penalty"], 0.0)
         stalled = stalled_old
         if self.stall_time:
-            stall = (elapsed - last_time > self.stall_time) & np.logical_not(hit | goal)
+            stall = (elapsed - last_time > self.stall_time) & _not(hit | goal)
             if not all_valid:
                 stall &= valid
             r_col = _where(stall, r["stall_penalty"], r_col)
@@ -321,19 +321,23 @@ class Rules:
         return self.track.project_batch(x, y, s_hint)[0]
 
     def reward(self, rows=slice(None)):
-        """Rewards of the last step: the terms summed in :data:`TERMS` order."""
+        """Rewards of the last step: the terms summed in :data:`TERMS` order (a float for an
+        int ``rows``)."""
         t = self.terms[:, rows]
+        if _one(rows):
+            t = t.tolist()  # the same float64 sums, without numpy scalars
         return 0.0 + t[0] + t[1] + t[2] + t[3] + t[4]
 
     def terminal(self, diverged, rows=slice(None)):
         """Episode ends (collision, stall, divergence or goal), the time limit aside."""
-        goal, collision, stalled = self._flags[:, rows]
+        flags = self._flags[:, rows]
+        goal, collision, stalled = flags.tolist() if _one(rows) else flags
         return goal | collision | stalled | diverged
 
     # ------------------------------------------------------------------ observation, info
     def state(self, ranges, x, y, yaw, rows=slice(None)) -> np.ndarray:
-        """``(n, 10)`` float32 states S_t (eq. 4-8) of the cars ``rows`` (``(10,)`` for an
-        int ``rows``).
+        """``(n, 10)`` float32 states S_t (eq. 4-8, :func:`mjdrive.observation.state`) of
+        the cars ``rows`` (``(10,)`` for an int ``rows``).
 
         Args:
             ranges: ``(n, 8)`` rangefinder readings (m; -1 = no wall in sight); noised in
@@ -346,23 +350,10 @@ class Rules:
                 hit = row >= 0
                 row[hit] += self.random[i].normal(0.0, self.range_noise, size=int(hit.sum()))
                 row[hit] = np.maximum(row[hit], 0.0)
-        cx, cy = self._next_x[rows], self._next_y[rows]
-        out = np.empty(np.shape(x) + (STATE_DIM,), dtype=np.float32)
-        batch = isinstance(x, np.ndarray)
-        with np.errstate(invalid="ignore") if batch else contextlib.nullcontext():
-            heading = map_float(math.atan2, cy - y, cx - x)
-            rays = out[..., :N_RAYS]
-            rays[:] = ranges
-            rays[(ranges < 0) | (ranges > self.d_max)] = self.d_max  # a miss reads d_max
-            rays *= 1.0 / self.d_max
-            np.minimum(rays, 1.0, out=rays)  # d_max * (1 / d_max) can round to 1 + 1 ulp
-            v = self.speed[rows] / self.v_max
-            out[..., N_RAYS] = _where(1.0 < v, 1.0, v)
-            out[..., N_RAYS + 1] = wrap_angle(yaw - heading)  # eq. 7
-            bad = ~np.isfinite(out)
-        if bad.any():
-            out[bad] = 0.0
-        return out
+        cx, cy, speed = self._next_x[rows], self._next_y[rows], self.speed[rows]
+        if _one(rows):  # one car's Python floats
+            cx, cy, speed = float(cx), float(cy), float(speed)
+        return observation.state(ranges, x, y, yaw, cx, cy, speed, self.d_max, self.v_max)
 
     def diagnostics(self, x, y, yaw, diverged, rows=slice(None)) -> dict:
         """The info keys (:data:`DIAGNOSTICS`) of the cars ``rows``: fresh ``(n,)`` arrays
@@ -370,11 +361,15 @@ class Rules:
         for an int ``rows``."""
         reported, flags, terms = self._reported[:, rows], self._flags[:, rows], self.terms[:, rows]
         checkpoint = self._next_cp[rows]
-        passed = (self.cp_ahead[rows] <= self.max_progress[rows][..., None]).sum(axis=-1)
-        if isinstance(rows, (int, np.integer)):
+        if _one(rows):
             reported, flags, terms = reported.tolist(), flags.tolist(), terms.tolist()
-            checkpoint, passed, diverged = int(checkpoint), int(passed), bool(diverged)
+            # The checkpoints passed, those at or below the distance (max_progress, never
+            # NaN): a binary search in the car's sorted cp_ahead (begin_episode), not a
+            # comparison with each.
+            passed = int(self.cp_ahead[rows].searchsorted(reported[2], "right"))
+            checkpoint, diverged = int(checkpoint), bool(diverged)
         else:
+            passed = (self.cp_ahead[rows] <= self.max_progress[rows][..., None]).sum(axis=-1)
             reported, flags, terms = reported.copy(), flags.copy(), terms.copy()
             checkpoint, diverged = checkpoint.copy(), np.array(diverged, dtype=bool)
             x, y, yaw = np.array((x, y, yaw))

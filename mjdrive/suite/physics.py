@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 
 import mujoco
 import numpy as np
 from dm_control import mujoco as dm_mujoco
-from dm_control.rl import control
 
 from mjdrive import scene
 from mjdrive.car import N_RAYS, wheel_targets
@@ -81,8 +81,8 @@ def control_step(model, data, opt, n_sub: int, walls: frozenset[int], pool=None)
     state that call reads.
     """
     hit = False
-    opt.disableflags |= _SENSOR_BIT
     qpos = data.qpos
+    opt.disableflags |= _SENSOR_BIT
     try:
         mujoco.mj_step2(model, data)
         for _ in range(n_sub - 1):
@@ -91,14 +91,13 @@ def control_step(model, data, opt, n_sub: int, walls: frozenset[int], pool=None)
             mujoco.mj_step(model, data)  # collision runs on each sub-step's state
             if not hit and data.ncon:
                 hit = not walls.isdisjoint(data.contact.geom.flat)
-        opt.disableflags &= ~_SENSOR_BIT
-        if pool is not None:
-            pool.follow(qpos)
-        mujoco.mj_step1(model, data)
-        if not hit and data.ncon:
-            hit = not walls.isdisjoint(data.contact.geom.flat)
     finally:
         opt.disableflags &= ~_SENSOR_BIT
+    if pool is not None:
+        pool.follow(qpos)
+    mujoco.mj_step1(model, data)
+    if not hit and data.ncon:
+        hit = not walls.isdisjoint(data.contact.geom.flat)
     return hit
 
 
@@ -193,6 +192,8 @@ class Physics(dm_mujoco.Physics):
         self.hit_wall = False  # any wall contact during the last step() (all sub-steps)
         self._mj_model, self._mj_data = model, self.data.ptr
         self._qpos = self._mj_data.qpos
+        self._opt = model.opt
+        self._warning_counts = self._mj_data.warning.number  # a view: MuJoCo's counters
         self.wall_grid = None  # set by attach_walls
         self.wall_pool = None
         self._render_twin = None  # the full model's dm_control Physics, for render()
@@ -200,19 +201,24 @@ class Physics(dm_mujoco.Physics):
     def step(self, nstep: int = 1) -> None:
         """Advances ``nstep`` physics steps, evaluating sensors only after the last one
         (:func:`control_step`); :attr:`hit_wall` is any wall contact of any sub-step. A
-        divergent state sets :attr:`diverged` instead of raising, and the task ends the
+        divergent state (a new MuJoCo warning such as ``BADQACC`` during the step, or a
+        non-finite ``qpos``) sets :attr:`diverged` instead of raising, and the task ends the
         episode.
+
+        The warning check is dm_control's ``check_invalid_state`` (whose ``PhysicsError``
+        this caught), made as ``mjdrive.vector.batch_physics`` makes it: the warning counts
+        before and after, compared in plain Python. The context manager and the numpy calls
+        on a handful of numbers cost more than the check itself, on every step.
         """
-        model, data = self._mj_model, self._mj_data
-        hit = False
-        try:
-            with self.check_invalid_state():
-                hit = control_step(model, data, model.opt, nstep, self._walls, self.wall_pool)
-        except control.PhysicsError:
+        data, warnings = self._mj_data, self._warning_counts
+        before = warnings.tolist()
+        self.hit_wall = control_step(
+            self._mj_model, data, self._opt, nstep, self._walls, self.wall_pool
+        )
+        if any(map(operator.gt, warnings.tolist(), before)) or not all(
+            map(math.isfinite, data.qpos.tolist())
+        ):
             self.diverged = True
-        if not np.isfinite(data.qpos).all():
-            self.diverged = True
-        self.hit_wall = hit
 
     def randomize(self, random, friction_range=None, motor_gain_range=None) -> None:
         """Draws tyre friction and motor strength factors (domain randomisation), or restores

@@ -34,7 +34,7 @@ from dm_control.rl.control import PhysicsError
 
 from mjdrive import scene
 from mjdrive.car import N_RAYS
-from mjdrive.rules import map_float
+from mjdrive.elementwise import map_float
 from mjdrive.suite.physics import control_step, read_layout
 from mjdrive.suite.walls import WallPool
 from mjdrive.vector.pool import StepPool
