@@ -13,13 +13,16 @@ another moves one pair, not the figure), printed with its min-max and quartiles.
 
 Variants:
   raw        plain mujoco: the same sub-steps per control step and the same sensor trick as
-             ``Physics.step``, on the env's own model (the wall pool of
+             ``Physics.step``, on the env's own model, the *pooled* one (the wall pool of
              ``mjdrive.suite.walls``: the walls near the car, moved by the env's
              ``control_step``), ctrl from ``ACTION_TABLE``; reset on wall contact (or after
              200 steps, the stall limit) so the visited states resemble the envs' episodes.
+             The ratios' "raw" is this row.
+  raw_full   the same on the *full* model (every wall box of the MJCF, no pool): what the
+             walls cost the physics without the pool.
   minimal    ``benchmarks.minimal_env.MinimalTrackEnv``: raw mujoco + the same 10-float state,
-             progress reward and wall termination, hand-written; on the full model (every
-             wall: it has no wall pool).
+             progress reward and wall termination, hand-written; on the pooled model, as
+             the envs (its own copy of the wall pool).
   dm_control ``mjdrive.suite.load("track", "fixed_start")``, ``env.step``.
   gym        ``gymnasium.make("mjdrive/Track-v1")`` (the main figure) and its ``.unwrapped``.
   shimmy     ``DmControlCompatibilityV0`` over the same dm_control env.
@@ -69,6 +72,7 @@ from mjdrive import scene, suite  # noqa: E402
 from mjdrive.car import ACTION_TABLE, wheel_targets  # noqa: E402
 from mjdrive.centerline import load_track  # noqa: E402
 from mjdrive.suite.physics import control_step as physics_control_step  # noqa: E402
+from mjdrive.suite.physics import read_layout  # noqa: E402
 from mjdrive.vector import TrackVectorEnv  # noqa: E402
 
 ENV_ID = "mjdrive/Track-v1"
@@ -131,13 +135,18 @@ def make_actions(steps: int, seed: int = 0, n_envs: int | None = None) -> np.nda
 # CPU seconds of this process, episodes)``; every ``run`` starts from a seeded reset.
 
 
-def make_raw(track: str, seed: int = 0):
-    # The env's own model: with the wall pool (mjdrive.suite.walls), the walls near the car,
-    # kept there by the env's control step; the rest is raw mujoco.
-    physics = suite.load("track", "fixed_start", task_kwargs={"track": track}).physics
-    model, data, pool = physics.model.ptr, physics.data.ptr, physics.wall_pool
+def make_raw(track: str, seed: int = 0, pooled: bool = True):
+    # pooled: the env's own model, with the wall pool (mjdrive.suite.walls), the walls near
+    # the car, kept there by the env's control step; else the full model (every wall). The
+    # rest is raw mujoco.
+    if pooled:
+        physics = suite.load("track", "fixed_start", task_kwargs={"track": track}).physics
+        model, data, pool = physics.model.ptr, physics.data.ptr, physics.wall_pool
+        walls = physics.layout.walls
+    else:
+        model, data, pool = load_model(track, pooled=False)
+        walls = read_layout(model).walls
     nsub = int(round(CONTROL_TIMESTEP / model.opt.timestep))
-    walls = physics.layout.walls
     range_adr = np.array([model.sensor_adr[model.sensor(f"range_{i}").id] for i in range(8)])
     qadr = int(model.jnt_qposadr[model.joint("car_root").id])
     top = float(model.actuator_ctrlrange[0, 1])
@@ -290,7 +299,11 @@ def make_vector_t2(track: str, seed: int = 0, num_envs: int = VECTOR_ENVS):
 
 
 VARIANTS = collections.OrderedDict(
-    raw=("raw physics (mujoco, same substeps + sensor trick)", make_raw),
+    raw=("raw physics, pooled model (mujoco, same substeps + sensor trick)", make_raw),
+    raw_full=(
+        "raw physics, full model (every wall, no pool)",
+        lambda track, seed=0: make_raw(track, seed, pooled=False),
+    ),
     minimal=("hand-written minimal gymnasium.Env", make_minimal),
     dm_control=("dm_control env (mjdrive.suite.load)", make_dm_control),
     gym=("Gymnasium gymnasium.make('mjdrive/Track-v1')  [main]", make_gym),
@@ -468,7 +481,7 @@ def micro_costs(track: str, number: int = 2000, seed: int = 0) -> dict[str, floa
     minimal = MinimalTrackEnv(track)
     minimal.reset(seed=seed)
     model, data = physics.model.ptr, physics.data.ptr  # the same model and state
-    walls = wall_mask(model)
+    walls, pool = wall_mask(model), physics.wall_pool
     nsub = round(env.control_timestep() / physics.timestep())
     bit = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
@@ -484,7 +497,7 @@ def micro_costs(track: str, number: int = 2000, seed: int = 0) -> dict[str, floa
         [
             (
                 "mujoco: control_step (5 substeps, sensors once) [raw]",
-                lambda: control_step(model, data, nsub, walls),
+                lambda: control_step(model, data, nsub, walls, pool),
             ),
             ("mujoco: Physics.step(nsub) (dm_control wrapper)", lambda: physics.step(nsub)),
             ("mujoco: one mj_step, sensors on", lambda: mujoco.mj_step(model, data, 1)),
@@ -493,10 +506,6 @@ def micro_costs(track: str, number: int = 2000, seed: int = 0) -> dict[str, floa
     )
     items = collections.OrderedDict(
         [
-            (
-                "  check_invalid_state() context alone",
-                lambda: physics.check_invalid_state().__enter__(),
-            ),
             ("Track.project(x, y, s_hint)", lambda: tr.project(x, y, s_hint=s)),
             ("Track.project(x, y) (no hint, reset)", lambda: tr.project(x, y)),
             ("Track.forward_distance", lambda: tr.forward_distance(s, s + 0.1)),
@@ -538,13 +547,14 @@ def micro_costs(track: str, number: int = 2000, seed: int = 0) -> dict[str, floa
 #: ``(JSON key, label, numerator, denominator, clock the key reports)`` of every ratio.
 RATIOS = (
     ("gym_over_handwritten", "Gymnasium (make) / hand-written", "gym", "minimal", "cpu"),
-    ("gym_over_raw", "Gymnasium (make) / raw physics", "gym", "raw", "cpu"),
+    ("gym_over_raw", "Gymnasium (make) / raw physics (pooled)", "gym", "raw", "cpu"),
     ("gym_unwrapped_over_handwritten", "Gymnasium (unwrapped) / hand-written", "gym_unwrapped",
      "minimal", "cpu"),
     ("gym_over_gym_unwrapped", "Gymnasium (make) / Gymnasium (unwrapped)", "gym",
      "gym_unwrapped", "cpu"),
-    ("handwritten_over_raw", "hand-written / raw physics", "minimal", "raw", "cpu"),
-    ("dm_control_over_raw", "dm_control / raw physics", "dm_control", "raw", "cpu"),
+    ("handwritten_over_raw", "hand-written / raw physics (pooled)", "minimal", "raw", "cpu"),
+    ("dm_control_over_raw", "dm_control / raw physics (pooled)", "dm_control", "raw", "cpu"),
+    ("raw_full_over_raw", "raw physics: full model / pooled", "raw_full", "raw", "cpu"),
     ("gym_over_dm_control", "Gymnasium (make) / dm_control", "gym", "dm_control", "cpu"),
     ("shimmy_over_gym", "Shimmy / ours (make)", "shimmy", "gym", "cpu"),
     ("sync2_over_single", "SyncVectorEnv x2 / single (make)", "sync2", "gym", "cpu"),
@@ -645,7 +655,7 @@ def main(argv=None) -> int:
     info = machine()
     load_start = pairs.load_average()
     print(machine_info())
-    model, _ = load_model(args.track)
+    model, _, _ = load_model(args.track, pooled=False)
     nsub = int(round(CONTROL_TIMESTEP / model.opt.timestep))
     pooled = suite.load("track", "fixed_start", task_kwargs={"track": args.track}).physics.model
     print(

@@ -8,6 +8,13 @@ heading error toward the next checkpoint using ``Track.project`` with ``s_hint``
 ``-0.01 + progress`` (metres of arc length this step), termination on wall contact and
 truncation on a stall (no new checkpoint for 20 s) or the time limit. No dm_control, no
 diagnostics dict, no validation: minimal, but the same work per step.
+
+The same physics work includes the walls: like the envs, it steps the pooled model of
+``mjdrive.suite.wall_model`` (the walls near the car, in slots that a
+``mjdrive.suite.walls.WallPool`` moves with the car before every physics call that runs
+collision or sensors; readings bit-identical to every wall's), so a ratio against it
+measures the envs' Python, not a wall count. ``MinimalTrackEnv(track, pooled=False)`` steps
+the full model (every wall box of the MJCF), the cost of a step without the pool.
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ from gymnasium import spaces
 from mjdrive import scene
 from mjdrive.car import ACTION_TABLE, wheel_targets
 from mjdrive.centerline import load_track
+from mjdrive.suite import wall_model, walls
 
 CONTROL_TIMESTEP = 0.1
 D_MAX = 20.0
@@ -31,11 +39,22 @@ TIME_PENALTY = -0.01
 _SENSOR_BIT = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
 
-def load_model(track: str):
-    """``(MjModel, MjData)`` of the track's MJCF, as ``mjdrive.scene`` ships it."""
+def load_model(track: str, pooled: bool = True):
+    """``(MjModel, MjData, WallPool or None)`` of the track's MJCF (as ``mjdrive.scene``
+    ships it): the pooled model and its wall pool, as the envs build them
+    (``mjdrive.suite.physics.Physics.for_track``), or with ``pooled=False`` (or walls that
+    cannot be pooled) the full model and ``None``."""
     xml, assets = scene.get_model_and_assets(track)
+    if pooled:
+        width = load_track(track).width
+        shared, grid = wall_model.build(xml, tuple(sorted(assets.items())), D_MAX, width)
+        if shared is not None:
+            model = wall_model.new_model(shared)
+            data = mujoco.MjData(model)
+            qpos_adr = int(model.jnt_qposadr[model.joint("car_root").id])
+            return model, data, walls.WallPool(grid, model, data, qpos_adr)
     model = mujoco.MjModel.from_xml_string(xml, assets)
-    return model, mujoco.MjData(model)
+    return model, mujoco.MjData(model), None
 
 
 def wall_mask(model) -> np.ndarray:
@@ -48,22 +67,26 @@ def wall_mask(model) -> np.ndarray:
     )
 
 
-def control_step(model, data, nsub: int, walls: np.ndarray) -> bool:
+def control_step(model, data, nsub: int, walls: np.ndarray, pool=None) -> bool:
     """``nsub`` physics steps with sensors evaluated once, after the last one; returns
     whether any sub-step touched a wall geom (``walls``: boolean mask over geoms).
 
-    The same call sequence as ``mjdrive.suite.physics.Physics.step`` (minus dm_control's
-    warning check): finish the pending step, ``nsub - 1`` full steps without sensors, each
-    followed by a wall-contact check, then ``mj_step1`` with sensors so ``sensordata``
-    matches the new state.
+    The same call sequence as ``mjdrive.suite.physics.Physics.step`` (minus its divergence
+    check): finish the pending step, ``nsub - 1`` full steps without sensors, each followed
+    by a wall-contact check, then ``mj_step1`` with sensors so ``sensordata`` matches the
+    new state; a pooled model's ``pool`` follows the car before each of those calls.
     """
     model.opt.disableflags |= _SENSOR_BIT
     mujoco.mj_step2(model, data)
     hit = False
     for _ in range(nsub - 1):
+        if pool is not None:
+            pool.follow(data.qpos)
         mujoco.mj_step(model, data)
         hit = hit or _touches(data, walls)
     model.opt.disableflags &= ~_SENSOR_BIT
+    if pool is not None:
+        pool.follow(data.qpos)
     mujoco.mj_step1(model, data)
     return hit or _touches(data, walls)
 
@@ -74,12 +97,18 @@ def _touches(data, walls: np.ndarray) -> bool:
 
 
 class MinimalTrackEnv(gymnasium.Env):
-    """``mjdrive/Track-v1`` (fixed start) written directly against ``mujoco``."""
+    """``mjdrive/Track-v1`` (fixed start) written directly against ``mujoco``.
+
+    Args:
+        track: A shipped track's name.
+        pooled: Step the pooled model (the walls near the car), as the envs do; ``False``:
+            the full model, every wall.
+    """
 
     metadata = {"render_modes": [], "render_fps": 10}
 
-    def __init__(self, track: str = "paper"):
-        self.model, self.data = load_model(track)
+    def __init__(self, track: str = "paper", pooled: bool = True):
+        self.model, self.data, self.pool = load_model(track, pooled)
         m = self.model
         self.track = load_track(track)
         self.nsub = int(round(CONTROL_TIMESTEP / m.opt.timestep))
@@ -127,6 +156,8 @@ class MinimalTrackEnv(gymnasium.Env):
         x, y, yaw = self._start
         a = self._qadr
         d.qpos[a : a + 7] = (x, y, scene.CAR_REST_Z, math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        if self.pool is not None:
+            self.pool.move(x, y)  # mj_resetData put the slots back: rewrite them
         mujoco.mj_forward(m, d)
         s, _ = self.track.project(x, y)
         self._s = s
@@ -150,7 +181,7 @@ class MinimalTrackEnv(gymnasium.Env):
         d.ctrl[0], d.ctrl[1] = wheel_targets(
             ACTION_TABLE[int(action)], v, self.dt, self._half_track, self._radius, self._top
         )
-        hit = control_step(self.model, d, self.nsub, self._wall)
+        hit = control_step(self.model, d, self.nsub, self._wall, self.pool)
         self._t += 1
         x, y, yaw = self._pose()
         self._speed = math.hypot(x - self._xy[0], y - self._xy[1]) / self.dt

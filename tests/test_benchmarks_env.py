@@ -50,6 +50,23 @@ def test_env_speed_functions_return_positive_numbers():
     assert all(np.isfinite(v) and v > 0 for v in costs.values())
 
 
+def test_minimal_env_reads_the_same_on_the_pooled_and_the_full_model():
+    """The yardstick steps the wall pool as the envs do; its readings are every wall's."""
+    pooled, full = MinimalTrackEnv("oval"), MinimalTrackEnv("oval", pooled=False)
+    assert pooled.pool is not None and full.pool is None
+    assert pooled.model.ngeom < full.model.ngeom
+    a, _ = pooled.reset(seed=0)
+    b, _ = full.reset(seed=0)
+    assert a.tobytes() == b.tobytes()
+    rng = np.random.default_rng(0)
+    for action in rng.choice(7, size=80, p=[0.6, 0.1, 0.1, 0.1, 0.0, 0.0, 0.1]):
+        a, ra, ta, _, _ = pooled.step(action)
+        b, rb, tb, _, _ = full.step(action)
+        assert a.tobytes() == b.tobytes() and ra == rb and ta == tb
+        if ta:
+            break
+
+
 def test_minimal_env_matches_spaces():
     env = MinimalTrackEnv("oval")
     obs, _ = env.reset(seed=0)
