@@ -48,6 +48,9 @@ ACTION_NAMES = (
     "reverse",
 )
 N_ACTIONS = len(ACTION_TABLE)
+#: ``ACTION_TABLE``'s rows as tuples of Python floats, the single env's command each step:
+#: the drive controller reads a row's three numbers, one numpy call each from an array row.
+ACTION_COMMANDS = tuple(tuple(row) for row in ACTION_TABLE.tolist())
 #: Top forward speed any action asks for (m/s).
 TOP_SPEED = float(ACTION_TABLE[:, 0].max())
 

@@ -50,7 +50,10 @@ def state(ranges, x, y, yaw, next_x, next_y, speed, d_max: float, v_max: float) 
     rays = out[..., :N_RAYS]
     rays *= 1.0 / d_max  # in float32, the dtype of the state
     np.minimum(rays, 1.0, out=rays)  # d_max * (1 / d_max) can round to 1 + 1 ulp
-    finite = np.isfinite(out)
-    if not finite.all():
-        out[~finite] = 0.0
+    if out.ndim == 1:  # one car: its ten numbers checked in Python
+        finite = all(map(math.isfinite, out.tolist()))
+    else:
+        finite = bool(np.isfinite(out).all())
+    if not finite:
+        out[~np.isfinite(out)] = 0.0
     return out

@@ -40,10 +40,12 @@ DIAGNOSTICS = (
 )  # fmt: skip
 #: The rows of ``Rules._reported``, by their info key.
 _REPORTED = ("arc_length", "start_arc_length", "distance", "progress", "sim_time", "speed")
-#: The rows of ``Rules._f`` (the first six: _REPORTED's), by their attribute name.
+#: The first rows of ``Rules._f`` (the first six: _REPORTED's), by their attribute name; the
+#: reward terms (:data:`TERMS`) follow them.
 _FLOATS = ("s", "start_s", "max_progress", "progress", "elapsed", "speed", "goal_progress",
            "progress_mark", "last_progress_time", "prev_x", "prev_y", "start_time",
            "prev_time")  # fmt: skip
+_N_FLOATS = len(_FLOATS)
 #: Cars up to which the scalar ``Track.project`` (plain Python) beats ``project_batch``
 #: (numpy); the two are bit-identical, so this changes only the speed.
 _SCALAR_PROJECT = 6
@@ -104,14 +106,16 @@ class Rules:
         self._cp_xy = self.track.checkpoints
         m = self._n_cp = len(self._cp_s)
         self._rows = np.arange(n)
-        # The float state, one block (rows: _FLOATS), so one read gets a step's inputs: for
-        # one car one ``tolist``, and plain Python floats from there on. The reported rows
-        # (_REPORTED) come first.
-        self._f = np.zeros((len(_FLOATS), n))
+        # The float state and the reward terms, one block (rows: _FLOATS, then TERMS), so
+        # one read gets a step's inputs and one store puts its results: for one car one
+        # ``tolist``, and plain Python floats from there on. The reported rows (_REPORTED)
+        # come first.
+        self._f = np.zeros((_N_FLOATS + len(TERMS), n))
         self._reported = self._f[: len(_REPORTED)]
         (self.s, self.start_s, self.max_progress, self.progress, self.elapsed, self.speed,
          self.goal_progress, self.progress_mark, self.last_progress_time, self.prev_x,
-         self.prev_y, self.start_time, self.prev_time) = self._f  # fmt: skip
+         self.prev_y, self.start_time, self.prev_time) = self._f[:_N_FLOATS]  # fmt: skip
+        self.terms = self._f[_N_FLOATS:]
         self._flags = np.zeros((3, n), dtype=bool)
         self.goal, self.collision, self.stalled = self._flags
         f = np.zeros
@@ -124,7 +128,6 @@ class Rules:
         self._next_ahead, self._last_ahead = f(n), f(n)
         self._next_cp = np.zeros(n, dtype=int)
         self._next_x, self._next_y = f(n), f(n)
-        self.terms = np.zeros((len(TERMS), n))
         self.start_pose = [self.track.start_pose(0.0)] * n
 
     # ------------------------------------------------------------------ episode start
@@ -233,7 +236,7 @@ class Rules:
         the parts would hand a dozen arrays to each other and add calls to every step.
         """
         r, one = self.rewards, _one(rows)
-        f, flags = self._f[:, rows], self._flags[:, rows]
+        f, flags = self._f[:_N_FLOATS, rows], self._flags[:, rows]
         if one:  # one car: Python floats and bools from here on
             f, flags = f.tolist(), flags.tolist()
         # For a slice of cars these are views: read only before the stores at the end.
@@ -295,12 +298,13 @@ class Rules:
             r_col = _where(stall, r["stall_penalty"], r_col)
             stalled = stalled | stall
         mark = _where(mark, max_progress, mark_old)
-        self._f[:, rows] = (s_new, start_s, max_progress, progress, elapsed, speed, goal_progress,
-                            mark, last_time, x_new, y_new, start_time, time)  # fmt: skip
+        floats = (s_new, start_s, max_progress, progress, elapsed, speed, goal_progress, mark,
+                  last_time, x_new, y_new, start_time, time)  # fmt: skip
         self._flags[:, rows] = (goal, collision_old | hit, stalled)
-        if one:
-            self.terms[:, rows] = (r_goal, r_col, r_cp, r_rev, r["time_penalty"])
+        if one:  # the floats and the terms in one store
+            self._f[:, rows] = (*floats, r_goal, r_col, r_cp, r_rev, r["time_penalty"])
         else:  # some terms may be scalars for all cars
+            self._f[:_N_FLOATS, rows] = floats
             terms = self.terms
             terms[0, rows], terms[1, rows], terms[2, rows] = r_goal, r_col, r_cp
             terms[3, rows], terms[4, rows] = r_rev, r["time_penalty"]
@@ -359,10 +363,11 @@ class Rules:
         """The info keys (:data:`DIAGNOSTICS`) of the cars ``rows``: fresh ``(n,)`` arrays
         (views of a few fresh blocks, so nothing aliases the live state), or Python scalars
         for an int ``rows``."""
-        reported, flags, terms = self._reported[:, rows], self._flags[:, rows], self.terms[:, rows]
         checkpoint = self._next_cp[rows]
-        if _one(rows):
-            reported, flags, terms = reported.tolist(), flags.tolist(), terms.tolist()
+        if _one(rows):  # one read of the float block: the reported rows and the terms
+            f = self._f[:, rows].tolist()
+            reported, terms = f[: len(_REPORTED)], f[_N_FLOATS:]
+            flags = self._flags[:, rows].tolist()
             # The checkpoints passed, those at or below the distance (max_progress, never
             # NaN): a binary search in the car's sorted cp_ahead (begin_episode), not a
             # comparison with each.
@@ -370,7 +375,8 @@ class Rules:
             checkpoint, diverged = int(checkpoint), bool(diverged)
         else:
             passed = (self.cp_ahead[rows] <= self.max_progress[rows][..., None]).sum(axis=-1)
-            reported, flags, terms = reported.copy(), flags.copy(), terms.copy()
+            reported, flags = self._reported[:, rows].copy(), self._flags[:, rows].copy()
+            terms = self.terms[:, rows].copy()
             checkpoint, diverged = checkpoint.copy(), np.array(diverged, dtype=bool)
             x, y, yaw = np.array((x, y, yaw))
         arc, start, distance, progress, sim_time, speed = reported

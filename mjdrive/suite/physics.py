@@ -236,7 +236,8 @@ class Physics(dm_mujoco.Physics):
         model.actuator_forcerange[self._motors] = forcerange * g
 
     def apply_action(self, command, dt: float) -> None:
-        """Sets the wheel speed targets for one ``ACTION_TABLE`` row (see :func:`wheel_targets`)."""
+        """Sets the wheel speed targets for one drive command, an ``ACTION_TABLE`` row (see
+        :func:`wheel_targets`)."""
         ctrl = self._mj_data.ctrl
         ctrl[0], ctrl[1] = wheel_targets(
             command,

@@ -25,7 +25,7 @@ from dm_env import specs
 
 from mjdrive import checks, scene
 from mjdrive.car import (
-    ACTION_TABLE,
+    ACTION_COMMANDS,
     CONTINUOUS_HIGH,
     CONTINUOUS_LOW,
     D_MAX,
@@ -339,7 +339,7 @@ class TrackTask(base.Task):
         if self.continuous:
             command = continuous_command(validate_continuous_action(action))
         else:
-            command = ACTION_TABLE[validate_action(action)]
+            command = ACTION_COMMANDS[validate_action(action)]
         physics.apply_action(command, self.control_timestep)
 
     def after_step(self, physics: Physics) -> None:
@@ -386,7 +386,7 @@ class TrackTask(base.Task):
             return specs.BoundedArray(
                 (2,), np.float32, CONTINUOUS_LOW, CONTINUOUS_HIGH, name="speed_steer"
             )
-        return specs.DiscreteArray(len(ACTION_TABLE), dtype=np.int64, name="action")
+        return specs.DiscreteArray(len(ACTION_COMMANDS), dtype=np.int64, name="action")
 
 
 def _reward_terms(stall_penalty: float | None, **terms: float) -> dict[str, float]:
