@@ -69,7 +69,9 @@ def _one(rows) -> bool:
 
 
 def _any(cond) -> bool:
-    return bool(cond.any()) if isinstance(cond, np.ndarray) else bool(cond)
+    """Any car's ``cond``; ``count_nonzero`` is one C call where ``ndarray.any`` runs
+    numpy's Python-level ``_methods`` (a few of these run every vector step)."""
+    return np.count_nonzero(cond) > 0 if isinstance(cond, np.ndarray) else bool(cond)
 
 
 class Rules:

@@ -561,7 +561,7 @@ def test_substep_frames_see_the_state_of_every_substep():
     physics = env.physics
     model, data = physics.model.ptr, physics.data.ptr
     car = physics.model.name2id("car", "body")
-    adr = physics._range_adr
+    adr = physics.layout.range_adr
     seen = []
 
     def on_frame(p, dt):

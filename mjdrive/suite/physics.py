@@ -179,7 +179,9 @@ class Physics(dm_mujoco.Physics):
         model = self.model.ptr
         layout = self.layout = read_layout(model)
         self._walls = layout.walls
-        self._range_adr = layout.range_adr
+        adr = layout.range_adr  # a slice where the eight sit in order (one cheap copy)
+        contiguous = bool((np.diff(adr) == 1).all())
+        self._ranges = slice(int(adr[0]), int(adr[-1]) + 1) if contiguous else adr
         self._car_body = layout.car_body
         self._wheel_geoms = layout.wheel_geoms
         self._motors = layout.motors
@@ -257,7 +259,7 @@ class Physics(dm_mujoco.Physics):
 
     def ranges(self) -> np.ndarray:
         """The eight rangefinder readings (m); -1 means no wall within sight."""
-        return self._mj_data.sensordata[self._range_adr]  # fancy indexing copies
+        return self._mj_data.sensordata[self._ranges].copy()
 
     def pose(self) -> tuple[float, float, float]:
         """Car ``(x, y, yaw)`` in the map frame."""
