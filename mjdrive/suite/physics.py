@@ -207,10 +207,11 @@ class Physics(dm_mujoco.Physics):
         non-finite ``qpos``) sets :attr:`diverged` instead of raising, and the task ends the
         episode.
 
-        The warning check is dm_control's ``check_invalid_state`` (whose ``PhysicsError``
-        this caught), made as ``mjdrive.vector.batch_physics`` makes it: the warning counts
-        before and after, compared in plain Python. The context manager and the numpy calls
-        on a handful of numbers cost more than the check itself, on every step.
+        The warning check is the one dm_control's ``check_invalid_state`` makes, made as
+        ``mjdrive.vector.batch_physics`` makes it: MuJoCo's warning counts before and after,
+        compared in plain Python (a context manager and numpy calls on a handful of numbers
+        cost more than the check, every step). dm_control's ``suppress_physics_errors``
+        does not apply to it.
         """
         data, warnings = self._mj_data, self._warning_counts
         before = warnings.tolist()
