@@ -17,6 +17,7 @@ parameters' defaults and limits, the input checks, :class:`TrackError`) and
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 from pathlib import Path
@@ -256,12 +257,13 @@ class Track:
             return track_projection.project_near(self._near, self.width, x, y, s_hint)
         return track_projection.project_all(self._segments, self.cumulative_s, self.length, x, y)
 
-    @property
+    @functools.cached_property
     def _near(self):
-        """The segment tables of the hinted projections (cached)."""
-        return _cached(
-            self, "_near", lambda: track_projection.near_tables(self._segments, self.cumulative_s)
-        )
+        """The segment tables of the hinted projections, built once. A ``cached_property``,
+        not ``_cached`` as the others: :meth:`project` reads it on every env step, and after
+        the first read it is a plain attribute, where ``_cached`` costs a lambda and two dict
+        lookups per read."""
+        return track_projection.near_tables(self._segments, self.cumulative_s)
 
     def project_batch(
         self, x: np.ndarray, y: np.ndarray, s_hint: np.ndarray

@@ -176,8 +176,9 @@ class TrackEnv(gymnasium.Env):
             action = action[0]
         ts = self._env.step(action)
         info = dict(self._env.task.diagnostics)
-        terminated = bool(ts.last() and ts.discount == 0.0)
-        truncated = bool(ts.last() and not terminated)
+        last = ts.last()
+        terminated = bool(last and ts.discount == 0.0)
+        truncated = bool(last and not terminated)
         return ts.observation["state"], float(ts.reward), terminated, truncated, info
 
     def render(self):

@@ -334,7 +334,7 @@ class WallPool:
         self._lo_y, self._hi_y = j * c, (j + 1) * c
         for rows, writes in zip(g.cell_pools(i, j), self._writes, strict=True):
             for table, view in writes:
-                np.take(table, rows, axis=0, out=view)
+                table.take(rows, axis=0, out=view)  # the method: np.take adds a Python call
         self.rewrites += 1
 
 
