@@ -111,6 +111,7 @@ class TrackEnv(gymnasium.Env):
             domain, task, task_kwargs=kwargs, environment_kwargs=environment_kwargs
         )
         self.task_name = task
+        self._episode_over = False  # step() after the end needs a reset() first
         self.continuous = bool(self._env.task.continuous)
         spec = self._env.observation_spec()["state"]
         self.observation_space = spaces.Box(spec.minimum, spec.maximum, spec.shape, np.float32)
@@ -169,14 +170,22 @@ class TrackEnv(gymnasium.Env):
         if seed is not None:
             self._env.task.random.seed(seed)
         ts = self._env.reset()
+        self._episode_over = False
         return ts.observation["state"], dict(self._env.task.diagnostics)
 
     def step(self, action):
         if not self.continuous and isinstance(action, np.ndarray) and action.shape == (1,):
             action = action[0]
+        if self._episode_over:
+            # dm_control would start a new episode here, silently, with a reward of None
+            raise RuntimeError(
+                "step() after the episode ended (terminated or truncated): call reset() "
+                "before the next step"
+            )
         ts = self._env.step(action)
         info = dict(self._env.task.diagnostics)
         last = ts.last()
+        self._episode_over = last
         terminated = bool(last and ts.discount == 0.0)
         truncated = bool(last and not terminated)
         return ts.observation["state"], float(ts.reward), terminated, truncated, info

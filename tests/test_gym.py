@@ -135,3 +135,20 @@ def test_fixed_start_fraction_mixes_fixed_starts_into_the_dynamic_start():
     for bad in (-0.1, 1.5, float("nan")):
         with pytest.raises(ValueError, match="fixed_start_fraction"):
             starts(bad, n=1)
+
+
+def test_a_step_after_the_episode_ended_asks_for_a_reset():
+    env = gymnasium.make(
+        "mjdrive/TrackFixedStart-v1", track="oval", task_kwargs={"time_limit": 0.3}
+    )
+    env.reset(seed=0)
+    truncated = False
+    for _ in range(10):
+        *_, terminated, truncated, _ = env.step(0)
+        if terminated or truncated:
+            break
+    assert truncated
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(0)
+    env.reset(seed=1)
+    env.step(0)  # a reset lets it go on
