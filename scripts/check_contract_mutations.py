@@ -45,7 +45,7 @@ MUTATIONS = [
     Replace(
         "stall penalty = collision -> 0",
         TRACK,
-        'self.rewards["collision_penalty"] if stall_penalty is None',
+        'rewards["collision_penalty"] if stall_penalty is None',
         "0.0 if stall_penalty is None",
     ),
     Replace("STALL_DISTANCE 1.0 -> 0.05", RULES, "STALL_DISTANCE = 1.0", "STALL_DISTANCE = 0.05"),
