@@ -8,6 +8,7 @@ checkpoint and speed, the range noise already applied); nothing here keeps any s
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
 
@@ -51,7 +52,8 @@ def state(ranges, x, y, yaw, next_x, next_y, speed, d_max: float, v_max: float) 
     rays *= 1.0 / d_max  # in float32, the dtype of the state
     np.minimum(rays, 1.0, out=rays)  # d_max * (1 / d_max) can round to 1 + 1 ulp
     if out.ndim == 1:  # one car: its ten numbers checked in Python
-        finite = all(map(math.isfinite, out.tolist()))
+        values_1d = cast("list[float]", out.tolist())  # one car: a flat list
+        finite = all(map(math.isfinite, values_1d))
     else:
         finite = bool(np.isfinite(out).all())
     if not finite:

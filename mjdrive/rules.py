@@ -71,7 +71,7 @@ def _one(rows) -> bool:
 def _any(cond) -> bool:
     """Any car's ``cond``; ``count_nonzero`` is one C call where ``ndarray.any`` runs
     numpy's Python-level ``_methods`` (a few of these run every vector step)."""
-    return np.count_nonzero(cond) > 0 if isinstance(cond, np.ndarray) else bool(cond)
+    return bool(np.count_nonzero(cond)) if isinstance(cond, np.ndarray) else bool(cond)
 
 
 class Rules:

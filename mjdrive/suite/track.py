@@ -16,6 +16,7 @@ accessors are in :mod:`mjdrive.suite.physics`, the car in :mod:`mjdrive.car`.
 from __future__ import annotations
 
 import collections
+from collections.abc import Sequence
 
 import numpy as np
 from dm_control.rl import control
@@ -337,7 +338,8 @@ class TrackTask(base.Task):
     # ------------------------------------------------------------------ stepping
     def before_step(self, action, physics: Physics) -> None:
         if self.continuous:
-            command = continuous_command(validate_continuous_action(action))
+            valid = validate_continuous_action(action)
+            command: Sequence[float] | np.ndarray = continuous_command(valid)
         else:
             command = ACTION_COMMANDS[validate_action(action)]
         physics.apply_action(command, self.control_timestep)

@@ -57,9 +57,9 @@ class TrackSetEnvironment(dm_env.Environment):
         cache_size: int = DEFAULT_CACHE_SIZE,
     ):
         random = checks.seed("random", random)
-        self.random = random if isinstance(random, np.random.RandomState) else None
-        if self.random is None:
-            self.random = np.random.RandomState(random)
+        self.random: np.random.RandomState = (
+            random if isinstance(random, np.random.RandomState) else np.random.RandomState(random)
+        )
         self.cache_size = checks.integer("cache_size (track envs kept)", cache_size, minimum=1)
         self.tracks = tracks
         self._make_env = make_env
