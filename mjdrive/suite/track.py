@@ -16,7 +16,6 @@ accessors are in :mod:`mjdrive.suite.physics`, the car in :mod:`mjdrive.car`.
 from __future__ import annotations
 
 import collections
-from collections.abc import Sequence
 
 import numpy as np
 from dm_control.rl import control
@@ -338,10 +337,9 @@ class TrackTask(base.Task):
     # ------------------------------------------------------------------ stepping
     def before_step(self, action, physics: Physics) -> None:
         if self.continuous:
-            valid = validate_continuous_action(action)
-            command: Sequence[float] | np.ndarray = continuous_command(valid)
-        else:
-            command = ACTION_COMMANDS[validate_action(action)]
+            command = continuous_command(validate_continuous_action(action))
+        else:  # a table row as a tuple: the single car's path reads Python floats
+            command = ACTION_COMMANDS[validate_action(action)]  # type: ignore[assignment]
         physics.apply_action(command, self.control_timestep)
 
     def after_step(self, physics: Physics) -> None:
