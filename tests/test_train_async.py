@@ -224,6 +224,31 @@ def test_async_cuda_without_gpu_is_a_clear_error(capsys):
     assert "torch.cuda.is_available() is False" in capsys.readouterr().err
 
 
+def test_ctrl_c_while_the_learner_starts_exits_130_with_the_resume_command(
+    tmp_path, capsys, monkeypatch
+):
+    """A Ctrl-C before the loop's signal handling (here: while waiting for the learner to
+    start) is exit 130 and one line that says how to go on, not a KeyboardInterrupt
+    traceback; the command it names then runs the run to its end."""
+
+    def interrupted(self, timeout=600.0):
+        raise KeyboardInterrupt
+
+    argv = [
+        "--mode", "async", "--async-learner", "thread", "--track", "oval",
+        "--name", "k", "--runs-dir", str(tmp_path), "--max-episodes", "1",
+        "--num-envs", "2", "--hidden", "16", "16", "--buffer-size", "2000",
+    ]  # fmt: skip
+    with monkeypatch.context() as m:
+        m.setattr(LearnerWorker, "wait_running", interrupted)
+        assert dqn.main(argv) == 130
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and f"mjdrive-train --resume {tmp_path / 'k'}" in err
+    with pytest.warns(RuntimeWarning, match="no checkpoint.pt yet"):  # nothing was trained
+        assert dqn.main(["--resume", str(tmp_path / "k")]) == 0
+    assert "stopped (max_episodes)" in capsys.readouterr().out
+
+
 # --- cores ---------------------------------------------------------------------------------
 def test_the_learner_gets_the_last_core_and_the_actor_the_others():
     assert learner_split(None) is None and learner_split(frozenset({3})) is None

@@ -9,7 +9,8 @@ evaluations, best.pt) and the
 :class:`~mjdrive.train.runs.logger.RunLogger` (the run folder).
 
 Exit codes of ``mjdrive-train``: 0 finished (a stop criterion was met), 130 interrupted by
-SIGINT or SIGTERM after a final checkpoint was written (resume with ``--resume``), 2 bad
+SIGINT or SIGTERM after a final checkpoint was written (resume with ``--resume``), or by a
+Ctrl-C while the run was being set up or closed (the message says how to go on), 2 bad
 configuration, unusable checkpoint, or a run folder in use by another trainer (run_lock.py),
 3 a write to the run folder failed (disk full, read-only folder; the message names the file):
 the last checkpoint is intact, resume with ``--resume`` once the cause is fixed, 4 the async
@@ -31,7 +32,7 @@ from mjdrive.train.runs.checkpoint import CheckpointError, prepare_run_folder
 from mjdrive.train.runs.lock import RunLock
 from mjdrive.train.runs.session import LearnerDied
 
-from mjdrive.run_folder import remove_stale_temp_files
+from mjdrive.run_folder import CONFIG, remove_stale_temp_files
 
 __all__ = ["train", "main", "LearnerDied"]
 
@@ -93,6 +94,20 @@ def _best_text(best: dict | None) -> str:
     return f"{best['distance']:.1f} m (episode {best['episode']}{done})"
 
 
+def _setup_resume_hint(cfg: TrainConfig | None) -> str:
+    """What a Ctrl-C before the training loop (building the envs, starting the learner) or
+    after it (closing) left, and how to go on: the loop itself stops at a checkpoint."""
+    if cfg is None:
+        return "before the run was set up; nothing was written"
+    run_dir = Path(cfg.run_dir())
+    if (run_dir / CONFIG).is_file():
+        return (
+            f"while the run was starting or closing; {run_dir} holds nothing after its last "
+            f"checkpoint (if any); go on with: mjdrive-train --resume {run_dir}"
+        )
+    return "while the run was starting; nothing was written; rerun the same command"
+
+
 def main(argv: list[str] | None = None) -> int:
     """``mjdrive-train``: parse the CLI, train, return the exit code (0, 130, 2, 3 or 4)."""
     cfg = None
@@ -117,6 +132,9 @@ def main(argv: list[str] | None = None) -> int:
     except LearnerDied as exc:
         print(f"mjdrive-train: error: {exc}", file=sys.stderr)
         return 4
+    except KeyboardInterrupt:  # outside the loop's StopSignals: setting up or closing
+        print(f"mjdrive-train: interrupted {_setup_resume_hint(cfg)}", file=sys.stderr)
+        return 130
     print(
         f"run {result['run_dir']}: stopped ({result['stop_reason']}) after "
         f"{result['episodes']} episodes, {result['env_steps']} env steps, "
