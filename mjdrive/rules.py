@@ -25,6 +25,7 @@ import numpy as np
 from mjdrive import observation
 from mjdrive.car import N_RAYS
 from mjdrive.elementwise import map_float
+from mjdrive.start_focus import make_start_focus
 
 #: New forward progress (m) that restarts the stall clock.
 STALL_DISTANCE = 1.0
@@ -97,6 +98,7 @@ class Rules:
         self.continuous = task.continuous
         self.start_period = task.start_period
         self.fixed_start_fraction = task.fixed_start_fraction
+        self.start_focus = None  # set_start_focus: none draws what a task without it draws
         self.lateral_jitter, self.yaw_jitter = task.lateral_jitter, task.yaw_jitter
         self.range_noise = task.range_noise
         self.friction_range, self.motor_gain_range = task.friction_range, task.motor_gain_range
@@ -146,6 +148,8 @@ class Rules:
                 s = random.uniform(0.0, track.length)
                 if self.fixed_start_fraction and random.uniform() < self.fixed_start_fraction:
                     s = 0.0
+                if self.start_focus is not None:
+                    s = self.start_focus.draw(random, s, track.length)
                 lateral = random.uniform(-self.lateral_jitter, self.lateral_jitter)
                 yaw = random.uniform(-self.yaw_jitter, self.yaw_jitter)
                 self.start_pose[i] = track.start_pose(s, lateral, yaw)
@@ -157,6 +161,12 @@ class Rules:
             self.start_pose[i] = track.start_pose(0.0, lateral, yaw)
         self.episodes[i] += 1
         return self.start_pose[i]
+
+    def set_start_focus(self, arcs, share, lead, spread) -> None:
+        """Moves a share of every car's later dynamic start draws just before ``arcs``
+        (:func:`mjdrive.start_focus.make_start_focus`; share 0 or no arcs: none)."""
+        focus = make_start_focus(arcs, share, lead, spread, self._length, self.dynamic_start)
+        self.start_focus = focus
 
     def begin_episode(self, i: int, time: float) -> None:
         """Car ``i``'s episode bookkeeping at its start (before the first :meth:`after_step`).

@@ -23,6 +23,7 @@ from mjdrive.car import (
     wheel_targets_batch,
 )
 from mjdrive.rules import DIAGNOSTICS, Rules
+from mjdrive.start_focus import DEFAULT_LEAD, DEFAULT_SPREAD
 from mjdrive.vector import arguments
 from mjdrive.vector.batch_physics import BatchPhysics
 
@@ -297,6 +298,11 @@ class TrackVectorEnv(gymnasium.vector.VectorEnv):
                 f"pause() takes a bool array of shape ({self.num_envs},), got {mask!r}"
             )
         self.physics.paused |= mask
+
+    def set_start_focus(self, arcs, share, lead=DEFAULT_LEAD, spread=DEFAULT_SPREAD) -> None:
+        """Moves a share of the cars' later dynamic start draws just before ``arcs``
+        (:mod:`mjdrive.start_focus`); not in :meth:`get_rng_state` (a resume sets it again)."""
+        self.task.set_start_focus(arcs, share, lead, spread)
 
     def render(self):
         """The frame of car :attr:`render_env_index` (``(height, width, 3)`` uint8).
