@@ -6,7 +6,8 @@ study (which aggregates). A run lives in ``runs/<name>/``::
     config.json        the TrainConfig of the run
     provenance.json    one record per start or resume: time, code (version, git commit), machine
     metrics.csv        one row per training episode (METRICS_COLUMNS)
-    eval.csv           one row per greedy evaluation (EVAL_COLUMNS [+ EVAL_STARTS_COLUMNS])
+    eval.csv           one row per greedy evaluation (EVAL_COLUMNS [+ EVAL_STARTS_COLUMNS]
+                       [+ EVAL_PRIORITY_COLUMNS])
     checkpoint.pt      the latest resumable state; best.pt the best greedy policy
     tb/                TensorBoard events
 
@@ -68,6 +69,9 @@ EVAL_COLUMNS = [
 ]
 #: eval.csv columns added by ``--eval-starts N`` > 0.
 EVAL_STARTS_COLUMNS = ["starts_distance", "starts_completed"]
+#: eval.csv column added by ``--start-priority`` > 0: the failure arcs the training envs start
+#: before after this evaluation (the window's; 0 before the first traversal).
+EVAL_PRIORITY_COLUMNS = ["start_priority_arcs"]
 #: metrics.csv of a run on another Gymnasium env (``--env-id``): these, then the env's
 #: reward terms (its ``r_*`` info keys, summed over the episode) and the numeric info keys of
 #: an episode's last step, in the order its first episode reported them, then
@@ -147,7 +151,8 @@ class CsvWriter:
             if header != self.columns:
                 raise ValueError(
                     f"{self.path} has the columns {header}, but this run writes {self.columns}; "
-                    "an option that changes them (--eval-starts) cannot change on --resume"
+                    "an option that changes them (--eval-starts, --start-priority) cannot "
+                    "change on --resume"
                 )
         self.f = open(self.path, "a", newline="", encoding="utf-8")  # noqa: SIM115
         self.w = csv.writer(self.f)

@@ -52,6 +52,11 @@ RESTORES = [
         RUN,
         "set_env_rng_states(envs, env_rng[: cfg.num_envs])  # (0.2.0 added the eval env's)",
     ),
+    DeleteLine(
+        "start priority window (--start-priority)",
+        RUN,
+        'priority.load_state_dict(ckpt.get("start_priority"))',
+    ),
     # --- the three generators set_rng_state restores (train/runs/checkpoint.py)
     DeleteLine(
         "  python random (in set_rng_state)", CKPT, 'random.setstate(_tuplify(state["python"]))'
@@ -110,6 +115,11 @@ RESTORES = [
         "mjdrive/rules.py",
         "if start is not None:",
         "if False:",
+    ),
+    DeleteLine(
+        "  its hand-over (StartPriority)",
+        "train/runs/start_priority.py",
+        "self._hand_over()  # the envs start before the same failures again",
     ),
     # --- the update budget's fraction of an update carried over (train/actor_learner/loop_sync.py)
     Replace(

@@ -264,3 +264,19 @@ TINY_TRAIN = dict(
     tensorboard=True,
     seed=3,
 )
+
+
+def traversed_from_the_start(monkeypatch) -> None:
+    """Runs that count as past their first traversal from episode 0, as if an evaluation
+    before the first episode had completed (a resumed run then reads its checkpoint's
+    counters): a tiny run never gets round a track, and the options of the fine-tuning phase
+    (--start-priority) need one to be seen."""
+    from mjdrive.train.runs.session import RunState
+
+    init = RunState.__init__
+
+    def traversed(self, cfg) -> None:
+        init(self, cfg)
+        self.note_traversal(True, 0)
+
+    monkeypatch.setattr(RunState, "__init__", traversed)

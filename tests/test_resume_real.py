@@ -33,7 +33,7 @@ import gymnasium
 import numpy as np
 import pytest
 import torch
-from helpers import TINY_TRAIN
+from helpers import TINY_TRAIN, traversed_from_the_start
 from mjdrive.train import Actor, dqn
 from mjdrive.train.actor_learner import loop_sync
 from mjdrive.train.config import TrainConfig
@@ -174,6 +174,22 @@ def test_resumed_run_has_the_uninterrupted_future(tmp_path, monkeypatch):
     fall inside a start's period (the held start is in the env's RNG state)."""
     kw = {**BASE["task_kwargs"], "start_period": 2}
     _check_same_future(tmp_path, monkeypatch, train_freq=3, task_kwargs=kw)
+
+
+def test_resumed_run_with_start_priority_has_the_uninterrupted_future(tmp_path, monkeypatch):
+    """``--start-priority`` on, past the first traversal from episode 0 (so the checkpoint
+    after episode 12 holds the failures of the evaluation after episode 7, which the envs
+    start before): the resumed run hands its envs the same failures again, so its starts
+    are the uninterrupted run's."""
+    traversed_from_the_start(monkeypatch)
+    _check_same_future(
+        tmp_path,
+        monkeypatch,
+        start_priority=0.5,
+        start_priority_lead=30.0,
+        start_priority_spread=20.0,
+        start_priority_window=3,
+    )
 
 
 class GlobalNoise(gymnasium.Wrapper):

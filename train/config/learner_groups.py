@@ -18,6 +18,8 @@ from typing import ClassVar
 
 from mjdrive.train.config.fields import ConfigGroup, opt
 
+from mjdrive.start_focus import DEFAULT_LEAD, DEFAULT_SPREAD
+
 __all__ = [
     "NetworkConfig",
     "TargetConfig",
@@ -215,7 +217,7 @@ class ExplorationConfig(ConfigGroup):
 @dataclass
 class FineTuneConfig(ConfigGroup):
     """Fine-tuning: from other weights (--init-from), and the phase after the first full
-    traversal (its eps, lr and length)."""
+    traversal (its eps, lr, policy average, prioritised starts and length)."""
 
     title: ClassVar[str] = "fine-tuning"
 
@@ -244,9 +246,32 @@ class FineTuneConfig(ConfigGroup):
         "holds a lap that has shortened; a fast one before it lets the first traversal show "
         "early). Needs --policy-ema > 0; 0: --policy-ema's rate throughout.",
     )
+    start_priority: float = opt(
+        0.0,
+        "Prioritised starts (--start dynamic): from the first full traversal on, this share "
+        "of the dynamic start draws puts the car 'lead' to 'lead + spread' m before a place "
+        "where a greedy evaluation drive of the last --start-priority-window evaluations "
+        "failed (fixed-start and --eval-starts drives alike; a failure drawn uniformly); the "
+        "rest stay the task's. 0: off, the paper's uniform dynamic start.",
+    )
+    start_priority_window: int = opt(
+        10,
+        "--start-priority: the failures of this many last evaluations are the places to "
+        "start before.",
+        minimum=1,
+    )
+    start_priority_lead: float = opt(
+        DEFAULT_LEAD,
+        "--start-priority: metres between a failure and the latest start put before it.",
+    )
+    start_priority_spread: float = opt(
+        DEFAULT_SPREAD,
+        "--start-priority: metres before that over which those starts spread uniformly.",
+    )
 
     def validate(self) -> None:
-        """An lr >= 0, an eps <= 1 (< 0: off) and a length of -1 (off) or more."""
+        """An lr >= 0, an eps <= 1 (< 0: off), a length of -1 (off) or more, and a start
+        priority share in [0, 1) with a lead and spread >= 0."""
         self._check_declared(FineTuneConfig)
         if not (math.isfinite(self.fine_tune_lr) and 0.0 <= self.fine_tune_lr):
             self._bad("fine_tune_lr", "must be >= 0 (0: the lr schedule's throughout), e.g. 3e-5")
@@ -265,6 +290,15 @@ class FineTuneConfig(ConfigGroup):
                 "changes the rate of the --policy-ema average, which is off: give --policy-ema "
                 "RATE too (e.g. --policy-ema 3e-5 --fine-tune-policy-ema 1e-5)",
             )
+        if not (math.isfinite(self.start_priority) and 0.0 <= self.start_priority < 1.0):
+            self._bad(
+                "start_priority",
+                "must be a share in [0, 1) of the start draws (0: off; 1 would leave no "
+                "uniform start), e.g. 0.3",
+            )
+        for name in ("start_priority_lead", "start_priority_spread"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                self._bad(name, "must be >= 0 metres, e.g. 150")
 
 
 @dataclass

@@ -125,7 +125,8 @@ class TrainConfig(
         return self
 
     def _validate_across_groups(self) -> None:
-        """What --env-id rules out of the evaluation, and that some stop is set."""
+        """What --env-id rules out of the evaluation, what --start-priority needs, and that
+        some stop is set."""
         if self.env_id:
             for name, why in (
                 ("eval_starts", "drives from start points along an mjdrive track"),
@@ -133,6 +134,25 @@ class TrainConfig(
             ):
                 if getattr(self, name):
                     self._bad(name, f"must be 0 with --env-id {self.env_id}: it {why}")
+        if self.start_priority > 0:
+            if self.env_id:
+                self._bad(
+                    "start_priority",
+                    f"must be 0 with --env-id {self.env_id}: it moves the start draws of the "
+                    "mjdrive task's dynamic start (drop --env-id and give --start dynamic)",
+                )
+            if self.start != "dynamic":
+                self._bad(
+                    "start_priority",
+                    f"moves dynamic start draws, and --start {self.start} draws none: give "
+                    "--start dynamic (or drop --start-priority)",
+                )
+            if not self.eval_every:
+                self._bad(
+                    "start_priority",
+                    "starts before the places where greedy evaluations failed, and "
+                    "--eval-every 0 runs none: give --eval-every N > 0",
+                )
         if (
             self.max_episodes == 0
             and self.max_env_steps == 0

@@ -9,7 +9,8 @@ evaluate` runs one in the caller's thread (the synchronous loop); :meth:`Evaluat
 it in a background thread on a frozen copy of the weights while the actor keeps stepping (the
 actor-learner), and :meth:`Evaluator.poll` hands back the finished ones. Either way
 :meth:`Evaluator.record` writes the eval.csv row, keeps best.pt (``--best-by``) and its
-trajectory, and notes the first full traversal.
+trajectory, notes the first full traversal and, with ``--start-priority``, hands the
+drives' failures to the training envs (:mod:`mjdrive.train.runs.start_priority`).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from mjdrive.train.config import TrainConfig
 from mjdrive.train.runs.checkpoint import save_checkpoint
 from mjdrive.train.runs.logger import RunLogger
 from mjdrive.train.runs.session import RunState
+from mjdrive.train.runs.start_priority import FAILURE_ARCS, StartPriority, failure_arcs
 
 from mjdrive import run_folder, seeds
 from mjdrive.evaluation import evaluate_batch, summarize
@@ -98,6 +100,9 @@ class Evaluator:
         """The CPU cores of the background evaluation thread (``None``: those of the thread
         that starts it)."""
         self._pending: list[tuple[Future, dict]] = []
+        self.start_priority: StartPriority | None = None
+        """``--start-priority``'s failure window (set by ``build_run``): :meth:`record` adds
+        each evaluation's failures to it."""
 
     def due(self, episode: int) -> bool:
         """Whether an evaluation follows training episode ``episode``."""
@@ -110,8 +115,10 @@ class Evaluator:
         """Drive greedily with ``q_net``; returns ``(summary, fixed-start results)``.
 
         ``summary`` is :func:`summarize` of the fixed-start drives plus, with
-        ``--eval-starts``, ``starts_distance`` and ``starts_completed``. A video is recorded
-        every ``--video-every`` evaluations (named after ``episode``).
+        ``--eval-starts``, ``starts_distance`` and ``starts_completed`` and, with
+        ``--start-priority``, the failure arcs of all the drives (:data:`FAILURE_ARCS`, which
+        :meth:`record` takes out). A video is recorded every ``--video-every`` evaluations
+        (named after ``episode``).
         """
         device = torch.device(device)
         self.n_evals += 1
@@ -121,13 +128,15 @@ class Evaluator:
                 return q_net(torch.from_numpy(o).to(device)).argmax(dim=1).cpu().numpy()
 
         results = evaluate_batch(act_batch, self.envs, seed=self.fixed_seed, trajectory=True)
-        s = summarize(results)
+        s, drives = summarize(results), []
         if self.starts_envs is not None:
             drives = evaluate_batch(
                 act_batch, self.starts_envs, seed=self.starts_seed, trajectory=False
             )
             s["starts_distance"] = float(np.mean([d["distance"] for d in drives]))
             s["starts_completed"] = int(sum(d["completed"] for d in drives))
+        if self.cfg.start_priority > 0:
+            s[FAILURE_ARCS] = failure_arcs(results + drives)
         if self.cfg.video_every and self.n_evals % self.cfg.video_every == 0:
             self._video(act_batch, episode)
         return s, results
@@ -158,7 +167,8 @@ class Evaluator:
         wall: float | None = None,
     ) -> None:
         """Log an evaluation, keep best.pt, note the first traversal (its policy in
-        first_traversal.pt).
+        first_traversal.pt), and hand the failures to :attr:`start_priority` (eval.csv's
+        ``start_priority_arcs``: the failures the training envs now start before).
 
         Args:
             s: the summary from :meth:`evaluate`.
@@ -171,7 +181,13 @@ class Evaluator:
         """
         at = dict(state.counters) if at is None else at
         ep, steps = at["episodes"], at["env_steps"]
-        logger.evaluation(s, ep, steps, state.wall() if wall is None else wall)
+        s = dict(s)
+        arcs, logged = s.pop(FAILURE_ARCS, None), s
+        if self.start_priority is not None and arcs is not None:
+            traversed = state.counters["first_traversal_episode"] is not None or s["completed"]
+            n = self.start_priority.record(arcs, traversed=bool(traversed))
+            logged = {**s, "start_priority_arcs": n}
+        logger.evaluation(logged, ep, steps, state.wall() if wall is None else wall)
         policy = {
             "obs_dim": self.obs_dim,
             "n_actions": self.n_actions,

@@ -36,6 +36,7 @@ from mjdrive.train.runs.checkpoint import (
 )
 from mjdrive.train.runs.logger import RunLogger
 from mjdrive.train.runs.session import RunState
+from mjdrive.train.runs.start_priority import StartPriority
 
 from mjdrive import run_folder
 
@@ -60,6 +61,8 @@ class Run:
     obs_dim: int
     n_actions: int
     resumed: bool
+    start_priority: StartPriority | None = None
+    """``--start-priority``'s failure window (``None``: off)."""
 
     def env_rng(self) -> list:
         """Task random states of the training envs (evaluations reseed their envs each time)."""
@@ -111,6 +114,8 @@ def build_run(
     obs_dim = int(np.prod(envs.single_observation_space.shape))
     n_actions = int(envs.single_action_space.n)
     evaluator = Evaluator(cfg, env_fn, run_dir, obs_dim, n_actions)
+    if cfg.start_priority > 0:
+        evaluator.start_priority = StartPriority(cfg, envs)
     learner = Learner(cfg, obs_dim, n_actions, "cpu" if learner_on_cpu else device)
     if cfg.init_from and not resume:
         learner.load_weights(cfg.init_from)
@@ -129,6 +134,7 @@ def build_run(
             explore_rng=explore_rng,
             obs_dim=obs_dim,
             n_actions=n_actions,
+            priority=evaluator.start_priority,
         )
     logger = RunLogger(run_dir, cfg, resume_from=ckpt["counters"] if ckpt else None)
     actor = _make_actor(cfg, envs, learner, buffer, explore_rng, device, actor_on_cpu)
@@ -147,6 +153,7 @@ def build_run(
         obs_dim=obs_dim,
         n_actions=n_actions,
         resumed=resume,
+        start_priority=evaluator.start_priority,
     )
 
 
@@ -184,6 +191,7 @@ def _restore(
     explore_rng: np.random.Generator,
     obs_dim: int,
     n_actions: int,
+    priority: StartPriority | None,
 ) -> dict:
     """Load ``checkpoint.pt`` into the freshly built, freshly seeded parts and return it.
 
@@ -205,6 +213,8 @@ def _restore(
         buffer.rng.bit_generator.state = ckpt["buffer_rng"]
     env_rng = ckpt.get("env_rng", [])
     set_env_rng_states(envs, env_rng[: cfg.num_envs])  # (0.2.0 added the eval env's)
+    if priority is not None:  # the failure window, handed to the envs again
+        priority.load_state_dict(ckpt.get("start_priority"))
     return ckpt
 
 
@@ -261,6 +271,8 @@ def checkpoint_payload(run: Run, learner_state: dict, buffer_rng: dict) -> dict:
         "buffer_rng": buffer_rng,
         "env_rng": run.env_rng(),
     }
+    if run.start_priority is not None:  # --start-priority's failure window
+        payload["start_priority"] = run.start_priority.state_dict()
     if "q_net_policy" in learner_state:  # the --policy-ema average
         payload["q_net_policy"] = learner_state["q_net_policy"]
     if cfg.save_buffer:

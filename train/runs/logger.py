@@ -31,6 +31,7 @@ from mjdrive.provenance import code_info, machine_info, now
 from mjdrive.rules import TERMS
 from mjdrive.run_folder import (
     EVAL_COLUMNS,
+    EVAL_PRIORITY_COLUMNS,
     EVAL_STARTS_COLUMNS,
     GYM_EVAL_COLUMNS,
     GYM_METRICS_HEAD,
@@ -93,9 +94,10 @@ class RunLogger:
             self.metrics = CsvWriter(self.run_dir / run_folder.METRICS, header)
         starts = cfg.eval_every > 0 and cfg.eval_starts > 0
         eval_columns = GYM_EVAL_COLUMNS if self.gym else EVAL_COLUMNS
-        self.evals = CsvWriter(
-            self.run_dir / run_folder.EVAL, eval_columns + (EVAL_STARTS_COLUMNS if starts else [])
-        )
+        eval_columns = eval_columns + (EVAL_STARTS_COLUMNS if starts else [])
+        if cfg.start_priority > 0:
+            eval_columns = eval_columns + EVAL_PRIORITY_COLUMNS
+        self.evals = CsvWriter(self.run_dir / run_folder.EVAL, eval_columns)
         write_json(self.run_dir / run_folder.CONFIG, cfg.to_dict())
         run_folder.append_provenance(
             self.run_dir,
