@@ -175,3 +175,19 @@ def test_envs_that_cannot_take_a_focus_and_a_lead_past_the_track_are_refused(tmp
     cfg = TrainConfig(name="b", runs_dir=str(tmp_path), start_priority=0.3, **long)
     with pytest.raises(ValueError, match="--start-priority-lead 150 .* shorter than the track"):
         dqn.train(cfg)
+
+
+@pytest.mark.slow
+def test_the_actor_learner_hands_the_failures_over_too(tmp_path, monkeypatch):
+    """--mode async: evaluations run in the background and are recorded in the actor's
+    thread, which hands their failures to its envs."""
+    traversed_from_the_start(monkeypatch)
+    calls = _record_focus(monkeypatch)
+    kw = dict(RUN, max_episodes=20, mode="async", async_learner="thread")
+    dqn.train(TrainConfig(name="r", runs_dir=str(tmp_path), start_priority=0.5, **kw))
+    evals = _rows(tmp_path / "r" / "eval.csv")
+    assert len(evals) == 4 and len(calls) == 1 + len(evals)
+    assert [int(r["start_priority_arcs"]) for r in evals] == [len(c[0]) for c in calls[1:]]
+    assert all(n > 0 for n in (len(c[0]) for c in calls[1:]))
+    window = load_checkpoint(tmp_path / "r" / "checkpoint.pt")["start_priority"]
+    assert sum(window["window"], []) == pytest.approx(calls[-1][0])

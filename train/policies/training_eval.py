@@ -184,7 +184,7 @@ class Evaluator:
         s = dict(s)
         arcs, logged = s.pop(FAILURE_ARCS, None), s
         if self.start_priority is not None and arcs is not None:
-            traversed = state.counters["first_traversal_episode"] is not None or s["completed"]
+            traversed = state.counters["first_traversal_episode"] is not None or s.get("completed")
             n = self.start_priority.record(arcs, traversed=bool(traversed))
             logged = {**s, "start_priority_arcs": n}
         logger.evaluation(logged, ep, steps, state.wall() if wall is None else wall)
