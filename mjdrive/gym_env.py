@@ -262,12 +262,15 @@ def register_envs() -> None:
     ids += [(i, {"task": t, "continuous": True}, vector) for i, t in CONTINUOUS_ENV_IDS.items()]
     entry = "mjdrive.gym_env:TrackEnv"
     entries = [(*spec, entry) for spec in ids]
-    # Procedural tracks (mjdrive.procgen_env): make_vec gives a SyncVectorEnv of them, each
-    # car on its own tracks (mjdrive.vector steps cars of one track only).
-    procgen = "mjdrive.procgen_env:ProcgenTrackEnv"
-    entries += [(i, {"task": t}, None, procgen) for i, t in PROCGEN_ENV_IDS.items()]
+    # Procedural tracks (mjdrive.procgen_env): make_vec gives a ProcgenVectorEnv, each car
+    # on its own generated tracks.
+    procgen, procgen_vector = (
+        "mjdrive.procgen_env:ProcgenTrackEnv",
+        "mjdrive.vector:ProcgenVectorEnv",
+    )
+    entries += [(i, {"task": t}, procgen_vector, procgen) for i, t in PROCGEN_ENV_IDS.items()]
     entries += [
-        (i, {"task": t, "continuous": True}, None, procgen)
+        (i, {"task": t, "continuous": True}, procgen_vector, procgen)
         for i, t in PROCGEN_CONTINUOUS_ENV_IDS.items()
     ]
     for env_id, kwargs, vector_entry_point, entry_point in entries:

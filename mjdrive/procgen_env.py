@@ -42,8 +42,10 @@ class ProcgenTrackEnv(TrackEnv):
             As :class:`mjdrive.gym_env.TrackEnv`'s (``task_kwargs`` apply on every track;
             ``width`` / ``height`` are the frame's pixels).
 
-    ``reset(seed=s)`` seeds the draws of the track and of its start; ``info`` (reset and
-    every step) carries ``track_index`` and ``track_seed`` besides the task's keys.
+    ``reset(seed=s)`` seeds the draws of the track and of its start; ``reset(options=
+    {"track_index": i})`` drives track ``i`` of the set instead of a drawn one (the draw is
+    still made, so later episodes do not change). ``info`` (reset and every step) carries
+    ``track_index`` and ``track_seed`` besides the task's keys.
 
     Version history:
         * v1: new in 0.2.0: the task of the ``-v1`` ids on the generator of 0.2.0.
@@ -112,7 +114,8 @@ class ProcgenTrackEnv(TrackEnv):
         gymnasium.Env.reset(self, seed=seed)
         if seed is not None:
             self._env.random.seed(seed)
-        ts = self._env.reset()
+        ts = self._env.reset(track_index(options))
+        self._episode_over = False
         info = dict(self._env.task.diagnostics)
         info.update(self.track_id())
         return ts.observation["state"], info
@@ -122,3 +125,19 @@ class ProcgenTrackEnv(TrackEnv):
         info["track_index"] = self._env.track_index
         info["track_seed"] = self._env.track_seed
         return obs, reward, terminated, truncated, info
+
+
+def track_index(options: dict | None) -> int | None:
+    """``reset``'s ``options["track_index"]`` (``None``: draw the track).
+
+    Raises:
+        ValueError: ``options`` is not a dict, or has keys other than ``track_index``.
+    """
+    if options is None:
+        return None
+    if not isinstance(options, dict) or set(options) - {"track_index"}:
+        raise ValueError(
+            "reset options of a procgen env take only 'track_index' (a track of the set), "
+            f"got {options!r}"
+        )
+    return options.get("track_index")

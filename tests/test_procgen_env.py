@@ -167,6 +167,31 @@ def test_make_vec_puts_each_car_on_its_own_tracks():
     envs.close()
 
 
+def test_the_episode_after_an_ended_one_steps():
+    env = _make(num_tracks=2)
+    env.reset(seed=0)
+    done = False
+    while not done:  # straight ahead, into a wall
+        _, _, terminated, truncated, _ = env.step(0)
+        done = terminated or truncated
+    env.reset()
+    env.step(0)  # a new episode: no "step() after the episode ended"
+
+
+def test_reset_options_choose_the_track_without_changing_the_stream():
+    a, b = _make(num_tracks=6), _make(num_tracks=6)
+    a.reset(seed=4)
+    _, info = b.reset(seed=4, options={"track_index": 5})
+    assert (info["track_index"], info["track_seed"]) == (5, split_seed("train", 5))
+    assert [a.reset()[1]["track_index"] for _ in range(3)] == [
+        b.reset()[1]["track_index"] for _ in range(3)
+    ]
+    with pytest.raises(ValueError, match="track_index must be a track of the set, 0..5"):
+        b.reset(options={"track_index": 6})
+    with pytest.raises(ValueError, match="take only 'track_index'"):
+        b.reset(options={"track": 1})
+
+
 @pytest.mark.parametrize(
     "kwargs, match",
     [

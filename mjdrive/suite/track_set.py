@@ -103,9 +103,24 @@ class TrackSetEnvironment(dm_env.Environment):
         for index in indices:
             self._env_of(int(index))
 
-    def reset(self) -> dm_env.TimeStep:
+    def reset(self, track_index: int | None = None) -> dm_env.TimeStep:
+        """Starts an episode on a drawn track, or on track ``track_index`` of the set.
+
+        The draw is made either way (a given index replaces the drawn one), so that the
+        stream, and with it every later episode, does not depend on which resets chose.
+
+        Raises:
+            ValueError: ``track_index`` is not an index of the set.
+        """
         index = int(self.random.randint(len(self.tracks)))
         task_seed = int(self.random.randint(2**32, dtype=np.int64))
+        if track_index is not None:
+            index = checks.integer("track_index", track_index, minimum=0)
+            if index >= len(self.tracks):
+                raise ValueError(
+                    f"track_index must be a track of the set, 0..{len(self.tracks) - 1}, "
+                    f"got {index}"
+                )
         env = self._env_of(index)
         env.task.random.seed(task_seed)
         self._env, self.track_index = env, index

@@ -8,10 +8,12 @@ or ``mjdrive.vector.TrackVectorEnv(8, "dynamic_start", num_threads=2)``. Bit-ide
 single envs, autoreset mode SAME_STEP; see :class:`TrackVectorEnv` and docs/VECTOR.md.
 
 Modules: ``env`` (the Gymnasium API; the task is :class:`mjdrive.rules.Rules` over the cars),
-``arguments`` (its argument checks), ``batch_physics`` (N ``MjData``, each car's control step,
-its wall pool), ``pool`` (the thread pool).
+``procgen`` (:class:`ProcgenVectorEnv`: cars of a procgen task, each on its own generated
+track), ``arguments`` (the argument checks), ``batch_physics`` (N ``MjData``, each car's
+control step, its wall pool), ``pool`` (the thread pool).
 """
 
 from mjdrive.vector.env import TrackVectorEnv
+from mjdrive.vector.procgen import ProcgenVectorEnv
 
-__all__ = ["TrackVectorEnv"]
+__all__ = ["ProcgenVectorEnv", "TrackVectorEnv"]
