@@ -94,7 +94,10 @@ def make_env(
     """Build one mjdrive environment for protocol ``start`` (``"fixed"`` / ``"dynamic"``).
 
     Args:
-        track: track name or CSV path.
+        track: track name or CSV path, or ``"procgen"``: procedural tracks, one drawn per
+            episode from the set that ``task_kwargs``' ``num_tracks``, ``split``,
+            ``difficulty``, ``track_length``, ``track_width`` choose
+            (:class:`mjdrive.procgen_env.ProcgenTrackEnv`).
         start: ``"fixed"`` or ``"dynamic"``.
         task_kwargs: task kwargs passed through unchanged (``start_period``,
             ``lateral_jitter``, ``yaw_jitter``, reward magnitudes, ``time_limit`` ...).
@@ -112,6 +115,13 @@ def make_env(
     kw = dict(task_kwargs or {})
     if seed is not None:
         kw["random"] = int(seed)
+    if track == "procgen":  # mjdrive.procgen_env.PROCGEN_TRACK
+        from mjdrive.procgen_env import ProcgenTrackEnv, split_set_options
+
+        own, kw = split_set_options(kw)
+        return ProcgenTrackEnv(
+            f"{start}_start", **own, task_kwargs=kw, environment_kwargs=environment_kwargs
+        )
     return TrackEnv(
         f"{start}_start", track, task_kwargs=kw, environment_kwargs=dict(environment_kwargs or {})
     )

@@ -21,7 +21,26 @@ from mjdrive.suite.procgen import TRACK_SET_OPTIONS
 from mjdrive.suite.track_set import DEFAULT_CACHE_SIZE
 from mjdrive.track_validation import DEFAULT_WIDTH
 
-__all__ = ["ProcgenTrackEnv"]
+__all__ = ["PROCGEN_TRACK", "SET_OPTIONS", "ProcgenTrackEnv", "split_set_options"]
+
+#: The ``track`` a caller names to train or evaluate on procedural tracks
+#: (``mjdrive-train --track procgen``, :func:`mjdrive.evaluation.make_env`): the set is then
+#: chosen by :data:`SET_OPTIONS` among the task kwargs.
+PROCGEN_TRACK = "procgen"
+#: The kwargs that choose the track set and its cache (the rest are the ``track`` task's).
+SET_OPTIONS = (*TRACK_SET_OPTIONS, "cache_size")
+
+
+def split_set_options(task_kwargs: dict | None) -> tuple[dict, dict]:
+    """``task_kwargs`` as ``(the set's options, the task's options)``: what
+    :class:`ProcgenTrackEnv` takes as its own arguments, and its ``task_kwargs``.
+
+    Raises:
+        ValueError: ``task_kwargs`` is not a dict.
+    """
+    kwargs = checks.mapping("task_kwargs", task_kwargs)
+    own = {k: kwargs.pop(k) for k in SET_OPTIONS if k in kwargs}
+    return own, kwargs
 
 
 class ProcgenTrackEnv(TrackEnv):

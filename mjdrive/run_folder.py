@@ -6,7 +6,8 @@ study (which aggregates). A run lives in ``runs/<name>/``::
     config.json        the TrainConfig of the run
     provenance.json    one record per start or resume: time, code (version, git commit), machine
     metrics.csv        one row per training episode (METRICS_COLUMNS)
-    eval.csv           one row per greedy evaluation (EVAL_COLUMNS [+ EVAL_STARTS_COLUMNS])
+    eval.csv           one row per greedy evaluation (EVAL_COLUMNS [+ EVAL_STARTS_COLUMNS]
+                       [+ EVAL_TEST_COLUMNS])
     checkpoint.pt      the latest resumable state; best.pt the best greedy policy
     tb/                TensorBoard events
 
@@ -68,6 +69,8 @@ EVAL_COLUMNS = [
 ]
 #: eval.csv columns added by ``--eval-starts N`` > 0.
 EVAL_STARTS_COLUMNS = ["starts_distance", "starts_completed"]
+#: eval.csv columns added by ``--eval-test-tracks N`` > 0 (a ``--track procgen`` run).
+EVAL_TEST_COLUMNS = ["test_distance", "test_completed"]
 #: metrics.csv of a run on another Gymnasium env (``--env-id``): these, then the env's
 #: reward terms (its ``r_*`` info keys, summed over the episode) and the numeric info keys of
 #: an episode's last step, in the order its first episode reported them, then

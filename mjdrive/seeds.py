@@ -19,6 +19,8 @@ JITTERED_FIXED = 4_000_037
 SCORE_JITTERED = 5_000_011
 #: mjdrive-score's unseen starts (mjdrive.benchmark).
 SCORE_UNSEEN = 6_000_023
+#: The ``--eval-test-tracks`` evaluation on test tracks of a procgen run (``--track procgen``).
+TEST_TRACKS_EVAL = 7_000_003
 
 # Procedural tracks (mjdrive.procedural_set): generator seeds, not env seeds. Training track
 # i of a split is made from seed PROCGEN_TRAIN + i, test track i from PROCGEN_TEST + i, for

@@ -176,6 +176,14 @@ def test_resumed_run_has_the_uninterrupted_future(tmp_path, monkeypatch):
     _check_same_future(tmp_path, monkeypatch, train_freq=3, task_kwargs=kw)
 
 
+@pytest.mark.slow
+def test_a_resumed_procgen_run_has_the_uninterrupted_future(tmp_path, monkeypatch):
+    """``--track procgen``: each car's track draws continue (``ProcgenVectorEnv``'s RNG
+    state), and the evaluations on training and test tracks are the same."""
+    kw = {**BASE["task_kwargs"], "num_tracks": 3, "track_length": 300.0}
+    _check_same_future(tmp_path, monkeypatch, track="procgen", task_kwargs=kw, eval_test_tracks=2)
+
+
 class GlobalNoise(gymnasium.Wrapper):
     """The real single env with observation noise drawn from python's, numpy's and torch's
     global generators (as a user's ``env_fn`` env might draw): mjdrive and the trainer draw

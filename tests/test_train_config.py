@@ -186,6 +186,7 @@ CLI_FLAGS = {
     "--eval-every": ("int", 50),
     "--eval-episodes": ("int", 1),
     "--eval-starts": ("int", 0),
+    "--eval-test-tracks": ("int", 0),
     "--best-by": ("str", "fixed"),
     "--video-every": ("int", 0),
     "--video-frame-skip": ("int", 2),
@@ -274,6 +275,30 @@ def test_env_id_refuses_the_mjdrive_task_options(argv, flag, capsys):
     assert f"drop {flag}" in capsys.readouterr().err
     with pytest.raises(ValueError, match="--env-id CartPole-v1 replaces"):
         TrainConfig(env_id="CartPole-v1", track="oval").validate()
+
+
+@pytest.mark.parametrize(
+    "task_kwargs,match",
+    [
+        ({"num_tracks": 0}, "num_tracks \\(tracks in the set\\) must be an integer >= 1"),
+        ({"difficulty": "insane"}, "difficulty must be"),
+        ({"track_length": 5.0}, "length must be a loop length"),
+        ({"cache_size": 0}, "cache_size"),
+        ({"split": "test"}, "keeps 'test' for evaluation"),
+    ],
+)
+def test_procgen_track_sets_are_checked_with_the_config(task_kwargs, match, capsys):
+    with pytest.raises(ValueError, match=f"'task_kwargs'.*{match}"):
+        TrainConfig(track="procgen", task_kwargs=task_kwargs).validate()
+    argv = ["--track", "procgen", "--task-kwargs", json.dumps(task_kwargs)]
+    assert dqn.main(argv) == 2
+    assert "--track procgen" in capsys.readouterr().err
+
+
+def test_eval_test_tracks_needs_procgen():
+    TrainConfig(track="procgen", task_kwargs={"num_tracks": 10}, eval_test_tracks=20).validate()
+    with pytest.raises(ValueError, match="'eval_test_tracks'=3 needs --track procgen"):
+        TrainConfig(track="oval", eval_test_tracks=3).validate()
 
 
 def _saved_configs() -> list[tuple[str, dict]]:

@@ -19,6 +19,8 @@ import numpy as np
 from gymnasium import spaces
 
 from mjdrive.evaluation import make_env
+from mjdrive.procedural_set import DEFAULT_NUM_TRACKS
+from mjdrive.procgen_env import PROCGEN_TRACK, split_set_options
 
 __all__ = [
     "EnvFn",
@@ -29,6 +31,7 @@ __all__ = [
     "default_env_fn",
     "make_vector_env",
     "make_eval_envs",
+    "make_test_track_envs",
     "get_env_rng_states",
     "set_env_rng_states",
 ]
@@ -179,10 +182,27 @@ def make_train_envs(cfg, env_fn: EnvFn | None = None) -> gymnasium.vector.Vector
     return _track_vector_env(cfg, cfg.task(), cfg.num_envs, cfg.seed, env_threads(cfg))
 
 
-def _track_vector_env(cfg, task: str, num_envs: int, seed: int, threads: int):
-    """A ``mjdrive.vector.TrackVectorEnv`` of the run's track, task and env kwargs."""
-    from mjdrive.vector import TrackVectorEnv
+def _track_vector_env(
+    cfg, task: str, num_envs: int, seed: int, threads: int, pinned: bool = False, **set_kw
+):
+    """A ``mjdrive.vector.TrackVectorEnv`` of the run's track, task and env kwargs; on
+    ``--track procgen`` a ``mjdrive.vector.ProcgenVectorEnv`` of the task kwargs' track set
+    (``set_kw`` overriding its options), with car i on track i of the set if ``pinned``."""
+    from mjdrive.vector import ProcgenVectorEnv, TrackVectorEnv
 
+    if cfg.track == PROCGEN_TRACK:
+        own, kwargs = split_set_options(cfg.task_kwargs)
+        own.update(set_kw)
+        size = own.get("num_tracks", DEFAULT_NUM_TRACKS)
+        return ProcgenVectorEnv(
+            num_envs,
+            task,
+            **own,
+            task_kwargs={**kwargs, "random": int(seed)},
+            environment_kwargs=dict(cfg.environment_kwargs),
+            num_threads=threads,
+            track_indices=[i % size for i in range(num_envs)] if pinned else None,
+        )
     return TrackVectorEnv(
         num_envs,
         task,
@@ -197,7 +217,9 @@ def make_eval_envs(
     cfg, start: str, num_envs: int, seed: int, env_fn: EnvFn | None = None
 ) -> gymnasium.vector.VectorEnv:
     """The vector env of one kind of greedy evaluation drive: ``num_envs`` cars of ``start``
-    on the run's track, car ``i`` seeded ``seed + i``, stepped together.
+    on the run's track, car ``i`` seeded ``seed + i``, stepped together. On ``--track
+    procgen`` the fixed-start car i drives training track ``i % num_tracks`` (every track of
+    a set of up to ``num_envs``), the dynamic ones draw theirs.
 
     ``env_fn`` ``None``: a ``mjdrive.vector.TrackVectorEnv`` with one thread (evaluations
     run beside training); else a ``SyncVectorEnv`` of ``env_fn``'s envs.
@@ -206,7 +228,15 @@ def make_eval_envs(
         env_fn = gym_env_fn(cfg.env_id, cfg.env_kwargs)
     if env_fn is not None:
         return make_vector_env(env_fn, start, num_envs, seed)
-    return _track_vector_env(cfg, f"{start}_start", num_envs, seed, threads=1)
+    return _track_vector_env(cfg, f"{start}_start", num_envs, seed, 1, pinned=start == "fixed")
+
+
+def make_test_track_envs(cfg, num_tracks: int, seed: int) -> gymnasium.vector.VectorEnv:
+    """The vector env of ``--eval-test-tracks``: car i drives test track i of a procgen run's
+    set (the ``"test"`` split, never trained on) from its fixed start, one thread."""
+    return _track_vector_env(
+        cfg, "fixed_start", num_tracks, seed, 1, pinned=True, split="test", num_tracks=num_tracks
+    )
 
 
 def make_vector_env(

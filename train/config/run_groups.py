@@ -18,6 +18,11 @@ from typing import ClassVar
 
 from mjdrive.train.config.fields import ConfigGroup, field_default, opt
 
+from mjdrive import checks, procedural
+from mjdrive.procedural_set import DEFAULT_NUM_TRACKS, TrackSet
+from mjdrive.procgen_env import PROCGEN_TRACK, split_set_options
+from mjdrive.track_validation import DEFAULT_WIDTH
+
 __all__ = [
     "RunConfig",
     "LoopConfig",
@@ -162,7 +167,10 @@ class EnvConfig(ConfigGroup):
     )
     track: str = opt(
         "paper",
-        "Track: a shipped name ('paper', 'oval') or a path to a centerline CSV.",
+        "Track: a shipped name ('paper', 'oval'), a path to a centerline CSV, or 'procgen': "
+        "procedural tracks, one drawn per episode from the set that --task-kwargs chooses "
+        "(num_tracks, difficulty, track_length, track_width, cache_size; split stays "
+        '\'train\'), e.g. \'{"num_tracks": 10, "difficulty": "medium"}\'.',
     )
     start: str = opt(
         "fixed",
@@ -198,6 +206,8 @@ class EnvConfig(ConfigGroup):
             self._bad(
                 "track", "is empty; give a shipped track name ('paper', 'oval') or a CSV path"
             )
+        if self.track == PROCGEN_TRACK and not self.env_id:
+            self._check_track_set()
         if self.env_kwargs and not self.env_id:
             self._bad("env_kwargs", "needs --env-id (the mjdrive task takes --task-kwargs)")
         if self.env_id:
@@ -209,6 +219,30 @@ class EnvConfig(ConfigGroup):
                         f"is an option of the mjdrive task, which --env-id {self.env_id} "
                         f"replaces: drop {flag} (or drop --env-id to train on the mjdrive task)",
                     )
+
+    def _check_track_set(self) -> None:
+        """``--track procgen``: the set's options in --task-kwargs, checked as the env will
+        (pure numpy, no track generated), and the training split."""
+        own, _ = split_set_options(self.task_kwargs)
+        if own.get("split", "train") != "train":
+            self._bad(
+                "task_kwargs",
+                "trains on the 'test' split: --track procgen trains on 'train' tracks and "
+                "keeps 'test' for evaluation (--eval-test-tracks, the procgen study); drop split",
+            )
+        try:
+            TrackSet(
+                "train",
+                own.get("num_tracks", DEFAULT_NUM_TRACKS),
+                own.get("track_length", procedural.DEFAULT_LENGTH),
+                own.get("track_width", DEFAULT_WIDTH),
+                own.get("difficulty", procedural.DEFAULT_DIFFICULTY),
+            )
+            checks.integer("cache_size (track envs kept)", own.get("cache_size", 1), minimum=1)
+        except (TypeError, ValueError) as exc:
+            self._bad(
+                "task_kwargs", f"does not choose a procgen track set (--track procgen): {exc}"
+            )
 
 
 #: The EnvConfig fields that build the mjdrive task, which ``--env-id`` replaces.
@@ -252,7 +286,8 @@ class EvalConfig(ConfigGroup):
     )
     eval_episodes: int = opt(
         1,
-        "Greedy episodes per evaluation (the fixed start is deterministic).",
+        "Greedy episodes per evaluation (the fixed start is deterministic). On --track "
+        "procgen, episode i drives training track i % num_tracks from its fixed start.",
         minimum=1,
     )
     eval_starts: int = opt(
@@ -260,6 +295,14 @@ class EvalConfig(ConfigGroup):
         "At each evaluation also drive greedily from this many start points drawn along the "
         "track, the same points every time (one fixed-start drive is a lottery over nearby "
         "weights); eval.csv gains starts_distance (mean, m) and starts_completed. 0: off.",
+        minimum=0,
+    )
+    eval_test_tracks: int = opt(
+        0,
+        "--track procgen: at each evaluation also drive this many tracks of the 'test' split "
+        "(never trained on) from their fixed starts, test track i always the same; eval.csv "
+        "gains test_distance (mean, m) and test_completed. Reported only: best.pt is chosen "
+        "on the training tracks. 0: off.",
         minimum=0,
     )
     best_by: str = opt(

@@ -32,6 +32,8 @@ from mjdrive.train.config.run_groups import (
     StopConfig,
 )
 
+from mjdrive.procgen_env import PROCGEN_TRACK
+
 __all__ = ["TrainConfig", "GROUPS", "BEFORE_FIELD", "check_fields", "read_config_file"]
 
 #: The groups in the order ``mjdrive-train --help`` lists them (and config.json holds them).
@@ -133,6 +135,11 @@ class TrainConfig(
             ):
                 if getattr(self, name):
                     self._bad(name, f"must be 0 with --env-id {self.env_id}: it {why}")
+        if self.eval_test_tracks and (self.env_id or self.track != PROCGEN_TRACK):
+            self._bad(
+                "eval_test_tracks",
+                "needs --track procgen (and no --env-id): test tracks are generated tracks",
+            )
         if (
             self.max_episodes == 0
             and self.max_env_steps == 0
@@ -158,6 +165,7 @@ BEFORE_FIELD: dict[str, Any] = {
     "n_step": 1,
     "reward_scale": 1.0,
     "eval_starts": 0,
+    "eval_test_tracks": 0,
     "best_by": "fixed",
     "video_every": 0,
     "video_frame_skip": 2,

@@ -22,7 +22,12 @@ from pathlib import Path
 import numpy as np
 import torch
 from mjdrive.train.actor_learner.affinity import pin_this_thread
-from mjdrive.train.actor_learner.envs import EnvFn, default_env_fn, make_eval_envs
+from mjdrive.train.actor_learner.envs import (
+    EnvFn,
+    default_env_fn,
+    make_eval_envs,
+    make_test_track_envs,
+)
 from mjdrive.train.config import TrainConfig
 from mjdrive.train.runs.checkpoint import save_checkpoint
 from mjdrive.train.runs.logger import RunLogger
@@ -91,6 +96,12 @@ class Evaluator:
             if on and cfg.eval_starts > 0
             else None
         )
+        self.test_seed = cfg.seed + seeds.TEST_TRACKS_EVAL
+        self.test_envs = (
+            make_test_track_envs(cfg, cfg.eval_test_tracks, self.test_seed)
+            if on and cfg.eval_test_tracks > 0
+            else None
+        )
         self._video_env = None
         self.n_evals = 0
         self._pool: ThreadPoolExecutor | None = None
@@ -110,7 +121,8 @@ class Evaluator:
         """Drive greedily with ``q_net``; returns ``(summary, fixed-start results)``.
 
         ``summary`` is :func:`summarize` of the fixed-start drives plus, with
-        ``--eval-starts``, ``starts_distance`` and ``starts_completed``. A video is recorded
+        ``--eval-starts``, ``starts_distance`` and ``starts_completed``, and with
+        ``--eval-test-tracks``, ``test_distance`` and ``test_completed``. A video is recorded
         every ``--video-every`` evaluations (named after ``episode``).
         """
         device = torch.device(device)
@@ -128,6 +140,12 @@ class Evaluator:
             )
             s["starts_distance"] = float(np.mean([d["distance"] for d in drives]))
             s["starts_completed"] = int(sum(d["completed"] for d in drives))
+        if self.test_envs is not None:  # reported only, never a criterion of best.pt
+            drives = evaluate_batch(
+                act_batch, self.test_envs, seed=self.test_seed, trajectory=False
+            )
+            s["test_distance"] = float(np.mean([d["distance"] for d in drives]))
+            s["test_completed"] = int(sum(d["completed"] for d in drives))
         if self.cfg.video_every and self.n_evals % self.cfg.video_every == 0:
             self._video(act_batch, episode)
         return s, results
@@ -242,6 +260,6 @@ class Evaluator:
         """Stop the background thread and close the evaluation envs."""
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
-        for env in (self.envs, self.starts_envs, self._video_env):
+        for env in (self.envs, self.starts_envs, self.test_envs, self._video_env):
             if env is not None and hasattr(env, "close"):
                 env.close()

@@ -32,6 +32,7 @@ from mjdrive.rules import TERMS
 from mjdrive.run_folder import (
     EVAL_COLUMNS,
     EVAL_STARTS_COLUMNS,
+    EVAL_TEST_COLUMNS,
     GYM_EVAL_COLUMNS,
     GYM_METRICS_HEAD,
     GYM_METRICS_TAIL,
@@ -92,9 +93,13 @@ class RunLogger:
         elif (header := _header(self.run_dir / run_folder.METRICS)) is not None:
             self.metrics = CsvWriter(self.run_dir / run_folder.METRICS, header)
         starts = cfg.eval_every > 0 and cfg.eval_starts > 0
+        test = cfg.eval_every > 0 and cfg.eval_test_tracks > 0
         eval_columns = GYM_EVAL_COLUMNS if self.gym else EVAL_COLUMNS
         self.evals = CsvWriter(
-            self.run_dir / run_folder.EVAL, eval_columns + (EVAL_STARTS_COLUMNS if starts else [])
+            self.run_dir / run_folder.EVAL,
+            eval_columns
+            + (EVAL_STARTS_COLUMNS if starts else [])
+            + (EVAL_TEST_COLUMNS if test else []),
         )
         write_json(self.run_dir / run_folder.CONFIG, cfg.to_dict())
         run_folder.append_provenance(
@@ -210,9 +215,9 @@ class RunLogger:
             self.tb.add_scalar("eval/return", s["return"], env_steps)
             self.tb.add_scalar("eval/length", s["length"], env_steps)
             return
-        if "starts_distance" in s:
-            self.tb.add_scalar("eval/starts_distance", s["starts_distance"], env_steps)
-            self.tb.add_scalar("eval/starts_completed", s["starts_completed"], env_steps)
+        for key in (*EVAL_STARTS_COLUMNS, *EVAL_TEST_COLUMNS):
+            if key in s:
+                self.tb.add_scalar(f"eval/{key}", s[key], env_steps)
         self.tb.add_scalar("eval/distance", s["distance"], env_steps)
         self.tb.add_scalar("eval/completed", float(s["completed"]), env_steps)
         self.tb.add_scalar("eval/return", s["return"], env_steps)
