@@ -37,8 +37,10 @@ from mjdrive.train.study.launch import (
 )
 from mjdrive.train.study.options import jobs_note, read_history, resolve
 from mjdrive.train.study.presets import PRESETS, StudyConfig
+from mjdrive.train.study.procgen_study import aggregate_procgen, plan_procgen_jobs
 
 from mjdrive.analysis import stats
+from mjdrive.procgen_env import PROCGEN_TRACK
 from mjdrive.provenance import code_info, machine_info, now
 
 __all__ = ["main"]
@@ -103,6 +105,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _study(args, study: StudyConfig, out: Path, command: str, backend) -> int:
     jobs = None
     status = 0
+    procgen = PROCGEN_TRACK in study.tracks  # the procgen study: cells of track counts
     if args.aggregate_only:
         track_dirs = find_track_dirs(out)
         if not track_dirs:
@@ -114,9 +117,11 @@ def _study(args, study: StudyConfig, out: Path, command: str, backend) -> int:
             return 2
     else:
         _record_invocation(out, command, study, args.backend)
-        n_runs = len(study.tracks) * len(study.protocols) * study.seeds
+        cells = len(study.track_counts) if procgen else len(study.tracks)
+        n_runs = cells * len(study.protocols) * study.seeds
         shared = backend is not None or min(args.jobs, n_runs) > 1  # runs side by side
-        jobs = plan_jobs(study, out, shared_machine=shared)
+        plan = plan_procgen_jobs if procgen else plan_jobs
+        jobs = plan(study, out, shared_machine=shared)
         todo = sum(not j.skipped for j in jobs)
         print(
             f"[reproduce] {len(jobs)} runs ({todo} to train) on the {args.backend} backend",
@@ -142,6 +147,21 @@ def _study(args, study: StudyConfig, out: Path, command: str, backend) -> int:
         return backend.map(fn, items) if backend else map_local(fn, items, args.jobs)
 
     history = read_history(out)
+    if procgen:
+        s = aggregate_procgen(
+            out,
+            study,
+            command=command,
+            history=history,
+            map_fn=map_fn,
+            backend=args.backend,
+            reps=args.bootstrap_reps,
+        )
+        n = sum(len(c["runs"]) for c in s["cells"].values())
+        print(f"[reproduce] wrote {out / 'RESULTS.md'} and {out / 'summary.json'} ({n} runs)")
+        if args.publish:
+            _publish(out, Path(args.publish))
+        return status
     summaries = {}
     for track_dir in track_dirs:
         s = aggregate_track(

@@ -51,7 +51,7 @@ RENAMED = {
 }
 #: Runs at once by default (``--jobs`` not given), per preset; any other preset gets
 #: ``os.cpu_count()``. The reference study trains one run at a time with the whole machine.
-PRESET_JOBS = {"reference": 1}
+PRESET_JOBS = {"reference": 1, "procgen": 1}
 STUDY_OPTIONS = (
     "tracks",
     "protocols",
@@ -61,6 +61,8 @@ STUDY_OPTIONS = (
     "generalization_starts",
     "generalization_randomized",
     "generalization_jittered",
+    "track_counts",
+    "test_tracks",
 )
 
 
@@ -145,6 +147,25 @@ def _add_study_options(p: argparse.ArgumentParser) -> None:
         default=None,
         help="drives from the jittered fixed start (+/- 0.5 m, +/- 0.15 rad) per generalisation",
     )
+    _add_procgen_options(s)
+
+
+def _add_procgen_options(s) -> None:
+    """The procgen study's options (``--tracks procgen``, the ``procgen`` preset)."""
+    s.add_argument(
+        "--track-counts",
+        nargs="+",
+        type=int,
+        default=None,
+        metavar="N",
+        help="procgen study: one cell per N, its runs trained on N generated tracks",
+    )
+    s.add_argument(
+        "--test-tracks",
+        type=int,
+        default=None,
+        help="procgen study: unseen test tracks each final policy drives",
+    )
 
 
 def _add_backend_options(p: argparse.ArgumentParser) -> None:
@@ -161,8 +182,8 @@ def _add_backend_options(p: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         help="runs at once (local), or the CPUs of the local Ray cluster (default: 1 for "
-        "the reference preset, one run at a time with the whole machine; os.cpu_count() "
-        "for the others)",
+        "the reference and procgen presets, one run at a time with the whole machine; "
+        "os.cpu_count() for the others)",
     )
     b.add_argument(
         "--address",

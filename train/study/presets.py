@@ -19,6 +19,8 @@ from typing import Any
 
 from mjdrive.train.config import TrainConfig, check_fields
 
+from mjdrive.procgen_env import PROCGEN_TRACK
+
 __all__ = [
     "PROTOCOLS",
     "PER_RUN_FIELDS",
@@ -133,6 +135,19 @@ PRESETS: dict[str, dict[str, Any]] = {
         "generalization_seconds": 600.0,
         "train": {**_STUDY_TRAIN, "max_wall_time": 1200.0, "fine_tune_episodes": 5000},
     },
+    "procgen": {
+        "description": "generalisation across generated tracks (issue #37): DQN with the "
+        "dynamic start trained on 1, 10 and 100 procedural training tracks (difficulty 0.5, "
+        "1.5 km), 3 seeds each, 500 000 env steps per run; each run's best.pt (chosen on 3 "
+        "of its training tracks) driven from the fixed start of 20 unseen test tracks, of up "
+        "to 20 of its training tracks and of the shipped paper track",
+        "tracks": ["procgen"],
+        "protocols": ["dynamic"],
+        "seeds": 3,
+        "track_counts": [1, 10, 100],
+        "test_tracks": 20,
+        "train": {**_STUDY_TRAIN, "max_env_steps": 500_000, "eval_every": 100},
+    },
     "quick": {
         "description": "a check of the whole pipeline in a few minutes: the oval, 2 seeds, "
         "1 min per run, tiny schedule and generalisation caps",
@@ -186,6 +201,11 @@ class StudyConfig:
     protocol_train: dict[str, dict[str, Any]] = field(default_factory=dict)
     """TrainConfig overrides of one protocol's runs, on top of ``train`` (e.g. a longer
     budget for the fixed start); an option given on the command line applies to every run."""
+    track_counts: tuple[int, ...] = ()
+    """With tracks ['procgen']: one cell per count, its runs trained on that many generated
+    training tracks (docs/REPRODUCE.md, *The procgen study*)."""
+    test_tracks: int = 20
+    """With tracks ['procgen']: unseen test tracks each final policy drives."""
     preset: str = ""
     """The preset this config started from ('' for none)."""
 
@@ -203,7 +223,10 @@ class StudyConfig:
         from mjdrive.assets import track_names
 
         shipped = track_names()
+        self._check_procgen()
         for t in self.tracks:
+            if t == PROCGEN_TRACK:
+                continue
             if t not in shipped and not os.path.isfile(t):
                 raise ValueError(
                     f"study field 'tracks': {t!r} is neither a shipped track "
@@ -246,11 +269,42 @@ class StudyConfig:
                 )
         for track in self.tracks:
             for protocol in self.protocols:
-                self.run_config(track, protocol, self.first_seed, "runs")  # validates
+                for count in self.track_counts if track == PROCGEN_TRACK else (None,):
+                    self.run_config(track, protocol, self.first_seed, "runs", count)  # validates
         return self
 
-    def run_config(self, track: str, protocol: str, seed: int, runs_dir: str) -> TrainConfig:
-        """The validated TrainConfig of one run of this study."""
+    def _check_procgen(self) -> None:
+        """``track_counts`` and ``test_tracks`` go with ``tracks ['procgen']`` alone."""
+        if PROCGEN_TRACK not in self.tracks:
+            if self.track_counts:
+                raise ValueError(
+                    "study field 'track_counts' needs tracks ['procgen'] (--tracks procgen)"
+                )
+            return
+        if list(self.tracks) != [PROCGEN_TRACK]:
+            raise ValueError(
+                f"study field 'tracks'={list(self.tracks)!r}: a procgen study trains on "
+                "generated tracks only; run the shipped tracks as a study of their own"
+            )
+        counts = list(self.track_counts)
+        if not counts or not all(
+            isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in counts
+        ):
+            raise ValueError(
+                f"study field 'track_counts'={counts!r} must be one or more numbers of "
+                "training tracks >= 1, e.g. [1, 10, 100]"
+            )
+        if isinstance(self.test_tracks, bool) or not isinstance(self.test_tracks, int):
+            raise ValueError(f"study field 'test_tracks'={self.test_tracks!r} must be an int >= 1")
+        if self.test_tracks < 1:
+            raise ValueError(f"study field 'test_tracks'={self.test_tracks!r} must be >= 1")
+
+    def run_config(
+        self, track: str, protocol: str, seed: int, runs_dir: str, num_tracks: int | None = None
+    ) -> TrainConfig:
+        """The validated TrainConfig of one run of this study; on ``track`` ``"procgen"``,
+        of the cell of ``num_tracks`` training tracks (each built once per car, best.pt
+        chosen on up to 3 of them unless the study sets ``eval_episodes``)."""
         fields = {
             **self.train,
             **self.protocol_train.get(protocol, {}),
@@ -260,6 +314,10 @@ class StudyConfig:
             "name": run_name(protocol, seed),
             "runs_dir": str(runs_dir),
         }
+        if track == PROCGEN_TRACK and num_tracks is not None:
+            given = fields.get("task_kwargs", {})
+            fields["task_kwargs"] = {"cache_size": num_tracks, **given, "num_tracks": num_tracks}
+            fields.setdefault("eval_episodes", min(num_tracks, 3))
         return TrainConfig.from_dict(fields).validate()
 
     def to_dict(self) -> dict:
@@ -315,7 +373,7 @@ def make_study(base: dict, **overrides: Any) -> StudyConfig:
     if unknown:
         raise ValueError(f"unknown study field(s) {unknown}; valid: {sorted(fields)}")
     values = {**base, **overrides}
-    for key in ("tracks", "protocols"):
+    for key in ("tracks", "protocols", "track_counts"):
         if key in values:
             values[key] = tuple(dict.fromkeys(values[key]))
     return StudyConfig(
