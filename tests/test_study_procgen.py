@@ -17,7 +17,7 @@ def test_the_preset_is_the_documented_study():
     study = preset("procgen")
     assert study.tracks == ("procgen",) and study.protocols == ("dynamic",)
     assert (study.seeds, study.track_counts, study.test_tracks) == (3, (1, 10, 100), 20)
-    assert study.train["max_env_steps"] == 500_000 and study.train["max_episodes"] == 0
+    assert study.train["max_env_steps"] == 1_000_000 and study.train["max_episodes"] == 0
 
 
 def test_each_cell_trains_on_its_count_of_tracks():
@@ -65,10 +65,8 @@ def test_a_runs_numbers_and_the_gap():
     assert none["paper_completion"] == 0.0 and none["paper_lap_min"] is None
 
 
-def test_the_report_and_the_figure(tmp_path):
-    pytest.importorskip("matplotlib")
-    from mjdrive.analysis.procgen_curve import plot_generalization_curve
-
+def _summary(aggregate) -> dict:
+    """A procgen summary of two cells of 3 seeds, each metric over seeds by ``aggregate``."""
     cells = {}
     for n, tests in ((1, [0.0, 0.05, 0.1]), (10, [0.3, 0.4, 0.5])):
         rows = [_run_numbers(_result(t, 0.9)) for t in tests]
@@ -76,13 +74,11 @@ def test_the_report_and_the_figure(tmp_path):
             "num_tracks": n,
             "runs": rows,
             **{
-                k: stats.aggregate([r[k] for r in rows], n_boot=50)
-                if rows[0][k] is not None
-                else None
+                k: aggregate([r[k] for r in rows]) if rows[0][k] is not None else None
                 for k, _ in CELL_METRICS
             },
         }
-    summary = {
+    return {
         "command": "mjdrive-reproduce --preset procgen",
         "generated": "now",
         "machine": {"platform": "test", "cpu_count": 2},
@@ -91,6 +87,29 @@ def test_the_report_and_the_figure(tmp_path):
         "cells": cells,
         "figures": ["figs/procgen_generalization.png"],
     }
+
+
+def _mean_and_range(values) -> dict:
+    """An aggregate of the shape of stats.aggregate's: the mean, the range as interval."""
+    return {"iqm": sum(values) / len(values), "iqm_ci_low": min(values), "iqm_ci_high": max(values)}
+
+
+def test_the_report_table():
+    text = results_md(_summary(_mean_and_range))
+    # IQM [interval] of test and train completion and of the gap, per cell
+    assert (
+        "| 1 | 3 | 5 % [0, 10] | 90 % [90, 90] | 85 % [80, 90] | 50 % [50, 50] / 90 % [90" in text
+    )
+    assert "| 10 | 3 | 40 % [30, 50] | 90 % [90, 90] | 50 % [40, 60] |" in text
+    assert "6.00 [6.00, 6.00] | - |" in text  # test lap; no paper lap
+
+
+@pytest.mark.slow
+def test_the_figure_from_rliable_intervals(tmp_path):
+    pytest.importorskip("matplotlib")
+    from mjdrive.analysis.procgen_curve import plot_generalization_curve
+
+    summary = _summary(lambda values: stats.aggregate(values, n_boot=50))
     text = results_md(summary)
     # IQM [interval] of test and train completion and of the gap, per cell
     assert re.search(r"\| 1 \| 3 \| 5 % \[\d+, \d+\] \| 90 % \[90, 90\] \| 85 % \[", text)
@@ -115,7 +134,7 @@ def test_a_tiny_procgen_study_end_to_end(tmp_path):
     assert [c["num_tracks"] for c in summary["cells"].values()] == [1, 3]
     for cell in summary["cells"].values():
         (run,) = cell["runs"]
-        assert run["env_steps"] >= 200
+        assert 0 < run["env_steps"] <= 200  # the last finished episode's count, in budget
         ev = run["evaluation"]
         assert ev["test"]["tracks"] == 2
         assert ev["train"]["tracks"] == min(cell["num_tracks"], 2)

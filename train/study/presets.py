@@ -138,15 +138,15 @@ PRESETS: dict[str, dict[str, Any]] = {
     "procgen": {
         "description": "generalisation across generated tracks (issue #37): DQN with the "
         "dynamic start trained on 1, 10 and 100 procedural training tracks (difficulty 0.5, "
-        "1.5 km), 3 seeds each, 500 000 env steps per run; each run's best.pt (chosen on 3 "
-        "of its training tracks) driven from the fixed start of 20 unseen test tracks, of up "
-        "to 20 of its training tracks and of the shipped paper track",
+        "1.5 km), 3 seeds each, 1 000 000 env steps per run (sync); each run's best.pt "
+        "(chosen on 3 of its training tracks) driven from the fixed start of 20 unseen test "
+        "tracks, of up to 20 of its training tracks and of the shipped paper track",
         "tracks": ["procgen"],
         "protocols": ["dynamic"],
         "seeds": 3,
         "track_counts": [1, 10, 100],
         "test_tracks": 20,
-        "train": {**_STUDY_TRAIN, "max_env_steps": 500_000, "eval_every": 100},
+        "train": {**_STUDY_TRAIN, "max_env_steps": 1_000_000, "eval_every": 100},
     },
     "quick": {
         "description": "a check of the whole pipeline in a few minutes: the oval, 2 seeds, "
