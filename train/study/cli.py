@@ -148,19 +148,7 @@ def _study(args, study: StudyConfig, out: Path, command: str, backend) -> int:
 
     history = read_history(out)
     if procgen:
-        s = aggregate_procgen(
-            out,
-            study,
-            command=command,
-            history=history,
-            map_fn=map_fn,
-            backend=args.backend,
-            reps=args.bootstrap_reps,
-        )
-        n = sum(len(c["runs"]) for c in s["cells"].values())
-        print(f"[reproduce] wrote {out / 'RESULTS.md'} and {out / 'summary.json'} ({n} runs)")
-        if args.publish:
-            _publish(out, Path(args.publish))
+        _report_procgen(args, study, out, command, history, map_fn)
         return status
     summaries = {}
     for track_dir in track_dirs:
@@ -187,6 +175,23 @@ def _study(args, study: StudyConfig, out: Path, command: str, backend) -> int:
     if args.publish:
         _publish(out, Path(args.publish))
     return status
+
+
+def _report_procgen(args, study: StudyConfig, out: Path, command: str, history, map_fn) -> None:
+    """The procgen study's evaluation and report (one for all its cells), then --publish."""
+    s = aggregate_procgen(
+        out,
+        study,
+        command=command,
+        history=history,
+        map_fn=map_fn,
+        backend=args.backend,
+        reps=args.bootstrap_reps,
+    )
+    n = sum(len(c["runs"]) for c in s["cells"].values())
+    print(f"[reproduce] wrote {out / 'RESULTS.md'} and {out / 'summary.json'} ({n} runs)")
+    if args.publish:
+        _publish(out, Path(args.publish))
 
 
 def _publish(out: Path, dest: Path) -> None:
