@@ -36,6 +36,9 @@ Variants:
              track's env built before the timing (``cache_size`` = the tracks): each reset
              draws one. Issue #37's target: ``procgen / gym`` >= 0.8 by CPU time, e.g.
              ``--track technical --procgen`` (a 1.2 km shipped track) or ``--track paper``.
+  procgen_vector_t1/t2  (``--procgen`` only) ``mjdrive.vector.ProcgenVectorEnv`` with 8
+             cars on the same tracks, 1 and 2 threads, every car's tracks built before the
+             timing: what ``mjdrive-train --track procgen`` steps, beside ``vector_t1``.
 
 "single" in the ratios is ``gym`` (``gymnasium.make``), "hand-written" ``minimal``, "raw"
 ``raw``. ``--json PATH`` writes every figure of the run (rates, ratios with their paired
@@ -83,7 +86,7 @@ RAW_EPISODE_STEPS = 200  # the default stall limit (20 s) in control steps
 VECTOR_ENVS = 8
 #: Variants whose work runs on several threads or processes: their CPU-time rate says
 #: nothing about speed, so they are measured (and judged) by wall clock only.
-WALL_ONLY = ("async2", "vector_t2")
+WALL_ONLY = ("async2", "vector_t2", "procgen_vector_t2")
 #: ``vector_t2 / gym`` wall-clock target per track (issue 17, on a quiet 2-core machine).
 VECTOR_TARGETS = {"paper": 1.7, "oval": 1.5}
 
@@ -265,6 +268,34 @@ def make_procgen(track: str, seed: int = 0, num_tracks: int = 10):
     return _gym_loop(env, seed)
 
 
+def make_procgen_vector(
+    track: str, seed: int = 0, num_tracks: int = 10, num_envs: int = VECTOR_ENVS, threads: int = 1
+):
+    # mjdrive.vector.ProcgenVectorEnv: each car on its own procedural tracks of the shipped
+    # track's loop length, every car's every track built before the timing.
+    from mjdrive.vector import ProcgenVectorEnv
+
+    env = ProcgenVectorEnv(
+        num_envs, "fixed_start", num_tracks=num_tracks, track_length=load_track(track).length,
+        cache_size=num_tracks, num_threads=threads,
+    )  # fmt: skip
+    for car in env.cars:
+        car.dm_env.build()
+
+    def run(actions):  # actions: (steps, num_envs); SAME_STEP autoreset inside step()
+        t0, c0 = time.perf_counter(), time.process_time()
+        env.reset(seed=seed)
+        episodes = num_envs
+        for a in actions:
+            _, _, terminated, truncated, _ = env.step(a)
+            episodes += int(np.sum(terminated | truncated))
+        return time.perf_counter() - t0, time.process_time() - c0, episodes
+
+    run.close = env.close
+    run.n_envs = num_envs
+    return run
+
+
 def make_sync2(track: str, seed: int = 0):
     return _make_vector(track, seed, asynchronous=False)
 
@@ -321,6 +352,14 @@ VARIANTS = collections.OrderedDict(
 #: Variants run only when asked for (``--procgen``).
 OPTIONAL_VARIANTS = collections.OrderedDict(
     procgen=("Gymnasium mjdrive/TrackProcgen-v1 (tracks of the same length)", make_procgen),
+    procgen_vector_t1=(
+        f"mjdrive.vector.ProcgenVectorEnv x{VECTOR_ENVS}, 1 thread (env-steps/s)",
+        make_procgen_vector,
+    ),
+    procgen_vector_t2=(
+        f"mjdrive.vector.ProcgenVectorEnv x{VECTOR_ENVS}, 2 threads (env-steps/s)",
+        lambda track, seed=0, **kw: make_procgen_vector(track, seed, threads=2, **kw),
+    ),
 )
 ALL_VARIANTS = {**VARIANTS, **OPTIONAL_VARIANTS}
 
@@ -356,6 +395,8 @@ def measure(
             runners[name] = make(track, seed, num_envs=vector_envs)
         elif name == "procgen":
             runners[name] = make(track, seed, num_tracks=procgen_tracks)
+        elif name.startswith("procgen_vector"):
+            runners[name] = make(track, seed, num_tracks=procgen_tracks, num_envs=vector_envs)
         else:
             runners[name] = make(track, seed)
     actions: dict[int, np.ndarray] = {}
@@ -566,6 +607,10 @@ RATIOS = (
     ("vector_t2_over_vector_t1", "mjdrive.vector, 2 threads / 1 thread", "vector_t2",
      "vector_t1", "wall"),
     ("procgen_over_gym", "procedural tracks / shipped track (make)", "procgen", "gym", "cpu"),
+    ("procgen_vector_t1_over_vector_t1", "ProcgenVectorEnv / TrackVectorEnv, 1 thread",
+     "procgen_vector_t1", "vector_t1", "wall"),
+    ("procgen_vector_t2_over_procgen_vector_t1", "ProcgenVectorEnv, 2 threads / 1 thread",
+     "procgen_vector_t2", "procgen_vector_t1", "wall"),
 )  # fmt: skip
 
 
@@ -644,7 +689,8 @@ def main(argv=None) -> int:
     )
     p.add_argument(
         "--procgen", action="store_true",
-        help="also time mjdrive/TrackProcgen-v1 on procedural tracks of --track's length",
+        help="also time mjdrive/TrackProcgen-v1 and mjdrive.vector.ProcgenVectorEnv (1 and 2 "
+        "threads) on procedural tracks of --track's length",
     )  # fmt: skip
     p.add_argument("--procgen-tracks", type=int, default=10, help="tracks of --procgen")
     p.add_argument("--json", metavar="PATH", help="write every figure of the run to PATH")
@@ -665,7 +711,9 @@ def main(argv=None) -> int:
         f"steps {args.steps} x repeats {args.repeats} (interleaved), seed {args.seed}, "
         f"load average {', '.join(f'{x:.2f}' for x in load_start)}"
     )
-    names = [n for n in VARIANTS if n not in args.skip] + (["procgen"] if args.procgen else [])
+    names = [n for n in VARIANTS if n not in args.skip] + (
+        list(OPTIONAL_VARIANTS) if args.procgen else []
+    )
     results = measure(
         args.track, args.steps, args.repeats, args.seed, names, args.vector_envs,
         args.procgen_tracks,

@@ -85,18 +85,27 @@ def _make(
     return TrackSetEnvironment(tracks, make_env, random=random, cache_size=cache_size)
 
 
-@SUITE.add("procgen")
-def fixed_start(
-    num_tracks=DEFAULT_NUM_TRACKS,
-    split="train",
-    difficulty=procedural.DEFAULT_DIFFICULTY,
-    track_length=procedural.DEFAULT_LENGTH,
-    track_width=DEFAULT_WIDTH,
-    cache_size=DEFAULT_CACHE_SIZE,
-    random=None,
-    **task_kwargs,
-):
-    """Each episode from the fixed start of a drawn track.
+def _task(factory, name: str, summary: str, *tags: str):
+    """The procgen task ``name``: ``factory`` (a ``track`` task) on a drawn track, added
+    to :data:`SUITE` with ``tags``. One signature and docstring for all four tasks."""
+
+    def task(
+        num_tracks=DEFAULT_NUM_TRACKS,
+        split="train",
+        difficulty=procedural.DEFAULT_DIFFICULTY,
+        track_length=procedural.DEFAULT_LENGTH,
+        track_width=DEFAULT_WIDTH,
+        cache_size=DEFAULT_CACHE_SIZE,
+        random=None,
+        **task_kwargs,
+    ):
+        return _make(
+            factory, num_tracks, split, difficulty, track_length, track_width, cache_size,
+            random, task_kwargs,
+        )  # fmt: skip
+
+    task.__name__ = task.__qualname__ = name
+    task.__doc__ = f"""{summary}
 
     Args:
         num_tracks: Tracks in the set (>= 1): tracks 0 .. num_tracks - 1 of the split.
@@ -108,61 +117,26 @@ def fixed_start(
         random: Seed or ``np.random.RandomState`` of the track (and start) draws.
         **task_kwargs: The ``track`` task's options, applied on every track.
     """
-    return _make(
-        track_domain.fixed_start, num_tracks, split, difficulty, track_length, track_width,
-        cache_size, random, task_kwargs,
-    )  # fmt: skip
+    return SUITE.add("procgen", *tags)(task)
 
 
-@SUITE.add("procgen")
-def dynamic_start(
-    num_tracks=DEFAULT_NUM_TRACKS,
-    split="train",
-    difficulty=procedural.DEFAULT_DIFFICULTY,
-    track_length=procedural.DEFAULT_LENGTH,
-    track_width=DEFAULT_WIDTH,
-    cache_size=DEFAULT_CACHE_SIZE,
-    random=None,
-    **task_kwargs,
-):
-    """Each episode from a start drawn along a drawn track (arguments: :func:`fixed_start`)."""
-    return _make(
-        track_domain.dynamic_start, num_tracks, split, difficulty, track_length, track_width,
-        cache_size, random, task_kwargs,
-    )  # fmt: skip
-
-
-@SUITE.add("procgen", "continuous")
-def continuous_fixed_start(
-    num_tracks=DEFAULT_NUM_TRACKS,
-    split="train",
-    difficulty=procedural.DEFAULT_DIFFICULTY,
-    track_length=procedural.DEFAULT_LENGTH,
-    track_width=DEFAULT_WIDTH,
-    cache_size=DEFAULT_CACHE_SIZE,
-    random=None,
-    **task_kwargs,
-):
-    """``fixed_start`` with the continuous action ``(speed, steer)`` in [-1, 1]^2."""
-    return _make(
-        track_domain.continuous_fixed_start, num_tracks, split, difficulty, track_length,
-        track_width, cache_size, random, task_kwargs,
-    )  # fmt: skip
-
-
-@SUITE.add("procgen", "continuous")
-def continuous_dynamic_start(
-    num_tracks=DEFAULT_NUM_TRACKS,
-    split="train",
-    difficulty=procedural.DEFAULT_DIFFICULTY,
-    track_length=procedural.DEFAULT_LENGTH,
-    track_width=DEFAULT_WIDTH,
-    cache_size=DEFAULT_CACHE_SIZE,
-    random=None,
-    **task_kwargs,
-):
-    """``dynamic_start`` with the continuous action ``(speed, steer)`` in [-1, 1]^2."""
-    return _make(
-        track_domain.continuous_dynamic_start, num_tracks, split, difficulty, track_length,
-        track_width, cache_size, random, task_kwargs,
-    )  # fmt: skip
+fixed_start = _task(
+    track_domain.fixed_start, "fixed_start", "Each episode from the fixed start of a drawn track."
+)
+dynamic_start = _task(
+    track_domain.dynamic_start,
+    "dynamic_start",
+    "Each episode from a start drawn along a drawn track.",
+)
+continuous_fixed_start = _task(
+    track_domain.continuous_fixed_start,
+    "continuous_fixed_start",
+    "``fixed_start`` with the continuous action ``(speed, steer)`` in [-1, 1]^2.",
+    "continuous",
+)
+continuous_dynamic_start = _task(
+    track_domain.continuous_dynamic_start,
+    "continuous_dynamic_start",
+    "``dynamic_start`` with the continuous action ``(speed, steer)`` in [-1, 1]^2.",
+    "continuous",
+)
