@@ -146,6 +146,7 @@ def test_failure_arcs_are_where_the_failed_drives_ended():
         (dict(start_priority_window=0), "'start_priority_window'=0 must be a positive integer"),
         (dict(start_priority=0.3, start="fixed"), "--start fixed draws none: give --start dyn"),
         (dict(start_priority=0.3, eval_every=0), "--eval-every 0 runs none"),
+        (dict(start_priority=0.3, track="procgen"), "--track procgen drives many"),
         (
             dict(start_priority=0.3, start="fixed", env_id="CartPole-v1"),
             "must be 0 with --env-id CartPole-v1",

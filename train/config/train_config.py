@@ -32,6 +32,8 @@ from mjdrive.train.config.run_groups import (
     StopConfig,
 )
 
+from mjdrive.procgen_env import PROCGEN_TRACK
+
 __all__ = ["TrainConfig", "GROUPS", "BEFORE_FIELD", "check_fields", "read_config_file"]
 
 #: The groups in the order ``mjdrive-train --help`` lists them (and config.json holds them).
@@ -141,6 +143,12 @@ class TrainConfig(
                     f"must be 0 with --env-id {self.env_id}: it moves the start draws of the "
                     "mjdrive task's dynamic start (drop --env-id and give --start dynamic)",
                 )
+            if self.track == PROCGEN_TRACK:
+                self._bad(
+                    "start_priority",
+                    "moves the start draws of one track, and --track procgen drives many: "
+                    "drop --start-priority (or train on a shipped track)",
+                )
             if self.start != "dynamic":
                 self._bad(
                     "start_priority",
@@ -153,6 +161,11 @@ class TrainConfig(
                     "starts before the places where greedy evaluations failed, and "
                     "--eval-every 0 runs none: give --eval-every N > 0",
                 )
+        if self.eval_test_tracks and (self.env_id or self.track != PROCGEN_TRACK):
+            self._bad(
+                "eval_test_tracks",
+                "needs --track procgen (and no --env-id): test tracks are generated tracks",
+            )
         if (
             self.max_episodes == 0
             and self.max_env_steps == 0
@@ -178,6 +191,7 @@ BEFORE_FIELD: dict[str, Any] = {
     "n_step": 1,
     "reward_scale": 1.0,
     "eval_starts": 0,
+    "eval_test_tracks": 0,
     "best_by": "fixed",
     "video_every": 0,
     "video_frame_skip": 2,
