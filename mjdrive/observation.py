@@ -7,6 +7,7 @@ checkpoint and speed, the range noise already applied); nothing here keeps any s
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import cast
 
@@ -48,9 +49,9 @@ def state(ranges, x, y, yaw, next_x, next_y, speed, d_max: float, v_max: float) 
         values = [d_max if r < 0 or r > d_max else r for r in ranges.tolist()]
         values += (1.0 if 1.0 < v else v, wrap_angle(yaw - heading))
         out = np.array(values, dtype=np.float32)
-    rays = out[..., :N_RAYS]
-    rays *= 1.0 / d_max  # in float32, the dtype of the state
-    np.minimum(rays, 1.0, out=rays)  # d_max * (1 / d_max) can round to 1 + 1 ulp
+    scale, cap = _ray_scale(d_max)
+    out *= scale  # the rays by 1 / d_max in float32, the dtype of the state; the rest by 1
+    np.minimum(out, cap, out=out)  # d_max * (1 / d_max) can round to 1 + 1 ulp
     if out.ndim == 1:  # one car: its ten numbers checked in Python
         values_1d = cast("list[float]", out.tolist())  # one car: a flat list
         finite = all(map(math.isfinite, values_1d))
@@ -59,3 +60,22 @@ def state(ranges, x, y, yaw, next_x, next_y, speed, d_max: float, v_max: float) 
     if not finite:
         out[~np.isfinite(out)] = 0.0
     return out
+
+
+@functools.lru_cache(maxsize=8)
+def _ray_scale(d_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """The factors and caps of a state's entries as float32 rows: ``1 / d_max`` and 1 for
+    the rays, 1 and inf for the speed and heading (a product by 1 and a minimum with inf
+    leave a float32 as it is, NaN included).
+
+    Whole rows against the state, not a Python float against the rays' slice: a Python
+    scalar in a ufunc costs numpy a conversion and a dtype resolution per call, a few times
+    the arithmetic of ten numbers (:func:`state` runs every step). The factor is the float32
+    of ``1.0 / d_max``, as numpy makes it from the Python float, so the bits are the same.
+    """
+    scale = np.ones(STATE_DIM, dtype=np.float32)
+    scale[:N_RAYS] = 1.0 / d_max
+    cap = np.full(STATE_DIM, np.inf, dtype=np.float32)
+    cap[:N_RAYS] = 1.0
+    scale.flags.writeable = cap.flags.writeable = False
+    return scale, cap
