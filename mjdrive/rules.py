@@ -18,6 +18,7 @@ contact, divergence, rangefinder readings) as ``(N,)`` / ``(N, 8)`` arrays.
 
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -41,11 +42,14 @@ DIAGNOSTICS = (
 #: The rows of ``Rules._reported``, by their info key.
 _REPORTED = ("arc_length", "start_arc_length", "distance", "progress", "sim_time", "speed")
 #: The first rows of ``Rules._f`` (the first six: _REPORTED's), by their attribute name; the
-#: reward terms (:data:`TERMS`) follow them.
+#: reward terms (:data:`TERMS`) follow them, then the two checkpoint lookups (``_next_ahead``,
+#: ``_last_ahead``), which only ``_set_next`` writes.
 _FLOATS = ("s", "start_s", "max_progress", "progress", "elapsed", "speed", "goal_progress",
            "progress_mark", "last_progress_time", "prev_x", "prev_y", "start_time",
            "prev_time")  # fmt: skip
 _N_FLOATS = len(_FLOATS)
+#: The rows ``after_step`` stores: the floats and the terms.
+_N_STORED = _N_FLOATS + len(TERMS)
 #: Cars up to which the scalar ``Track.project`` (plain Python) beats ``project_batch``
 #: (numpy); the two are bit-identical, so this changes only the speed.
 _SCALAR_PROJECT = 6
@@ -108,16 +112,16 @@ class Rules:
         self._cp_xy = self.track.checkpoints
         m = self._n_cp = len(self._cp_s)
         self._rows = np.arange(n)
-        # The float state and the reward terms, one block (rows: _FLOATS, then TERMS), so
-        # one read gets a step's inputs and one store puts its results: for one car one
-        # ``tolist``, and plain Python floats from there on. The reported rows (_REPORTED)
-        # come first.
-        self._f = np.zeros((_N_FLOATS + len(TERMS), n))
+        # The float state, the reward terms and the checkpoint lookups, one block (rows:
+        # _FLOATS, TERMS, then cp_ahead at next and at next - 1), so one read gets a step's
+        # inputs and one store puts its results: for one car one ``tolist``, and plain
+        # Python floats from there on. The reported rows (_REPORTED) come first.
+        self._f = np.zeros((_N_STORED + 2, n))
         self._reported = self._f[: len(_REPORTED)]
         (self.s, self.start_s, self.max_progress, self.progress, self.elapsed, self.speed,
          self.goal_progress, self.progress_mark, self.last_progress_time, self.prev_x,
          self.prev_y, self.start_time, self.prev_time) = self._f[:_N_FLOATS]  # fmt: skip
-        self.terms = self._f[_N_FLOATS:]
+        self.terms = self._f[_N_FLOATS:_N_STORED]
         self._flags = np.zeros((3, n), dtype=bool)
         self.goal, self.collision, self.stalled = self._flags
         f = np.zeros
@@ -125,9 +129,10 @@ class Rules:
         self.next = np.zeros(n, dtype=int)  # index into each car's checkpoint order
         self.cp_order = np.zeros((n, m), dtype=int)
         self.cp_ahead = np.zeros((n, m))  # unwrapped progress at which each is passed
+        self._cp_ahead_list = [[0.0] * m for _ in range(n)]  # its rows as Python floats
         # cp_ahead at next (inf past the last) and at next - 1 (-inf before the first), and
         # the next checkpoint's index and position (the last one past the last).
-        self._next_ahead, self._last_ahead = f(n), f(n)
+        self._next_ahead, self._last_ahead = self._f[_N_STORED:]
         self._next_cp = np.zeros(n, dtype=int)
         self._next_x, self._next_y = f(n), f(n)
         self.start_pose = [self.track.start_pose(0.0)] * n
@@ -175,6 +180,7 @@ class Rules:
         order = np.argsort(ahead)
         self.cp_order[i] = order
         self.cp_ahead[i] = ahead[order]
+        self._cp_ahead_list[i] = self.cp_ahead[i].tolist()
         self.next[i] = 0
         self._set_next(np.array([i]))
         self.goal_progress[i] = (self.track.goal_s - s) % length or length
@@ -238,12 +244,13 @@ class Rules:
         the parts would hand a dozen arrays to each other and add calls to every step.
         """
         r, one = self.rewards, _one(rows)
-        f, flags = self._f[:_N_FLOATS, rows], self._flags[:, rows]
+        f, flags = self._f[:, rows], self._flags[:, rows]
         if one:  # one car: Python floats and bools from here on
             f, flags = f.tolist(), flags.tolist()
-        # For a slice of cars these are views: read only before the stores at the end.
+        # For a slice of cars these are views: read only before the stores at the end (the
+        # lookups: before _set_next).
         (s_old, start_s, max_before, before, _, _, goal_progress, mark_old, last_time, prev_x,
-         prev_y, start_time, prev_time) = f  # fmt: skip
+         prev_y, start_time, prev_time, *_, next_ahead, last) = f  # fmt: skip
         goal_old, collision_old, stalled_old = flags
         dt = time - prev_time
         dt = _where(dt > 1e-9, dt, 1e-9)
@@ -265,14 +272,13 @@ class Rules:
         progress = before + ds
         r_rev = _where(ds < -BACKWARD_TOLERANCE, 0.0 + r["backward_penalty"], 0.0)
         # Re-crossing the last passed checkpoint backwards.
-        last = self._last_ahead[rows]
         recross = (before >= last) & (last > progress)
         if _any(recross):
             r_rev = _where(recross, r_rev + r["recross_penalty"], r_rev)
         # New checkpoints (passed for the first time this episode): one checkpoint per pass
         # for all cars at once; rarely more than the check.
         r_cp = 0.0
-        adv = progress >= self._next_ahead[rows]
+        adv = progress >= next_ahead
         if _any(adv):
             cars, nxt, m = self._rows[rows], self.next[rows], self._n_cp
             while _any(adv):
@@ -304,7 +310,7 @@ class Rules:
                   last_time, x_new, y_new, start_time, time)  # fmt: skip
         self._flags[:, rows] = (goal, collision_old | hit, stalled)
         if one:  # the floats and the terms in one store
-            self._f[:, rows] = (*floats, r_goal, r_col, r_cp, r_rev, r["time_penalty"])
+            self._f[:_N_STORED, rows] = (*floats, r_goal, r_col, r_cp, r_rev, r["time_penalty"])
         else:  # some terms may be scalars for all cars
             self._f[:_N_FLOATS, rows] = floats
             terms = self.terms
@@ -368,12 +374,13 @@ class Rules:
         checkpoint = self._next_cp[rows]
         if _one(rows):  # one read of the float block: the reported rows and the terms
             f = self._f[:, rows].tolist()
-            reported, terms = f[: len(_REPORTED)], f[_N_FLOATS:]
+            reported, terms = f[: len(_REPORTED)], f[_N_FLOATS:_N_STORED]
             flags = self._flags[:, rows].tolist()
             # The checkpoints passed, those at or below the distance (max_progress, never
             # NaN): a binary search in the car's sorted cp_ahead (begin_episode), not a
-            # comparison with each.
-            passed = int(self.cp_ahead[rows].searchsorted(reported[2], "right"))
+            # comparison with each; on its Python floats, where numpy's searchsorted costs
+            # a conversion of the key per call.
+            passed = bisect.bisect_right(self._cp_ahead_list[rows], reported[2])
             checkpoint, diverged = int(checkpoint), bool(diverged)
         else:
             passed = (self.cp_ahead[rows] <= self.max_progress[rows][..., None]).sum(axis=-1)
