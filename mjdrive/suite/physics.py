@@ -7,6 +7,7 @@ control step) are shared with ``mjdrive.vector.batch_physics``, which steps N ca
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import operator
@@ -148,6 +149,24 @@ class Physics(dm_mujoco.Physics):
             new.attach_walls(self.wall_grid)
         return new
 
+    @contextlib.contextmanager
+    def reset_context(self):
+        """dm_control's ``reset_context`` (``mj_resetData``, the block, then
+        ``after_reset``'s ``mj_forward``) without the ``mj_forward`` that dm_control's
+        ``reset()`` runs before the block.
+
+        That first pass computes the default pose's kinematics, contacts and rangefinders
+        (and moves the wall pool there), and the task's ``initialize_episode`` reads none
+        of it: it writes the car's pose, velocities, controls and the model's friction and
+        motor limits, and reads ``qpos`` and the time only. ``after_reset`` recomputes
+        everything from that state (``mj_forward`` reads no output of an earlier one:
+        ``qacc_warmstart`` is written by ``mj_step`` alone), so the state after the block
+        is bit for bit dm_control's, one ``mj_forward`` cheaper per episode.
+        """
+        mujoco.mj_resetData(self._mj_model, self._mj_data)
+        yield self
+        self.after_reset()
+
     def forward(self):
         """``mj_forward``, the wall slots moved to the car first."""
         pool = getattr(self, "wall_pool", None)  # None while dm_control builds the physics
@@ -193,7 +212,10 @@ class Physics(dm_mujoco.Physics):
         self.diverged = False
         self.hit_wall = False  # any wall contact during the last step() (all sub-steps)
         self._mj_model, self._mj_data = model, self.data.ptr
-        self._qpos = self._mj_data.qpos
+        # Views of the data's arrays, kept: each read of ``MjData.qpos`` & co. makes a new
+        # numpy view (and dm_control's ``physics.data`` wraps the data once more).
+        self._qpos, self._qvel = self._mj_data.qpos, self._mj_data.qvel
+        self._ctrl, self._sensordata = self._mj_data.ctrl, self._mj_data.sensordata
         self._opt = model.opt
         self._warning_counts = self._mj_data.warning.number  # a view: MuJoCo's counters
         self.wall_grid = None  # set by attach_walls
@@ -219,7 +241,7 @@ class Physics(dm_mujoco.Physics):
             self._mj_model, data, self._opt, nstep, self._walls, self.wall_pool
         )
         if any(map(operator.gt, warnings.tolist(), before)) or not all(
-            map(math.isfinite, data.qpos.tolist())
+            map(math.isfinite, self._qpos.tolist())
         ):
             self.diverged = True
 
@@ -241,7 +263,7 @@ class Physics(dm_mujoco.Physics):
     def apply_action(self, command, dt: float) -> None:
         """Sets the wheel speed targets for one drive command, an ``ACTION_TABLE`` row (see
         :func:`wheel_targets`)."""
-        ctrl = self._mj_data.ctrl
+        ctrl = self._ctrl
         ctrl[0], ctrl[1] = wheel_targets(
             command,
             self.forward_speed(),
@@ -254,13 +276,17 @@ class Physics(dm_mujoco.Physics):
     def forward_speed(self) -> float:
         """Speed of the car along its heading (m/s, negative when reversing)."""
         a = self._qvel_adr
-        vx, vy = self._mj_data.qvel[a : a + 2].tolist()
+        vx, vy = self._qvel[a : a + 2].tolist()
         yaw = self.pose()[2]
         return vx * math.cos(yaw) + vy * math.sin(yaw)
 
+    def time(self) -> float:
+        """Simulated time (s): dm_control's ``Physics.time``, read without its wrappers."""
+        return self._mj_data.time
+
     def ranges(self) -> np.ndarray:
         """The eight rangefinder readings (m); -1 means no wall within sight."""
-        return self._mj_data.sensordata[self._ranges].copy()
+        return self._sensordata[self._ranges].copy()
 
     def pose(self) -> tuple[float, float, float]:
         """Car ``(x, y, yaw)`` in the map frame."""
@@ -270,12 +296,12 @@ class Physics(dm_mujoco.Physics):
 
     def speed(self) -> float:
         """Planar speed of the car body (m/s), from the free joint velocity."""
-        v = self.data.qvel[self._qvel_adr : self._qvel_adr + 2]
+        v = self._qvel[self._qvel_adr : self._qvel_adr + 2]
         return float(np.hypot(v[0], v[1]))
 
     def yaw_rate(self) -> float:
         """Yaw rate of the car (rad/s, counter-clockwise positive)."""
-        return float(self.data.qvel[self._qvel_adr + 5])
+        return float(self._qvel[self._qvel_adr + 5])
 
     def wall_contact(self) -> bool:
         """Whether any contact involves a wall geom."""

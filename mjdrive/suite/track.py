@@ -331,7 +331,7 @@ class TrackTask(base.Task):
         pose = rules.draw_start(0)
         physics.randomize(self.random, self.friction_range, self.motor_gain_range)
         physics.set_pose(*pose)
-        rules.begin_episode(0, float(physics.data.time))
+        rules.begin_episode(0, physics.time())
         super().initialize_episode(physics)  # runs after_step once, as dm_control does
 
     # ------------------------------------------------------------------ stepping
@@ -346,7 +346,7 @@ class TrackTask(base.Task):
         """Advances progress, checkpoints and reward terms once per control step."""
         x, y, yaw = physics.pose()
         diverged, rules = physics.diverged, self.rules
-        rules.after_step(float(physics.data.time), x, y, physics.hit_wall, diverged, 0)
+        rules.after_step(physics.time(), x, y, physics.hit_wall, diverged, 0)
         self.diagnostics = rules.diagnostics(x, y, yaw, diverged, 0)
 
     # ------------------------------------------------------------------ dm_control hooks

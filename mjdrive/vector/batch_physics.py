@@ -197,14 +197,10 @@ class BatchPhysics:
         return self._car_models[i] if self._car_models else self._thread_models[0]
 
     def begin_reset(self, i: int) -> None:
-        """``mj_resetData`` and a forward pass with actuation off, as dm_control's
-        ``reset_context`` enters (its PhysicsError is ignored there too)."""
-        m, d = self._model(i), self._datas[i]
-        mujoco.mj_resetData(m, d)
-        pool = self._pools[i]
-        if pool is not None:
-            pool.follow(d.qpos)
-        self._forward(m, d)
+        """``mj_resetData``, as the single env's ``Physics.reset_context`` enters (no
+        forward pass: the reset reads none of it, and :meth:`end_reset`'s recomputes it
+        all)."""
+        mujoco.mj_resetData(self._model(i), self._datas[i])
 
     def randomize(self, i: int, random, friction_range=None, motor_gain_range=None) -> None:
         """Tyre friction and motor torque factors of car ``i`` (``Physics.randomize``)."""
