@@ -74,3 +74,18 @@ def test_the_state_reads_as_documented(c):
     finite = math.isfinite(heading_error)
     assert out[N_RAYS + 1] == (np.float32(heading_error) if finite else 0.0)
     assert -math.pi <= out[N_RAYS + 1] <= math.pi
+
+
+@settings(max_examples=100, deadline=None)
+@given(car, st.sampled_from([D_MAX, 1.0, 3.0, 7.3, 45.0, 1e-3]))
+def test_the_rays_are_float32_products_capped_at_one(c, d_max):
+    """The rays read ``float32(reading) * float32(1 / d_max)``, capped at 1 (a miss or a
+    reading past d_max taken as d_max first), for any ``d_max``: what numpy gives for the
+    float32 rays times the Python float ``1 / d_max``, bit for bit."""
+    ranges, x, y, yaw, nx, ny, speed = c
+    out = state(np.array(ranges), x, y, yaw, nx, ny, speed, d_max, V_MAX)
+    rays = np.array([d_max if r < 0 or r > d_max else r for r in ranges], dtype=np.float32)
+    rays *= 1.0 / d_max
+    np.minimum(rays, 1.0, out=rays)
+    rays[~np.isfinite(rays)] = 0.0
+    assert out[:N_RAYS].tobytes() == rays.tobytes()

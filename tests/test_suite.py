@@ -266,6 +266,47 @@ def test_same_seed_same_trajectory():
     assert not np.array_equal(a, c)
 
 
+def _data_arrays(data) -> dict:
+    """Every array (and number) of an ``MjData``, copied."""
+    out = {}
+    for name in dir(data):
+        value = None if name.startswith("_") else getattr(data, name, None)
+        if isinstance(value, np.ndarray):
+            out[name] = value.copy()
+        elif isinstance(value, (int, float)):
+            out[name] = np.array(value)
+    return out
+
+
+@pytest.mark.parametrize("track", ["paper", "oval"])
+def test_a_reset_leaves_the_data_dm_controls_reset_leaves(track, monkeypatch):
+    """``Physics.reset_context`` leaves out the ``mj_forward`` dm_control's ``reset()`` runs
+    before ``initialize_episode``: every array of the data after each reset, over a drive
+    with crashes and stalls, is bit for bit the one dm_control's ``reset_context`` leaves."""
+    from dm_control.rl import control
+
+    from mjdrive.suite.physics import Physics
+
+    def resets(env):
+        env.reset()
+        rng, out = np.random.default_rng(2), []
+        out.append(_data_arrays(env.physics.data.ptr))
+        for _ in range(500):
+            if env.step(int(rng.integers(7))).last():
+                env.reset()
+                out.append(_data_arrays(env.physics.data.ptr))
+        return out
+
+    ours = resets(_load("dynamic_start", track=track, random=5))
+    monkeypatch.setattr(Physics, "reset_context", control.Physics.reset_context)
+    theirs = resets(_load("dynamic_start", track=track, random=5))
+    assert len(ours) == len(theirs) >= 4
+    for k, (a, b) in enumerate(zip(ours, theirs, strict=True)):
+        assert a.keys() == b.keys()
+        differ = [n for n in a if a[n].tobytes() != b[n].tobytes()]
+        assert not differ, f"reset {k}: {differ}"
+
+
 def test_fixed_start_is_identical_and_dynamic_start_covers_the_track():
     env = _load("fixed_start", track="paper")
     starts = set()
