@@ -13,7 +13,7 @@ import mjdrive
 from mjdrive.car import D_MAX
 from mjdrive.centerline import load_track
 from mjdrive.controllers import PurePursuitController
-from mjdrive.suite import walls
+from mjdrive.suite import wall_clearance, walls
 from mjdrive.vector import TrackVectorEnv
 
 
@@ -117,6 +117,36 @@ def test_a_drive_with_crashes_is_bit_identical_to_the_full_model(paper_pair):
             steps += 1
     assert steps > 150 and crashes >= 3
     assert pooled.physics.wall_pool.rewrites > 8
+
+
+def test_where_the_pool_skips_the_contact_read_no_wall_is_within_reach(paper_pair):
+    """``WallPool.follow`` says "no wall may touch" (and ``control_step`` skips that
+    sub-step's contact read) only in sub-cells whose every point is farther than the car's
+    reach from every wall of the track: random points of every clear sub-cell of the cells
+    along the paper track, against the full wall list. Most of the corridor is clear, so
+    the skip is real; the drive above checks the contacts against the full model's."""
+    pooled, _ = paper_pair
+    grid, pool = pooled.physics.wall_grid, pooled.physics.wall_pool
+    c, sub = grid.cell, wall_clearance.SUB
+    track = load_track("paper")
+    rng = np.random.default_rng(0)
+    clear = cells = 0
+    for x, y in track.point_at(np.arange(0.0, track.length, 50.0)):
+        i, j = math.floor(x / c), math.floor(y / c)
+        mask = grid.clear_mask(i, j)
+        cells += 1
+        for k in range(sub * sub):
+            col, row = k % sub, k // sub
+            if not (mask >> (col + wall_clearance.STRIDE * row)) & 1:
+                continue
+            clear += 1
+            px, py = (i + (col + rng.random()) / sub) * c, (j + (row + rng.random()) / sub) * c
+            assert grid.walls.distance(px, py).min() > grid.contact_reach, (i, j, col, row)
+            qpos = pooled.physics.data.qpos.copy()
+            qpos[:2] = px, py
+            assert pool.follow(qpos) is False
+    assert clear > 0.3 * cells * sub * sub
+    pooled.reset()  # the pool back on the car
 
 
 @pytest.mark.parametrize("d_max", [8.0, 45.0])

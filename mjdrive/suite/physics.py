@@ -79,25 +79,28 @@ def control_step(model, data, opt, n_sub: int, walls: frozenset[int], pool=None)
 
     ``pool``: the :class:`mjdrive.suite.walls.WallPool` of a pooled model, moved to the car
     before each call that runs collision or sensors (``mj_step``, ``mj_step1``), on the
-    state that call reads.
+    state that call reads; where it says no wall is within the car's reach of that state
+    (:mod:`mjdrive.suite.wall_clearance`), that call's contacts are not read: none of them
+    can be a wall's.
     """
     hit = False
     qpos = data.qpos
+    near = True  # whether a wall may touch the car where the coming collision runs
     opt.disableflags |= _SENSOR_BIT
     try:
         mujoco.mj_step2(model, data)
         for _ in range(n_sub - 1):
             if pool is not None:
-                pool.follow(qpos)
+                near = pool.follow(qpos)
             mujoco.mj_step(model, data)  # collision runs on each sub-step's state
-            if not hit and data.ncon:
+            if near and not hit and data.ncon:
                 hit = not walls.isdisjoint(data.contact.geom.flat)
     finally:
         opt.disableflags &= ~_SENSOR_BIT
     if pool is not None:
-        pool.follow(qpos)
+        near = pool.follow(qpos)
     mujoco.mj_step1(model, data)
-    if not hit and data.ncon:
+    if near and not hit and data.ncon:
         hit = not walls.isdisjoint(data.contact.geom.flat)
     return hit
 

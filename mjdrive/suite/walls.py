@@ -43,6 +43,8 @@ import math
 import mujoco
 import numpy as np
 
+from mjdrive.suite import wall_clearance
+
 #: Build the pooled model (``False``: every env gets the full model, every wall; what the
 #: tests compare the pool against). Read when an env is made.
 ENABLED = True
@@ -184,6 +186,8 @@ class WallGrid:
     def __init__(self, walls, contact_reach, ray_reach, corridor, corridor_halfwidth, cell=CELL):
         self.walls = walls
         c = self.cell = float(cell)
+        self.contact_reach = float(contact_reach)
+        self._clear: dict[tuple[int, int], int] = {}  # wall_clearance masks, by cell
         half_diag = c * math.sqrt(0.5)
         self.r_contact = float(contact_reach) + half_diag + 1e-3
         self.r_ray = float(ray_reach) + half_diag + 1e-3
@@ -263,6 +267,16 @@ class WallGrid:
         self._cache[(i, j)] = pools
         return pools
 
+    def clear_mask(self, i: int, j: int) -> int:
+        """Cell ``(i, j)``'s :func:`mjdrive.suite.wall_clearance.clear_mask` (cached)."""
+        mask = self._clear.get((i, j))
+        if mask is None:
+            c = self.cell
+            rows = self._select(i, j)[0]
+            mask = wall_clearance.clear_mask(self.walls, rows, i * c, j * c, c, self.contact_reach)
+            self._clear[(i, j)] = mask
+        return mask
+
 
 def _key(i, j):
     """One int64 per cell ``(i, j)`` (|i|, |j| < 2**31)."""
@@ -311,16 +325,23 @@ class WallPool:
         ]
         self.cell: tuple[int, int] | None = None
         self._lo_x = self._hi_x = self._lo_y = self._hi_y = 0.0
+        self._clear = 0  # the cell's wall_clearance mask
+        self._per_m = wall_clearance.SUB / grid.cell  # sub-cells per metre
         self.rewrites = 0
 
-    def follow(self, qpos) -> None:
+    def follow(self, qpos) -> bool:
         """Puts the slots on the walls around the car at ``qpos`` (a no-op within the cell
-        of the last call)."""
+        of the last call); whether a wall may touch the car there (``False``: no wall is
+        within its reach, :mod:`mjdrive.suite.wall_clearance`)."""
         a = self._adr
-        x, y = qpos[a], qpos[a + 1]
-        if self._lo_x <= x < self._hi_x and self._lo_y <= y < self._hi_y:
-            return
-        self.move(float(x), float(y))
+        x, y = qpos[a : a + 2].tolist()
+        if not (self._lo_x <= x < self._hi_x and self._lo_y <= y < self._hi_y):
+            self.move(x, y)
+            if not (self._lo_x <= x < self._hi_x and self._lo_y <= y < self._hi_y):
+                return True  # not finite: the slots stay
+        per_m = self._per_m
+        k = int((x - self._lo_x) * per_m) + wall_clearance.STRIDE * int((y - self._lo_y) * per_m)
+        return not (self._clear >> k) & 1
 
     def move(self, x: float, y: float) -> None:
         """Rewrites the slots for the cell of ``(x, y)``."""
@@ -330,6 +351,7 @@ class WallPool:
             return  # a diverged state: the task ends the episode; keep the slots
         i, j = math.floor(x / c), math.floor(y / c)
         self.cell = (i, j)
+        self._clear = g.clear_mask(i, j)
         self._lo_x, self._hi_x = i * c, (i + 1) * c
         self._lo_y, self._hi_y = j * c, (j + 1) * c
         for rows, writes in zip(g.cell_pools(i, j), self._writes, strict=True):
