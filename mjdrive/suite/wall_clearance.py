@@ -44,8 +44,8 @@ def clear_mask(walls, rows: np.ndarray, x0: float, y0: float, cell: float, reach
             touch it.
     """
     size = cell / SUB
-    col, row = np.meshgrid(np.arange(SUB), np.arange(SUB))
-    col, row = col.ravel(), row.ravel()
+    grid_col, grid_row = np.meshgrid(np.arange(SUB), np.arange(SUB))
+    col, row = grid_col.ravel(), grid_row.ravel()
     clear = np.ones(SUB * SUB, dtype=bool)
     if len(rows):
         cx = np.repeat(x0 + (col + 0.5) * size, len(rows))
