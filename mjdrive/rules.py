@@ -25,7 +25,11 @@ import numpy as np
 
 from mjdrive import observation
 from mjdrive.car import N_RAYS
+from mjdrive.elementwise import any_car as _any
+from mjdrive.elementwise import is_one_car as _one
 from mjdrive.elementwise import map_float
+from mjdrive.elementwise import not_car as _not
+from mjdrive.elementwise import where_car as _where
 from mjdrive.start_focus import make_start_focus
 
 #: New forward progress (m) that restarts the stall clock.
@@ -54,29 +58,6 @@ _N_STORED = _N_FLOATS + len(TERMS)
 #: Cars up to which the scalar ``Track.project`` (plain Python) beats ``project_batch``
 #: (numpy); the two are bit-identical, so this changes only the speed.
 _SCALAR_PROJECT = 6
-
-
-def _where(cond, a, b):
-    """``np.where`` over cars; for one car's scalars a plain ``if`` (no numpy call)."""
-    if isinstance(cond, np.ndarray):
-        return np.where(cond, a, b)
-    return a if cond else b
-
-
-def _not(cond):
-    """``np.logical_not`` over cars; for one car's bool a plain ``not``."""
-    return np.logical_not(cond) if isinstance(cond, np.ndarray) else not cond
-
-
-def _one(rows) -> bool:
-    """Whether ``rows`` is one car's int index (its arguments are scalars)."""
-    return isinstance(rows, (int, np.integer))
-
-
-def _any(cond) -> bool:
-    """Any car's ``cond``; ``count_nonzero`` is one C call where ``ndarray.any`` runs
-    numpy's Python-level ``_methods`` (a few of these run every vector step)."""
-    return bool(np.count_nonzero(cond)) if isinstance(cond, np.ndarray) else bool(cond)
 
 
 class Rules:
