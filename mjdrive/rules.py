@@ -30,7 +30,7 @@ from mjdrive.elementwise import is_one_car as _one
 from mjdrive.elementwise import map_float
 from mjdrive.elementwise import not_car as _not
 from mjdrive.elementwise import where_car as _where
-from mjdrive.start_focus import make_start_focus
+from mjdrive.start_focus import StartFocus, make_start_focus
 
 #: New forward progress (m) that restarts the stall clock.
 STALL_DISTANCE = 1.0
@@ -83,7 +83,7 @@ class Rules:
         self.continuous = task.continuous
         self.start_period = task.start_period
         self.fixed_start_fraction = task.fixed_start_fraction
-        self.start_focus = None  # set_start_focus: none draws what a task without it draws
+        self.start_focus: StartFocus | None = None  # none: draws what a task without it does
         self.lateral_jitter, self.yaw_jitter = task.lateral_jitter, task.yaw_jitter
         self.range_noise = task.range_noise
         self.friction_range, self.motor_gain_range = task.friction_range, task.motor_gain_range

@@ -133,7 +133,8 @@ class ProcgenVectorEnv(gymnasium.vector.VectorEnv):
         self.action_space = gymnasium.vector.utils.batch_space(first.action_space, n)
         self.metadata = dict(self.metadata, render_fps=first.metadata["render_fps"])
         self.paused = np.zeros(n, dtype=bool)
-        self._obs = np.zeros((n, *first.observation_space.shape), dtype=np.float32)
+        shape = tuple(first.observation_space.shape or ())
+        self._obs = np.zeros((n, *shape), dtype=np.float32)
         self._actions: Any = None
         self._steps: list[Any] = [None] * n
         self._pool = StepPool(self._step_car, threads)
@@ -326,7 +327,11 @@ def _track_indices(value, n: int, num_tracks: int) -> list[int] | None:
             f"track_indices must be None or a list of one track index per car ({n}), got {value!r}"
         )
     for i in out:
-        if isinstance(i, bool) or not isinstance(i, numbers.Integral) or not 0 <= i < num_tracks:
+        if (
+            isinstance(i, bool)
+            or not isinstance(i, numbers.Integral)
+            or not 0 <= int(i) < num_tracks
+        ):
             raise ValueError(
                 f"track_indices: {i!r} is not a track of the set (0..{num_tracks - 1}); "
                 "raise num_tracks or pick indices below it"
