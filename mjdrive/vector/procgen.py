@@ -50,19 +50,28 @@ class ProcgenVectorEnv(gymnasium.vector.VectorEnv):
     Args:
         num_envs: Cars N (>= 1).
         task: ``"fixed_start"`` or ``"dynamic_start"``.
-        num_tracks, split, difficulty, track_length, track_width: The set the cars draw from
-            (:class:`~mjdrive.procgen_env.ProcgenTrackEnv`).
+        num_tracks: Tracks in the set the cars draw from; this and the four below are
+            :class:`~mjdrive.procgen_env.ProcgenTrackEnv`'s.
+        split: ``"train"`` or ``"test"``.
+        difficulty: The generator's difficulty.
+        track_length: The generated tracks' length (m).
+        track_width: Their corridor width (m).
         cache_size: Track envs each car keeps built (about 10 MB each for a 1.5 km track);
             ``num_tracks`` builds every track once per car.
-        task_kwargs, environment_kwargs: As ``ProcgenTrackEnv``'s, the same for every car;
+        task_kwargs: As ``ProcgenTrackEnv``'s, the same for every car;
             ``task_kwargs["random"]`` (an int) seeds car i with ``random + i``.
+        environment_kwargs: As ``ProcgenTrackEnv``'s, the same for every car.
         num_threads: Threads that step the cars (the results do not depend on it); default
             one per CPU core this process may use, at most N.
         track_indices: ``None`` (draw), or one track index per car: car i always drives
             track ``track_indices[i]`` of the set (its starts still drawn), e.g. every track
             of a set once for an evaluation.
-        render_mode, render_env_index, camera, width, height, continuous: As
-            :class:`~mjdrive.vector.TrackVectorEnv`'s.
+        render_mode: As :class:`~mjdrive.vector.TrackVectorEnv`'s, like the five below.
+        render_env_index: The car that :meth:`render` draws.
+        camera: The camera it draws from.
+        width: The frame's width (pixels).
+        height: The frame's height (pixels).
+        continuous: The continuous-action task (``Box`` actions) instead of the discrete one.
     """
 
     metadata = {
